@@ -1,0 +1,31 @@
+# Every target sets itself up from nothing: a virtual environment in .venv/ with the
+# project installed (editable) from pyproject.toml. Only python3 and pip are needed.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+DEMO_OUT ?= demo-out
+
+.PHONY: demo test bench lint clean venv
+
+venv: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/robot-app demo --out $(DEMO_OUT)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/python bench/graph_bench.py
+
+lint: $(STAMP)
+	$(BIN)/ruff check robot_app drivers behaviors tests bench
+
+clean:
+	rm -rf $(VENV) $(DEMO_OUT) build *.egg-info
