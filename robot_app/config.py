@@ -1,0 +1,175 @@
+"""Configuration: ``config/robot.toml`` into typed, frozen dataclasses.
+
+Every key is declared once, here, with its type, bounds and meaning. Unknown sections,
+unknown keys, missing keys, wrong types and out-of-range values are errors of the form
+``config/robot.toml [robot] radius_m = -0.1: must be above 0``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from robot_app.errors import ConfigError
+
+#: Where the default configuration lives in a source checkout.
+DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "robot.toml"
+
+
+def key(doc: str, *, above: float | None = None, below: float | None = None,
+        minval: float | None = None, maxval: float | None = None) -> Any:
+    """Declare a config key: its documentation and numeric bounds."""
+    return field(metadata={"doc": doc, "above": above, "below": below,
+                           "minval": minval, "maxval": maxval})
+
+
+@dataclass(frozen=True)
+class RobotConfig:
+    """The platform."""
+
+    radius_m: float = key("robot radius r_rob (m): the disc the planner keeps free", above=0,
+                          maxval=5)
+    v_max_m_s: float = key("top speed v_max in open space (m/s)", above=0, maxval=5)
+    v_min_m_s: float = key("crawl speed v_min at r_rob from an obstacle (m/s)", above=0,
+                           maxval=5)
+
+    def check(self, where: str) -> None:
+        if self.v_min_m_s > self.v_max_m_s:
+            raise ConfigError(f"{where} [robot] v_min_m_s = {self.v_min_m_s}: must not be above "
+                              f"v_max_m_s = {self.v_max_m_s}")
+
+
+@dataclass(frozen=True)
+class MapConfig:
+    """How bare images without a map_server YAML (the ipa maps) are read."""
+
+    bare_resolution_m: float = key("cell size of an image given without YAML (m/px)", above=0,
+                                   maxval=10)
+    bare_free_min_gray: int = key("gray level from which a bare image's pixel is free; darker "
+                                  "pixels are occupied (0-255)", minval=0, maxval=255)
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """The global navigation graph (SPEC section 8)."""
+
+    stub_length_m: float = key("skeleton stubs (dead ends) shorter than this are pruned (m)",
+                               minval=0, maxval=100)
+    connection_spacing_m: float = key("spacing of the connection nodes kept along long edges "
+                                      "for display and local planning (m); 0 = none",
+                                      minval=0, maxval=1000)
+
+
+@dataclass(frozen=True)
+class Config:
+    """The whole robot configuration; one attribute per TOML section."""
+
+    robot: RobotConfig
+    map: MapConfig
+    graph: GraphConfig
+    source: str = "<defaults>"
+
+
+_SECTIONS: dict[str, type] = {"robot": RobotConfig, "map": MapConfig, "graph": GraphConfig}
+
+
+def _fmt(value: Any) -> str:
+    return repr(value) if isinstance(value, str) else str(value).lower() \
+        if isinstance(value, bool) else str(value)
+
+
+def _check_value(where: str, section: str, f: dataclasses.Field, value: Any) -> Any:
+    place = f"{where} [{section}] {f.name} = {_fmt(value)}"
+    if f.type in ("float", float):
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ConfigError(f"{place}: must be a number")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"{place}: must be finite")
+    elif f.type in ("int", int):
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"{place}: must be an integer")
+    elif f.type in ("str", str):
+        if not isinstance(value, str):
+            raise ConfigError(f"{place}: must be a string")
+        return value
+    elif f.type in ("bool", bool):
+        if not isinstance(value, bool):
+            raise ConfigError(f"{place}: must be true or false")
+        return value
+    m = f.metadata
+    if m.get("above") is not None and not value > m["above"]:
+        raise ConfigError(f"{place}: must be above {_fmt(m['above'])}")
+    if m.get("below") is not None and not value < m["below"]:
+        raise ConfigError(f"{place}: must be below {_fmt(m['below'])}")
+    if m.get("minval") is not None and value < m["minval"]:
+        raise ConfigError(f"{place}: must be at least {_fmt(m['minval'])}")
+    if m.get("maxval") is not None and value > m["maxval"]:
+        raise ConfigError(f"{place}: must be at most {_fmt(m['maxval'])}")
+    return value
+
+
+def _build_section(where: str, name: str, cls: type, table: Any) -> Any:
+    if not isinstance(table, dict):
+        raise ConfigError(f"{where} [{name}]: must be a table of keys")
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for k in table:
+        if k not in fields:
+            raise ConfigError(f"{where} [{name}] {k}: unknown key (known: "
+                              f"{', '.join(fields)})")
+    values = {}
+    for fname, f in fields.items():
+        if fname not in table:
+            raise ConfigError(f"{where} [{name}] {fname}: missing (required: "
+                              f"{f.metadata['doc']})")
+        values[fname] = _check_value(where, name, f, table[fname])
+    obj = cls(**values)
+    if hasattr(obj, "check"):
+        obj.check(where)
+    return obj
+
+
+def parse_config(data: dict[str, Any], where: str) -> Config:
+    """Validate a parsed TOML document; ``where`` names it in error messages."""
+    for name in data:
+        if name not in _SECTIONS:
+            raise ConfigError(f"{where} [{name}]: unknown section (known: "
+                              f"{', '.join(_SECTIONS)})")
+    sections = {}
+    for name, cls in _SECTIONS.items():
+        if name not in data:
+            raise ConfigError(f"{where} [{name}]: missing section")
+        sections[name] = _build_section(where, name, cls, data[name])
+    return Config(**sections, source=where)
+
+
+def load_config(path: str | os.PathLike[str] | None = None) -> Config:
+    """Load and validate a configuration file (default: the checkout's ``config/robot.toml``).
+
+    ``$ROBOT_APP_CONFIG`` names the file when ``path`` is None.
+    """
+    if path is None:
+        path = os.environ.get("ROBOT_APP_CONFIG") or DEFAULT_CONFIG_PATH
+    where = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{where}: no such file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{where}: cannot read ({exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{where}: not valid TOML ({exc})") from None
+    return parse_config(data, where)
+
+
+def documented_keys() -> dict[str, dict[str, str]]:
+    """Every section and key with its documentation, for README and tests."""
+    return {name: {f.name: f.metadata["doc"] for f in dataclasses.fields(cls)}
+            for name, cls in _SECTIONS.items()}

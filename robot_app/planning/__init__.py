@@ -1,0 +1,1 @@
+"""Planning: occupancy grids and map files, the navigation graph (SPEC section 8), routes."""

@@ -1,0 +1,145 @@
+"""The global navigation graph of a map (SPEC section 8), built stage by stage.
+
+``build_nav_graph`` is pure: an occupancy grid and parameters in, a :class:`NavGraph`
+out, with the time each stage took.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+
+from robot_app.config import Config
+from robot_app.planning.costmap import cost_map, distance_map
+from robot_app.planning.grid import OccupancyGrid
+from robot_app.planning.regions import Regions, grid_graph, wavefront
+from robot_app.planning.simplify import MultiGraph, simplify
+from robot_app.planning.skeleton import skeleton_graph, skeleton_of
+
+NAVIGATION = "navigation"
+CONNECTION = "connection"
+STAGES = ("distance", "cost", "skeleton", "graph", "simplification", "regions")
+
+
+@dataclass(frozen=True)
+class GraphParams:
+    """Parameters of the graph: robot radius (m), speeds (m/s), simplification (m)."""
+
+    radius_m: float = 0.18
+    v_min_m_s: float = 0.05
+    v_max_m_s: float = 0.3
+    stub_length_m: float = 0.4
+    connection_spacing_m: float = 1.0
+
+    @classmethod
+    def from_config(cls, cfg: Config, radius_m: float | None = None) -> GraphParams:
+        return cls(radius_m=cfg.robot.radius_m if radius_m is None else radius_m,
+                   v_min_m_s=cfg.robot.v_min_m_s, v_max_m_s=cfg.robot.v_max_m_s,
+                   stub_length_m=cfg.graph.stub_length_m,
+                   connection_spacing_m=cfg.graph.connection_spacing_m)
+
+
+@dataclass
+class NavGraph:
+    """A map with its distance and cost maps, skeleton, graph and regions.
+
+    ``graph`` nodes carry ``cell`` (row, col), ``x``/``y`` (m) and ``kind``
+    (navigation | connection); edges carry ``cost_s``, ``length_m`` and ``cells``, the
+    polyline ordered from node ``start`` to the other end.
+    """
+
+    grid: OccupancyGrid
+    params: GraphParams
+    md: np.ndarray
+    mc: np.ndarray
+    skeleton: np.ndarray
+    graph: nx.Graph
+    regions: Regions
+    timings: dict[str, float] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=dict)
+    _adjacency: tuple | None = field(default=None, repr=False)
+
+    @property
+    def reachable(self) -> np.ndarray:
+        return np.isfinite(self.mc)
+
+    def node_cells(self) -> np.ndarray:
+        return np.array([self.graph.nodes[n]["cell"] for n in self.graph.nodes],
+                        dtype=np.int64).reshape(-1, 2)
+
+    def adjacency(self) -> tuple[list[list[tuple[int, float]]], np.ndarray]:
+        """Neighbour lists ``[(node, cost_s), ...]`` per node and node positions (n, 2) m,
+        built once for fast queries."""
+        if self._adjacency is None:
+            n = self.graph.number_of_nodes()
+            adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
+            for u, v, c in self.graph.edges(data="cost_s"):
+                adj[u].append((v, c))
+                adj[v].append((u, c))
+            xy = np.array([(self.graph.nodes[k]["x"], self.graph.nodes[k]["y"])
+                           for k in range(n)]).reshape(-1, 2)
+            self._adjacency = (adj, xy)
+        return self._adjacency
+
+    def edge_cells(self, u: int, v: int) -> np.ndarray:
+        """The polyline cells of edge (u, v), ordered from u to v."""
+        data = self.graph.edges[u, v]
+        return data["cells"] if data["start"] == u else data["cells"][::-1]
+
+
+def _to_networkx(g: MultiGraph, grid: OccupancyGrid) -> nx.Graph:
+    """Relabel nodes 0..n-1 in (row, col) order and build the simple networkx graph."""
+    order = sorted(g.cells, key=lambda k: g.cells[k])
+    new_id = {old: i for i, old in enumerate(order)}
+    out = nx.Graph()
+    for old in order:
+        r, c = g.cells[old]
+        x, y = grid.cell_to_world(r, c)
+        kind = CONNECTION if g.degree(old) == 2 else NAVIGATION
+        out.add_node(new_id[old], cell=(r, c), x=float(x), y=float(y), kind=kind)
+    for e in g.edges.values():
+        u, v = new_id[e.u], new_id[e.v]
+        out.add_edge(u, v, cost_s=e.cost_s, length_m=e.length_m, cells=e.cells, start=u)
+    return out
+
+
+def build_nav_graph(grid: OccupancyGrid, params: GraphParams,
+                    progress: Callable[[str, float], None] | None = None) -> NavGraph:
+    """Build the navigation graph; ``progress(stage, seconds)`` is called after each stage."""
+    timings: dict[str, float] = {}
+
+    def stage(name: str, t0: float) -> float:
+        t1 = time.perf_counter()
+        timings[name] = t1 - t0
+        if progress is not None:
+            progress(name, timings[name])
+        return t1
+
+    t = time.perf_counter()
+    state = grid.state
+    md = distance_map(state, grid.resolution)
+    t = stage("distance", t)
+    mc = cost_map(md, state, params.radius_m, params.v_min_m_s, params.v_max_m_s)
+    t = stage("cost", t)
+    skel = skeleton_of(np.isfinite(mc))
+    t = stage("skeleton", t)
+    node_cells, edges = skeleton_graph(skel, mc, grid.resolution)
+    mg = MultiGraph.build(node_cells, edges)
+    counts = {"skeleton_pixels": int(skel.sum()), "raw_nodes": len(node_cells),
+              "raw_edges": len(edges)}
+    t = stage("graph", t)
+    counts.update(simplify(mg, params.stub_length_m, params.connection_spacing_m, mc,
+                           grid.resolution))
+    graph = _to_networkx(mg, grid)
+    t = stage("simplification", t)
+    cells = np.array([graph.nodes[n]["cell"] for n in graph.nodes], dtype=np.int64)
+    regions = wavefront(grid_graph(mc, grid.resolution), cells.reshape(-1, 2),
+                        np.arange(len(cells)))
+    stage("regions", t)
+    timings["total"] = sum(timings[s] for s in STAGES)
+    return NavGraph(grid=grid, params=params, md=md, mc=mc, skeleton=skel, graph=graph,
+                    regions=regions, timings=timings, counts=counts)
