@@ -1,0 +1,1 @@
+"""Behaviors: what each state of the robot's state machine does."""

@@ -1,0 +1,1 @@
+"""Drivers: the camera, the laser scanner and the base, their fakes and emulators."""
