@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,26 @@ REQUIRED_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "
 SAVE_OCCUPIED_THRESH = 0.65
 SAVE_FREE_THRESH = 0.196
 PIXEL_OCCUPIED, PIXEL_UNKNOWN, PIXEL_FREE = 0, 205, 254
+
+
+class _MapYamlLoader(yaml.SafeLoader):
+    """SafeLoader that also reads YAML 1.2 floats such as ``1e-3`` (PyYAML follows YAML
+    1.1, which reads them as strings; map_server's yaml-cpp reads them as numbers)."""
+
+
+_MapYamlLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)?(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
+def yaml_float(value: float) -> str:
+    """A float as text that PyYAML and yaml-cpp both read back exactly."""
+    text = repr(float(value))
+    mantissa, e, exponent = text.partition("e")
+    if e and "." not in mantissa:
+        text = f"{mantissa}.0e{exponent}"
+    return text
 
 
 def _number(where: str, name: str, value: Any) -> float:
@@ -61,7 +82,7 @@ def read_map_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     except (OSError, UnicodeDecodeError) as exc:
         raise MapError(f"{where}: cannot read map file ({exc})") from None
     try:
-        doc = yaml.safe_load(text)
+        doc = yaml.load(text, Loader=_MapYamlLoader)
     except yaml.YAMLError as exc:
         raise MapError(f"{where}: malformed YAML ({exc})".replace("\n", " ")) from None
     if not isinstance(doc, dict):
@@ -221,8 +242,8 @@ def save_map(grid: OccupancyGrid, yaml_path: str | os.PathLike[str]) -> Path:
         _write_pgm(image_path, pixels)
         doc = (f"image: {image_path.name}\n"
                f"mode: trinary\n"
-               f"resolution: {grid.resolution!r}\n"
-               f"origin: [{grid.origin[0]!r}, {grid.origin[1]!r}, {grid.origin[2]!r}]\n"
+               f"resolution: {yaml_float(grid.resolution)}\n"
+               f"origin: [{', '.join(yaml_float(v) for v in grid.origin)}]\n"
                f"negate: 0\n"
                f"occupied_thresh: {SAVE_OCCUPIED_THRESH}\n"
                f"free_thresh: {SAVE_FREE_THRESH}\n")

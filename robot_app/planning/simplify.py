@@ -22,6 +22,7 @@ class MultiGraph:
     cells: dict[int, tuple[int, int]] = field(default_factory=dict)
     edges: dict[int, Edge] = field(default_factory=dict)
     adj: dict[int, set[int]] = field(default_factory=dict)
+    occupied: set[tuple[int, int]] = field(default_factory=set)   # cells holding a node
     _next_node: int = 0
     _next_edge: int = 0
 
@@ -39,6 +40,7 @@ class MultiGraph:
         self._next_node += 1
         self.cells[nid] = cell
         self.adj[nid] = set()
+        self.occupied.add(cell)
         return nid
 
     def add_edge(self, e: Edge) -> int:
@@ -59,7 +61,7 @@ class MultiGraph:
         for eid in list(self.adj[nid]):
             self.remove_edge(eid)
         del self.adj[nid]
-        del self.cells[nid]
+        self.occupied.discard(self.cells.pop(nid))
 
     def degree(self, nid: int) -> int:
         return sum(2 if self.edges[e].u == self.edges[e].v else 1 for e in self.adj[nid])
@@ -107,7 +109,7 @@ def merge_degree2(g: MultiGraph) -> int:
         g.remove_edge(e2id)
         g.add_edge(Edge(a, b, cells, e1.cost_s + e2.cost_s, e1.length_m + e2.length_m))
         del g.adj[nid]
-        del g.cells[nid]
+        g.occupied.discard(g.cells.pop(nid))
         merged += 1
     return merged
 
@@ -129,15 +131,22 @@ def split_edge(g: MultiGraph, eid: int, at: list[int], mc: np.ndarray, resolutio
     return new_nodes
 
 
-def _cut_indices(cells: np.ndarray, fractions: list[float], resolution: float) -> list[int]:
-    """Polyline indices nearest to the given fractions of its length, strictly inside."""
+def _cut_indices(g: MultiGraph, cells: np.ndarray, fractions: list[float],
+                 resolution: float) -> list[int]:
+    """Polyline indices near the given fractions of its length, strictly inside and on
+    cells that hold no node yet (two nodes never share a cell)."""
     d = np.diff(cells, axis=0)
     cum = np.r_[0.0, np.cumsum(np.hypot(d[:, 0], d[:, 1]))] * resolution
     out: list[int] = []
+    taken: set[tuple[int, int]] = set()
     for i in np.searchsorted(cum, [f * cum[-1] for f in fractions]):
-        i = int(i)
-        if 0 < i < len(cells) - 1 and (not out or i > out[-1]):
-            out.append(i)
+        for j in (int(i) + k for k in (0, 1, -1, 2, -2, 3, -3)):
+            cell = (int(cells[j, 0]), int(cells[j, 1])) if 0 < j < len(cells) - 1 else None
+            if (cell is not None and cell not in g.occupied and cell not in taken
+                    and (not out or j > out[-1])):
+                out.append(j)
+                taken.add(cell)
+                break
     return out
 
 
@@ -147,7 +156,7 @@ def make_simple(g: MultiGraph, mc: np.ndarray, resolution: float) -> None:
     Loops too short to hold the new nodes are skeleton artefacts and are dropped.
     """
     for eid in [k for k, e in g.edges.items() if e.u == e.v]:
-        cuts = _cut_indices(g.edges[eid].cells, [1 / 3, 2 / 3], resolution)
+        cuts = _cut_indices(g, g.edges[eid].cells, [1 / 3, 2 / 3], resolution)
         if len(cuts) == 2:
             split_edge(g, eid, cuts, mc, resolution)
         else:
@@ -160,7 +169,7 @@ def make_simple(g: MultiGraph, mc: np.ndarray, resolution: float) -> None:
             continue
         eids.sort(key=lambda k: g.edges[k].cost_s)
         for eid in eids[1:]:
-            cuts = _cut_indices(g.edges[eid].cells, [0.5], resolution)
+            cuts = _cut_indices(g, g.edges[eid].cells, [0.5], resolution)
             if cuts:
                 split_edge(g, eid, cuts, mc, resolution)
             else:
@@ -181,7 +190,7 @@ def add_connection_nodes(g: MultiGraph, spacing_m: float, mc: np.ndarray,
         k = int(round(e.length_m / spacing_m))
         if k < 2:
             continue
-        cuts = _cut_indices(e.cells, [j / k for j in range(1, k)], resolution)
+        cuts = _cut_indices(g, e.cells, [j / k for j in range(1, k)], resolution)
         if cuts:
             added += len(split_edge(g, eid, cuts, mc, resolution))
     return added

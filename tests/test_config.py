@@ -1,0 +1,107 @@
+import os
+from pathlib import Path
+
+import pytest
+
+from robot_app.config import DEFAULT_CONFIG_PATH, documented_keys, load_config
+from robot_app.errors import ConfigError
+
+GOOD = DEFAULT_CONFIG_PATH.read_text()
+
+
+def write(tmp_path: Path, text: str) -> str:
+    (tmp_path / "config").mkdir(exist_ok=True)
+    (tmp_path / "config" / "robot.toml").write_text(text)
+    os.chdir(tmp_path)
+    return "config/robot.toml"
+
+
+@pytest.fixture(autouse=True)
+def _keep_cwd():
+    cwd = os.getcwd()
+    yield
+    os.chdir(cwd)
+
+
+def test_default_config_loads_typed_and_frozen():
+    cfg = load_config(DEFAULT_CONFIG_PATH)
+    assert cfg.robot.radius_m == 0.18
+    assert isinstance(cfg.map.bare_free_min_gray, int)
+    assert cfg.graph.connection_spacing_m == 1.0
+    with pytest.raises(AttributeError):
+        cfg.robot.radius_m = 1.0  # type: ignore[misc]
+
+
+def test_out_of_range_names_file_section_key_and_rule(tmp_path):
+    p = write(tmp_path, GOOD.replace("radius_m = 0.18", "radius_m = -0.1"))
+    with pytest.raises(ConfigError) as e:
+        load_config(p)
+    assert str(e.value) == "config/robot.toml [robot] radius_m = -0.1: must be above 0"
+
+
+@pytest.mark.parametrize("old,new,message", [
+    ("radius_m = 0.18", "radius_m = \"big\"",
+     "config/robot.toml [robot] radius_m = 'big': must be a number"),
+    ("radius_m = 0.18", "radius_m = true",
+     "config/robot.toml [robot] radius_m = true: must be a number"),
+    ("bare_free_min_gray = 250", "bare_free_min_gray = 250.5",
+     "config/robot.toml [map] bare_free_min_gray = 250.5: must be an integer"),
+    ("bare_free_min_gray = 250", "bare_free_min_gray = 300",
+     "config/robot.toml [map] bare_free_min_gray = 300: must be at most 255"),
+    ("stub_length_m = 0.4", "stub_length_m = -1",
+     "config/robot.toml [graph] stub_length_m = -1: must be at least 0"),
+    ("v_min_m_s = 0.05", "v_min_m_s = 0.5",
+     "config/robot.toml [robot] v_min_m_s = 0.5: must not be above v_max_m_s = 0.3"),
+])
+def test_bad_values(tmp_path, old, new, message):
+    p = write(tmp_path, GOOD.replace(old, new))
+    with pytest.raises(ConfigError) as e:
+        load_config(p)
+    assert str(e.value) == message
+
+
+def test_unknown_key(tmp_path):
+    p = write(tmp_path, GOOD.replace("radius_m = 0.18", "radius_m = 0.18\nradiuss_m = 1"))
+    with pytest.raises(ConfigError, match=r"\[robot\] radiuss_m: unknown key \(known: "
+                                          r"radius_m, v_max_m_s, v_min_m_s\)"):
+        load_config(p)
+
+
+def test_unknown_section(tmp_path):
+    p = write(tmp_path, GOOD + "\n[lidar]\nport = 1\n")
+    with pytest.raises(ConfigError, match=r"config/robot.toml \[lidar\]: unknown section"):
+        load_config(p)
+
+
+def test_missing_key_and_section(tmp_path):
+    p = write(tmp_path, GOOD.replace("v_max_m_s = 0.3\n", ""))
+    with pytest.raises(ConfigError, match=r"\[robot\] v_max_m_s: missing \(required: top speed"):
+        load_config(p)
+    start = GOOD.index("[graph]")
+    p = write(tmp_path, GOOD[:start])
+    with pytest.raises(ConfigError, match=r"config/robot.toml \[graph\]: missing section"):
+        load_config(p)
+
+
+def test_missing_file_and_bad_toml(tmp_path):
+    with pytest.raises(ConfigError, match="nowhere.toml: no such file"):
+        load_config(tmp_path / "nowhere.toml")
+    p = write(tmp_path, "[robot\nradius_m = 1")
+    with pytest.raises(ConfigError, match="config/robot.toml: not valid TOML"):
+        load_config(p)
+
+
+def test_environment_variable_names_the_file(tmp_path, monkeypatch):
+    p = tmp_path / "alt.toml"
+    p.write_text(GOOD.replace("radius_m = 0.18", "radius_m = 0.25"))
+    monkeypatch.setenv("ROBOT_APP_CONFIG", str(p))
+    assert load_config().robot.radius_m == 0.25
+
+
+def test_every_key_is_documented_in_the_shipped_file():
+    lines = GOOD.splitlines()
+    for section, keys in documented_keys().items():
+        assert f"[{section}]" in lines
+        for k in keys:
+            i = next(i for i, line in enumerate(lines) if line.startswith(f"{k} ="))
+            assert lines[i - 1].startswith("#"), f"{k} has no comment above it"

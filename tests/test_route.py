@@ -1,0 +1,64 @@
+"""route(): the polyline, the estimates and each bad start or goal."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_app.errors import PlanningError
+from robot_app.planning.demo_map import DEMO_GOAL, DEMO_MAP, DEMO_START
+from robot_app.planning.mapio import load_map
+from robot_app.planning.navgraph import GraphParams, build_nav_graph
+from robot_app.planning.regions import grid_graph
+from robot_app.planning.route import route
+
+
+@pytest.fixture(scope="module")
+def nav():
+    return build_nav_graph(load_map(DEMO_MAP), GraphParams())
+
+
+def test_route_ends_at_start_and_goal_and_follows_the_graph(nav):
+    r = route(nav, DEMO_START, DEMO_GOAL)
+    assert tuple(r.polyline[0]) == DEMO_START and tuple(r.polyline[-1]) == DEMO_GOAL
+    for u, v in zip(r.nodes[:-1], r.nodes[1:], strict=True):
+        assert nav.graph.has_edge(u, v)
+    seg = np.hypot(*np.diff(r.polyline, axis=0).T)
+    assert math.isclose(r.length_m, seg.sum())
+    assert np.all(seg <= 2 * nav.grid.resolution)           # dense, no jumps
+    assert r.length_m >= math.dist(DEMO_START, DEMO_GOAL)
+    assert r.time_s >= r.length_m / nav.params.v_max_m_s - 1e-9
+    rows, cols = nav.grid.world_to_cell(r.polyline[:, 0], r.polyline[:, 1])
+    assert np.all(nav.md[rows, cols] >= nav.params.radius_m)
+    doc = r.to_json()
+    assert set(doc) == {"nodes", "length_m", "time_s", "polyline"}
+
+
+def test_time_estimate_is_close_to_the_grid_optimum(nav):
+    from scipy.sparse import csgraph
+    gg = grid_graph(nav.mc, nav.grid.resolution)
+    r = route(nav, DEMO_START, DEMO_GOAL)
+    s = gg.vertex[np.ravel_multi_index(nav.grid.world_to_cell(*DEMO_START), nav.grid.shape)]
+    t = gg.vertex[np.ravel_multi_index(nav.grid.world_to_cell(*DEMO_GOAL), nav.grid.shape)]
+    best = csgraph.dijkstra(gg.matrix, indices=int(s))[int(t)]
+    assert 0.97 * best <= r.time_s <= 1.3 * best
+
+
+def test_same_region_gives_a_local_path(nav):
+    x, y = DEMO_START
+    r = route(nav, (x, y), (x + 0.1, y))
+    assert r.length_m < 3.0
+
+
+@pytest.mark.parametrize("start,goal,message", [
+    ((-3.0, 1.0), DEMO_GOAL, r"start \(-3, 1\) is outside the map"),
+    (DEMO_START, (30.0, 5.0), r"goal \(30, 5\) is outside the map"),
+    ((2.5, 1.5), DEMO_GOAL, r"start \(2.5, 1.5\) is inside an obstacle"),
+    (DEMO_START, (3.0, 1.1), r"goal \(3, 1.1\) is 0.1.* m from an obstacle, closer than "
+                             r"the robot radius r_rob = 0.18 m"),
+    ((-0.3, 5.0), DEMO_GOAL, r"start \(-0.3, 5\) is in unknown space"),
+    ((float("nan"), 1.0), DEMO_GOAL, r"coordinates must be finite"),
+])
+def test_bad_points_say_which_and_why(nav, start, goal, message):
+    with pytest.raises(PlanningError, match=message):
+        route(nav, start, goal)
