@@ -7,6 +7,7 @@ from robot_app.errors import PlanningError
 from robot_app.planning.route import route
 from tests.conftest import cached_nav, shared_ipa_images, shared_map_yamls
 from tests.test_graph_synthetic import check_invariants
+from tests.test_route import assert_clear
 
 MAPS = shared_map_yamls() + shared_ipa_images()
 
@@ -29,8 +30,7 @@ def test_graph_invariants_and_routes_match_grid_connectivity(path):
         same = lab[tuple(a)] == lab[tuple(b)]
         if same:
             r = route(nav, s, t)
-            rows, cols = g.world_to_cell(r.polyline[:, 0], r.polyline[:, 1])
-            assert np.all(nav.reachable[rows, cols])
+            assert_clear(nav, r.polyline, step_m=g.resolution / 3)
             assert r.time_s >= np.hypot(*(np.subtract(t, s))) / nav.params.v_max_m_s - 1e-6
         else:
             with pytest.raises(PlanningError, match="not reachable"):

@@ -86,7 +86,10 @@ def test_closed_doorway_disconnects_the_rooms():
     open_nav = build_nav_graph(two_rooms(True), P)
     assert nx.number_connected_components(open_nav.graph) == 1
     r = route(open_nav, (1.0, 2.0), (7.0, 2.0))
-    assert r.length_m > 6.0
+    assert r.length_m >= 6.0 - 1e-9
+    xs = np.linspace(r.polyline[0], r.polyline[-1], 601) if len(r.polyline) == 2 else r.polyline
+    at_wall = xs[np.argmin(np.abs(xs[:, 0] - 4.0))]
+    assert 1.5 < at_wall[1] < 2.5                           # through the doorway
     closed = build_nav_graph(two_rooms(False), P)
     assert nx.number_connected_components(closed.graph) == 2
     with pytest.raises(PlanningError, match="not reachable from start"):

@@ -25,13 +25,47 @@ def test_route_ends_at_start_and_goal_and_follows_the_graph(nav):
         assert nav.graph.has_edge(u, v)
     seg = np.hypot(*np.diff(r.polyline, axis=0).T)
     assert math.isclose(r.length_m, seg.sum())
-    assert np.all(seg <= 2 * nav.grid.resolution)           # dense, no jumps
     assert r.length_m >= math.dist(DEMO_START, DEMO_GOAL)
     assert r.time_s >= r.length_m / nav.params.v_max_m_s - 1e-9
-    rows, cols = nav.grid.world_to_cell(r.polyline[:, 0], r.polyline[:, 1])
-    assert np.all(nav.md[rows, cols] >= nav.params.radius_m)
+    assert_clear(nav, r.polyline)
     doc = r.to_json()
     assert set(doc) == {"nodes", "length_m", "time_s", "polyline"}
+
+
+def assert_clear(nav, polyline, step_m=0.01):
+    """Every point of every segment keeps r_rob from obstacles."""
+    for a, b in zip(polyline[:-1], polyline[1:], strict=True):
+        n = max(2, int(np.ceil(np.hypot(*(b - a)) / step_m)) + 1)
+        pts = a + (b - a) * np.linspace(0, 1, n)[:, None]
+        rows, cols = nav.grid.world_to_cell(pts[:, 0], pts[:, 1])
+        assert np.all(nav.md[rows, cols] >= nav.params.radius_m - 1e-9)
+
+
+def test_shortcuts_straighten_the_medial_axis_in_open_space():
+    from tests.conftest import grid_of, room_grid
+    nav = build_nav_graph(grid_of(room_grid(8.0, 8.0)), GraphParams())
+    r = route(nav, (1.0, 1.2), (7.0, 6.5))
+    assert r.length_m < 1.02 * math.dist((1.0, 1.2), (7.0, 6.5))
+    assert len(r.polyline) <= 4
+    assert_clear(nav, r.polyline)
+
+
+def test_shortcut_never_costs_more_and_keeps_blocked_stretches():
+    from robot_app.planning.smoothing import shortcut
+    mc = np.full((20, 20), 2.0)
+    clear = mc.copy()
+    clear[5:15, 10] = np.inf               # a wall the straight line would cross
+    path = np.array([(10, c) for c in range(0, 9)] + [(r, 9) for r in range(10, 16)]
+                    + [(16, c) for c in range(9, 12)] + [(r, 11) for r in range(15, 9, -1)]
+                    + [(10, c) for c in range(12, 20)])
+    cells, cost = shortcut(path, mc, clear, 0.05)
+    steps = np.hypot(*np.diff(path, axis=0).T) * 0.05
+    assert cost <= (steps * 2.0).sum() + 1e-9
+    for a, b in zip(cells[:-1], cells[1:], strict=True):
+        from skimage.draw import line
+        rr, cc = line(*map(int, a), *map(int, b))
+        assert np.isfinite(clear[rr, cc]).all()
+    assert tuple(cells[0]) == (10, 0) and tuple(cells[-1]) == (10, 19)
 
 
 def test_time_estimate_is_close_to_the_grid_optimum(nav):

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
+from scipy import sparse
 
 from robot_app.config import Config
 from robot_app.planning.costmap import cost_map, distance_map
@@ -61,7 +62,9 @@ class NavGraph:
     regions: Regions
     timings: dict[str, float] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=dict)
-    _adjacency: tuple | None = field(default=None, repr=False)
+    _matrix: sparse.csr_matrix | None = field(default=None, repr=False)
+    _clear: np.ndarray | None = field(default=None, repr=False)
+    _cells: dict | None = field(default=None, repr=False)
 
     @property
     def reachable(self) -> np.ndarray:
@@ -71,24 +74,38 @@ class NavGraph:
         return np.array([self.graph.nodes[n]["cell"] for n in self.graph.nodes],
                         dtype=np.int64).reshape(-1, 2)
 
-    def adjacency(self) -> tuple[list[list[tuple[int, float]]], np.ndarray]:
-        """Neighbour lists ``[(node, cost_s), ...]`` per node and node positions (n, 2) m,
-        built once for fast queries."""
-        if self._adjacency is None:
+    def cost_matrix(self) -> sparse.csr_matrix:
+        """The graph as a symmetric CSR matrix of edge costs (s), built once for queries."""
+        if self._matrix is None:
             n = self.graph.number_of_nodes()
-            adj: list[list[tuple[int, float]]] = [[] for _ in range(n)]
-            for u, v, c in self.graph.edges(data="cost_s"):
-                adj[u].append((v, c))
-                adj[v].append((u, c))
-            xy = np.array([(self.graph.nodes[k]["x"], self.graph.nodes[k]["y"])
-                           for k in range(n)]).reshape(-1, 2)
-            self._adjacency = (adj, xy)
-        return self._adjacency
+            if self.graph.number_of_edges():
+                u, v, c = (np.array(t) for t in zip(*self.graph.edges(data="cost_s"),
+                                                    strict=True))
+            else:
+                u = v = np.zeros(0, dtype=np.int64)
+                c = np.zeros(0)
+            self._matrix = sparse.csr_matrix((np.r_[c, c], (np.r_[u, v], np.r_[v, u])),
+                                             shape=(n, n))
+        return self._matrix
+
+    def clear_cost(self) -> np.ndarray:
+        """``mc`` where a straight shortcut may pass (``md >= r_rob + cell / 2``), else
+        ``inf``; built once (see :mod:`robot_app.planning.smoothing`)."""
+        if self._clear is None:
+            margin = self.params.radius_m + 0.5 * self.grid.resolution
+            self._clear = np.where(self.md >= margin, self.mc, np.inf)
+        return self._clear
 
     def edge_cells(self, u: int, v: int) -> np.ndarray:
         """The polyline cells of edge (u, v), ordered from u to v."""
-        data = self.graph.edges[u, v]
-        return data["cells"] if data["start"] == u else data["cells"][::-1]
+        if self._cells is None:
+            cells = {}
+            for a, b, d in self.graph.edges(data=True):
+                fwd = d["cells"] if d["start"] == a else d["cells"][::-1]
+                cells[a, b] = fwd
+                cells[b, a] = fwd[::-1]
+            self._cells = cells
+        return self._cells[u, v]
 
 
 def _to_networkx(g: MultiGraph, grid: OccupancyGrid) -> nx.Graph:

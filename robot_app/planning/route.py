@@ -1,17 +1,20 @@
 """Routes on the navigation graph (SPEC section 8): start cell -> its node (down ``MP``),
-A* over the graph, node -> goal cell."""
+the cheapest node path over the graph, node -> goal cell; then line-of-sight shortcuts
+(:mod:`robot_app.planning.smoothing`) so the robot does not drive the medial axis's
+zig-zags. The time estimate integrates ``mc`` along the returned path."""
 
 from __future__ import annotations
 
-import heapq
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import csgraph
 
 from robot_app.errors import PlanningError
 from robot_app.planning.grid import CellState
 from robot_app.planning.navgraph import NavGraph
+from robot_app.planning.smoothing import shortcut
 
 
 @dataclass(frozen=True)
@@ -54,36 +57,25 @@ def check_point(nav: NavGraph, name: str, x: float, y: float) -> tuple[int, int]
     return r, c
 
 
-def astar(nav: NavGraph, source: int, target: int) -> list[int] | None:
-    """A* over the graph by ``cost_s``; the heuristic (straight-line distance / v_max)
-    never overestimates, so the node path is optimal. None when there is no path."""
-    adj, xy = nav.adjacency()
-    inv_v = 1.0 / nav.params.v_max_m_s
-    tx, ty = xy[target]
-    hx = xy[:, 0].tolist()
-    hy = xy[:, 1].tolist()
-    hypot = math.hypot
-    best = {source: 0.0}
-    parent = {source: source}
-    heap = [(hypot(hx[source] - tx, hy[source] - ty) * inv_v, 0.0, source)]
-    done = set()
-    while heap:
-        _, g, u = heapq.heappop(heap)
-        if u == target:
-            path = [u]
-            while path[-1] != source:
-                path.append(parent[path[-1]])
-            return path[::-1]
-        if u in done:
-            continue
-        done.add(u)
-        for v, c in adj[u]:
-            ng = g + c
-            if ng < best.get(v, math.inf):
-                best[v] = ng
-                parent[v] = u
-                heapq.heappush(heap, (ng + hypot(hx[v] - tx, hy[v] - ty) * inv_v, ng, v))
-    return None
+def graph_path(nav: NavGraph, source: int, target: int) -> list[int] | None:
+    """Cheapest node path by ``cost_s``, or None when there is none.
+
+    A* with the straight-line heuristic (distance / v_max) in Python expanded most of
+    the graph anyway on real maps; scipy's compiled Dijkstra gives the same optimal
+    path in about half the time.
+    """
+    if source == target:
+        return [source]
+    # the matrix holds both directions, so the directed search is the undirected one
+    # without a CSR -> CSC conversion per query
+    dist, pred = csgraph.dijkstra(nav.cost_matrix(), directed=True, indices=source,
+                                  return_predecessors=True)
+    if not np.isfinite(dist[target]):
+        return None
+    path = [target]
+    while path[-1] != source:
+        path.append(int(pred[path[-1]]))
+    return path[::-1]
 
 
 def route(nav: NavGraph, start: tuple[float, float], goal: tuple[float, float]) -> Route:
@@ -92,26 +84,23 @@ def route(nav: NavGraph, start: tuple[float, float], goal: tuple[float, float]) 
     gr, gc = check_point(nav, "goal", *goal)
     reg = nav.regions
     ns, ng = int(reg.region[sr, sc]), int(reg.region[gr, gc])
-    nodes = astar(nav, ns, ng)
+    nodes = graph_path(nav, ns, ng)
     if nodes is None:
         raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
                             f"({start[0]:g}, {start[1]:g}): they lie in separate free "
                             f"areas")
     pieces = [reg.descend(sr, sc)]
-    graph_cost = 0.0
     for u, v in zip(nodes[:-1], nodes[1:], strict=True):
         pieces.append(nav.edge_cells(u, v))
-        graph_cost += nav.graph.edges[u, v]["cost_s"]
     pieces.append(reg.descend(gr, gc)[::-1])
     cells = np.concatenate(pieces)
     keep = np.r_[True, np.any(np.diff(cells, axis=0) != 0, axis=1)]
-    cells = cells[keep]
+    cells, time_s = shortcut(cells[keep], nav.mc, nav.clear_cost(), nav.grid.resolution)
     xs, ys = nav.grid.cell_to_world(cells[:, 0], cells[:, 1])
     poly = np.stack([xs, ys], axis=1)
-    poly[0] = start
-    poly[-1] = goal
     if len(poly) == 1:
         poly = np.array([start, goal], dtype=float)
+    poly[0] = start
+    poly[-1] = goal
     length = float(np.hypot(*np.diff(poly, axis=0).T).sum())
-    time_s = float(reg.potential[sr, sc] + graph_cost + reg.potential[gr, gc])
     return Route(nodes=[int(n) for n in nodes], polyline=poly, length_m=length, time_s=time_s)
