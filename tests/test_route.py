@@ -96,3 +96,10 @@ def test_same_region_gives_a_local_path(nav):
 def test_bad_points_say_which_and_why(nav, start, goal, message):
     with pytest.raises(PlanningError, match=message):
         route(nav, start, goal)
+
+
+def test_start_and_goal_in_one_cell(nav):
+    x, y = DEMO_START
+    r = route(nav, (x, y), (x + 0.01, y))
+    assert r.length_m == pytest.approx(0.01)
+    assert r.time_s == pytest.approx(0.01 * nav.mc[nav.grid.world_to_cell(x, y)])

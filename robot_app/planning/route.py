@@ -89,17 +89,26 @@ def route(nav: NavGraph, start: tuple[float, float], goal: tuple[float, float]) 
         raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
                             f"({start[0]:g}, {start[1]:g}): they lie in separate free "
                             f"areas")
-    pieces = [reg.descend(sr, sc)]
-    for u, v in zip(nodes[:-1], nodes[1:], strict=True):
-        pieces.append(nav.edge_cells(u, v))
-    pieces.append(reg.descend(gr, gc)[::-1])
+    down_s, down_g = reg.descend(sr, sc), reg.descend(gr, gc)
+    if ns == ng:
+        # both ends in one region: the two descents meet in the predecessor tree;
+        # join them where they meet instead of visiting the node
+        on_goal_path = {tuple(c): k for k, c in enumerate(down_g.tolist())}
+        k_s = next(k for k, c in enumerate(down_s.tolist()) if tuple(c) in on_goal_path)
+        pieces = [down_s[:k_s + 1], down_g[:on_goal_path[tuple(down_s[k_s])]][::-1]]
+    else:
+        pieces = [down_s]
+        for u, v in zip(nodes[:-1], nodes[1:], strict=True):
+            pieces.append(nav.edge_cells(u, v))
+        pieces.append(down_g[::-1])
     cells = np.concatenate(pieces)
     keep = np.r_[True, np.any(np.diff(cells, axis=0) != 0, axis=1)]
     cells, time_s = shortcut(cells[keep], nav.mc, nav.clear_cost(), nav.grid.resolution)
     xs, ys = nav.grid.cell_to_world(cells[:, 0], cells[:, 1])
     poly = np.stack([xs, ys], axis=1)
-    if len(poly) == 1:
+    if len(poly) == 1:   # start and goal share a cell: drive straight, at that cell's speed
         poly = np.array([start, goal], dtype=float)
+        time_s = math.dist(start, goal) * float(nav.mc[sr, sc])
     poly[0] = start
     poly[-1] = goal
     length = float(np.hypot(*np.diff(poly, axis=0).T).sum())
