@@ -136,7 +136,7 @@ def make_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robot-app", description=__doc__.splitlines()[0])
     p.add_argument("--config", help="robot configuration TOML (default: config/robot.toml "
                    "or $ROBOT_APP_CONFIG)")
-    p.add_argument("--log-level", default="warning",
+    p.add_argument("--log-level", default="info",
                    choices=["debug", "info", "warning", "error"])
     sub = p.add_subparsers(dest="cmd", required=True, metavar="COMMAND")
 

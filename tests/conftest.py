@@ -34,6 +34,14 @@ def shared_ipa_images() -> list[Path]:
     return sorted(SHARED.glob("segmentation_maps/*.png")) if SHARED.exists() else []
 
 
+def shared_params(paths: list[Path]) -> list:
+    """Parameters for a test over shared files: the files, or one skipped parameter that
+    says why when ../shared is absent."""
+    if paths:
+        return paths
+    return [pytest.param(None, marks=pytest.mark.skip(reason=SKIP_SHARED), id="no-shared")]
+
+
 def room_grid(width_m: float, height_m: float, res: float = 0.05,
               wall_m: float = 0.1) -> np.ndarray:
     """A trivalent state array: free room with walls all round."""

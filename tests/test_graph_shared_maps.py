@@ -5,7 +5,13 @@ import pytest
 
 from robot_app.errors import PlanningError
 from robot_app.planning.route import route
-from tests.conftest import cached_nav, shared_ipa_images, shared_map_yamls
+from tests.conftest import (
+    SKIP_SHARED,
+    cached_nav,
+    shared_ipa_images,
+    shared_map_yamls,
+    shared_params,
+)
 from tests.test_graph_synthetic import check_invariants
 from tests.test_route import assert_clear
 
@@ -16,7 +22,7 @@ def _id(p):
     return p.stem if p.suffix == ".png" else p.parent.name
 
 
-@pytest.mark.parametrize("path", MAPS, ids=_id)
+@pytest.mark.parametrize("path", shared_params(MAPS), ids=_id)
 def test_graph_invariants_and_routes_match_grid_connectivity(path):
     nav = cached_nav(str(path))
     lab = check_invariants(nav)
@@ -37,7 +43,7 @@ def test_graph_invariants_and_routes_match_grid_connectivity(path):
                 route(nav, s, t)
 
 
-@pytest.mark.parametrize("path", MAPS, ids=_id)
+@pytest.mark.parametrize("path", shared_params(MAPS), ids=_id)
 def test_descending_mp_reaches_the_own_node(path):
     nav = cached_nav(str(path))
     reach = np.argwhere(nav.reachable)
@@ -55,5 +61,5 @@ def test_descending_mp_reaches_the_own_node(path):
 
 def test_the_shared_maps_are_all_covered():
     if not MAPS:
-        pytest.skip("shared test data not found (../shared)")
+        pytest.skip(SKIP_SHARED)
     assert len(MAPS) == 8 + 28

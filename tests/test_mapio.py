@@ -14,7 +14,7 @@ from robot_app.planning.mapio import (
     occupancy_from_pixels,
     save_map,
 )
-from tests.conftest import shared_ipa_images, shared_map_yamls, shared_path
+from tests.conftest import shared_ipa_images, shared_map_yamls, shared_params, shared_path
 
 YAML = """image: {image}
 resolution: {res}
@@ -32,6 +32,10 @@ def write_map(tmp_path, pixels, *, image="m.png", res=0.05, negate=0, occ=0.65, 
     y.write_text(YAML.format(image=image, res=res, negate=negate, occ=occ, free=free,
                              extra=extra))
     return y
+
+
+def _map_id(p):
+    return p.stem if p.suffix == ".png" else p.parent.name
 
 
 GRAYS = np.array([[0, 89, 90, 204, 205, 206, 254, 255]], dtype=np.uint8)
@@ -121,7 +125,7 @@ def test_trinary_round_trip_is_lossless(tmp_path_factory, state, res, x, yaw):
     assert set(np.unique(pixels)) <= {0, 205, 254}
 
 
-@pytest.mark.parametrize("path", shared_map_yamls(), ids=lambda p: p.parent.name)
+@pytest.mark.parametrize("path", shared_params(shared_map_yamls()), ids=_map_id)
 def test_every_shared_map_loads_and_round_trips(tmp_path, path):
     g = load_map(path)
     assert g.data.dtype == np.int8 and g.data.ndim == 2
@@ -143,7 +147,7 @@ def test_depot_205_is_free_and_stata_is_rgb():
     assert (stata.state == CellState.UNKNOWN).sum() > 1e6
 
 
-@pytest.mark.parametrize("path", shared_ipa_images(), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", shared_params(shared_ipa_images()), ids=_map_id)
 def test_ipa_maps_load_with_the_bare_rule(path):
     g = load_bare_image(path)
     assert g.resolution == 0.05 and g.origin == (0.0, 0.0, 0.0)
