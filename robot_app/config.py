@@ -11,11 +11,13 @@ import dataclasses
 import math
 import os
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from robot_app.errors import ConfigError
+from robot_app.files import read_text
 
 #: Where the default configuration lives in a source checkout.
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "robot.toml"
@@ -114,14 +116,17 @@ def _check_value(where: str, section: str, f: dataclasses.Field, value: Any) -> 
     return value
 
 
+def _reject_unknown(given: dict, known: dict, place: Callable[[str], str]) -> None:
+    for k in given:
+        if k not in known:
+            raise ConfigError(f"{place(k)} (known: {', '.join(known)})")
+
+
 def _build_section(where: str, name: str, cls: type, table: Any) -> Any:
     if not isinstance(table, dict):
         raise ConfigError(f"{where} [{name}]: must be a table of keys")
     fields = {f.name: f for f in dataclasses.fields(cls)}
-    for k in table:
-        if k not in fields:
-            raise ConfigError(f"{where} [{name}] {k}: unknown key (known: "
-                              f"{', '.join(fields)})")
+    _reject_unknown(table, fields, lambda k: f"{where} [{name}] {k}: unknown key")
     values = {}
     for fname, f in fields.items():
         if fname not in table:
@@ -136,10 +141,7 @@ def _build_section(where: str, name: str, cls: type, table: Any) -> Any:
 
 def parse_config(data: dict[str, Any], where: str) -> Config:
     """Validate a parsed TOML document; ``where`` names it in error messages."""
-    for name in data:
-        if name not in _SECTIONS:
-            raise ConfigError(f"{where} [{name}]: unknown section (known: "
-                              f"{', '.join(_SECTIONS)})")
+    _reject_unknown(data, _SECTIONS, lambda k: f"{where} [{k}]: unknown section")
     sections = {}
     for name, cls in _SECTIONS.items():
         if name not in data:
@@ -156,12 +158,7 @@ def load_config(path: str | os.PathLike[str] | None = None) -> Config:
     if path is None:
         path = os.environ.get("ROBOT_APP_CONFIG") or DEFAULT_CONFIG_PATH
     where = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{where}: no such file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{where}: cannot read ({exc})") from None
+    text = read_text(path, ConfigError, "file")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

@@ -21,6 +21,7 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from robot_app.errors import MapError
+from robot_app.files import read_text
 from robot_app.planning.grid import (
     OCC_FREE,
     OCC_OCCUPIED,
@@ -75,12 +76,7 @@ def read_map_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     in [0, 1] with free < occupied, optional ``mode`` (default trinary).
     """
     where = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise MapError(f"{where}: no such map file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise MapError(f"{where}: cannot read map file ({exc})") from None
+    text = read_text(path, MapError, "map file")
     try:
         doc = yaml.load(text, Loader=_MapYamlLoader)
     except yaml.YAMLError as exc:
