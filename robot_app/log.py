@@ -11,6 +11,20 @@ import structlog
 _configured = False
 
 
+class _CurrentStderr:
+    """Writes to whatever ``sys.stderr`` is at the time of the call (it may be replaced
+    after logging is configured, by a test harness or a daemon wrapper)."""
+
+    def write(self, text: str) -> int:
+        return sys.stderr.write(text)
+
+    def flush(self) -> None:
+        sys.stderr.flush()
+
+    def isatty(self) -> bool:
+        return sys.stderr.isatty()
+
+
 def configure_logging(level: str = "info", stream: IO[str] | None = None,
                       json: bool | None = None) -> None:
     """Configure structlog for the process; later calls are ignored.
@@ -20,7 +34,7 @@ def configure_logging(level: str = "info", stream: IO[str] | None = None,
     global _configured
     if _configured:
         return
-    stream = stream if stream is not None else sys.stderr
+    stream = stream if stream is not None else _CurrentStderr()
     if json is None:
         json = not (hasattr(stream, "isatty") and stream.isatty())
     shared = [
