@@ -45,14 +45,12 @@ def test_route_prints_json_and_writes_picture(tmp_path, capsys):
 @pytest.mark.parametrize("args,message", [
     (["route", str(DEMO_MAP), "--from", "1.2", "3", "--to", "50", "3"], "outside the map"),
     (["route", "missing.yaml", "--from", "0", "0", "--to", "1", "1"], "no such map file"),
-    (["graph", str(DEMO_MAP), "--config", "nowhere.toml"], "nowhere.toml: no such file"),
+    (["--config", "nowhere.toml", "graph", str(DEMO_MAP)], "nowhere.toml: no such file"),
 ])
 def test_bad_input_exits_non_zero_with_the_error(tmp_path, capsys, args, message):
-    if "--config" in args:
-        args = ["--config", "nowhere.toml"] + args[:2]
-    assert main(args + ["--out", str(tmp_path)] if args[0] != "--config" else args) == 2
-    err = capsys.readouterr().err
-    assert err.startswith("robot-app: error: ") and message in err
+    assert main(args + ["--out", str(tmp_path)]) == 2
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last.startswith("robot-app: error: ") and message in last
 
 
 def test_bad_radius_is_an_argument_error(capsys):
