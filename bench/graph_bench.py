@@ -66,7 +66,8 @@ def bench_map(name: str, path: Path, builds: int, pairs: int, seed: int) -> dict
     print(f"  stage times (median of {builds} builds):")
     for s in STAGES:
         print(f"    {s:15s} {stage_s[s] * 1000:8.1f} ms")
-    print(f"    {'total':15s} {stage_s['total'] * 1000:8.1f} ms")
+    print(f"    {'total':15s} {stage_s['total'] * 1000:8.1f} ms (first, cold build: "
+          f"{runs[0]['total'] * 1000:.1f} ms)")
 
     # random reachable pairs in the same free area, so that both planners find a route
     lab, _ = ndimage.label(nav.reachable, structure=np.ones((3, 3)))
@@ -78,22 +79,26 @@ def bench_map(name: str, path: Path, builds: int, pairs: int, seed: int) -> dict
         if lab[tuple(a)] == lab[tuple(b)] and tuple(a) != tuple(b):
             chosen.append((a, b))
     gg = grid_graph(nav.mc, grid.resolution)
-    q_graph, q_grid, ratios = [], [], []
-    for k, (a, b) in enumerate(chosen):
+    # each planner is timed in its own loop over the same pairs, so that neither runs
+    # with caches the other has just flushed
+    q_graph, q_grid, ratios, estimates = [], [], [], []
+    for a, b in chosen:
         s = tuple(float(v) for v in grid.cell_to_world(*a))
         t = tuple(float(v) for v in grid.cell_to_world(*b))
         t0 = time.perf_counter()
         r = route(nav, s, t)
         q_graph.append(time.perf_counter() - t0)
+        estimates.append(r.time_s)
+    for k, (a, b) in enumerate(chosen):
         va = int(gg.vertex[a[0] * grid.width + a[1]])
         vb = int(gg.vertex[b[0] * grid.width + b[1]])
         t0 = time.perf_counter()
         best = float(csgraph.dijkstra(gg.matrix, directed=True, indices=va)[vb])
         q_grid.append(time.perf_counter() - t0)
         if best > 0:
-            ratios.append(r.time_s / best)
+            ratios.append(estimates[k] / best)
         if (k + 1) % 20 == 0:
-            print(f"  queries {k + 1}/{pairs}", flush=True)
+            print(f"  grid queries {k + 1}/{pairs}", flush=True)
     q_graph_ms = np.array(q_graph) * 1000
     q_grid_ms = np.array(q_grid) * 1000
     med_graph, med_grid = float(np.median(q_graph_ms)), float(np.median(q_grid_ms))
