@@ -72,9 +72,11 @@ class Foam:
         return pts, normals
 
     def samples(self, spacing_m: float = 0.003) -> np.ndarray:
-        """Arc-length positions (m) about ``spacing_m`` apart, ends included."""
-        n = max(2, int(round(self.length_m / spacing_m)) + 1)
-        return np.linspace(-self.length_m / 2, self.length_m / 2, n)
+        """Arc-length positions (m) about ``spacing_m`` apart, half a spacing in from the
+        rod's ends (a line along an end face sees foam and floor at once)."""
+        n = max(2, int(round(self.length_m / spacing_m)))
+        step = self.length_m / n
+        return -self.length_m / 2 + step * (np.arange(n) + 0.5)
 
 
 def is_increasing(coeffs, lo: float, hi: float) -> bool:

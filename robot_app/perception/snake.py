@@ -1,0 +1,226 @@
+"""Tracking the foam's contour with two snakes (SPEC section 3, Eqn. 2).
+
+The inner snake follows the edge between foam and mounting plate (the reference), the
+outer snake the foam's free contour; points are about 3 mm apart along the rod. Each
+outer point searches a 1-D line from its inner reference point along the image
+direction of the deformation vector d(s) (the E_c constraint), and takes the minimum of
+
+    E(xi) = -min(G(xi), e_bar) / e_bar                         (E_e, edges, capped)
+          + w_s * |p_{k-1} - 2 xi + p_{k+1}|^2 / max               (E_s, smoothness)
+          + w_j * min(1, (1 / e_bar) * sum of G from p_rk to xi / edge)   (E_j, jumps)
+
+where G is the colour-gradient magnitude of the blurred image along the line, e_bar
+the mean edge strength over the snake, and each term is scaled to [-1, 1] over the
+search line (E_s by its largest value there, E_j by the integral of one full edge).
+Only samples on these lines are read from the frame, never the whole image. The rough
+rod position comes from the camera and foam files alone
+(:mod:`robot_app.perception.camera`, :mod:`robot_app.perception.foam`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from robot_app.perception.camera import Camera
+from robot_app.perception.foam import Contact, Foam, contacts
+
+
+@dataclass(frozen=True)
+class SnakeParams:
+    """Tracker parameters; lengths in m unless marked px."""
+
+    spacing_m: float = 0.003          # snake points along the rod
+    step_px: float = 0.5              # sampling step along a search line
+    inner_search_px: float = 14.0     # initial inner-edge search, each way
+    inner_track_px: float = 6.0       # per-frame inner search (camera shake), each way
+    outer_margin_m: float = 0.004     # search beyond the idle outer edge
+    min_width_frac: float = 0.08      # the foam never gets thinner than this
+    blur_px: float = 1.0              # spacing of the parallel lines (blur across, px)
+    w_smooth: float = 0.6
+    w_jump: float = 0.8
+    iterations: int = 2
+    noise_m: float = 7e-5             # per-point noise of delta (SPEC: 70 um)
+
+
+@dataclass
+class Measurement:
+    """What one frame says about the foam: per snake point the arc length s (m), the
+    deformation delta (m), the outer and inner image points (px); the contacts with
+    their forces; the inner snake's mean shift from idle (px)."""
+
+    s_m: np.ndarray
+    delta_m: np.ndarray
+    outer_px: np.ndarray
+    inner_px: np.ndarray
+    contacts: list[Contact]
+    inner_shift_px: float
+    edge_strength: float
+    contour_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+
+class FoamTracker:
+    """Initialise on the idle rod with :meth:`initialise`, then :meth:`track` frames."""
+
+    def __init__(self, camera: Camera, foam: Foam, params: SnakeParams | None = None) -> None:
+        self.cam = camera
+        self.foam = foam
+        self.p = params or SnakeParams()
+        self.s = foam.samples(self.p.spacing_m)
+        inner, normal = foam.inner_curve(self.s)
+        self._normal = normal
+        self._inner_model = inner
+        a = camera.plane_to_pixel(inner)
+        b = camera.plane_to_pixel(inner + foam.width_m * normal)
+        self.width_model_px = np.linalg.norm(b - a, axis=1)
+        self.out_dir = (b - a) / self.width_model_px[:, None]       # inner -> outer, px
+        self.across = np.stack([-self.out_dir[:, 1], self.out_dir[:, 0]], axis=1)
+        self.inner_model_px = a
+        self.inner_idle: np.ndarray | None = None
+        self.t_idle: np.ndarray | None = None       # idle outer offset along out_dir (px)
+        self.t: np.ndarray | None = None
+        self.width_idle_m: np.ndarray | None = None
+        self.e_bar = 1.0
+        self.frame_size: tuple[int, int] | None = None
+        self._offset_cache: dict[tuple, np.ndarray] = {}
+
+    # --- sampling -----------------------------------------------------------------
+
+    def _offsets(self, t: np.ndarray) -> np.ndarray:
+        """Sample offsets (K, 3, J, 2) float32 of three parallel lines, cached per grid."""
+        key = (float(t[0]), float(t[-1]), len(t))
+        got = self._offset_cache.get(key)
+        if got is None:
+            across = np.array([-1.0, 0.0, 1.0]) * self.p.blur_px
+            got = (t[None, None, :, None] * self.out_dir[:, None, None]
+                   + across[None, :, None, None] * self.across[:, None, None]
+                   ).astype(np.float32)
+            self._offset_cache[key] = got
+        return got
+
+    def _profiles(self, img: np.ndarray, origins: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Edge strength G (K, J) along lines origins + t * out_dir: colour samples from
+        three parallel lines weighted 1-2-1 (blur across), then the derivative of a
+        binomial smoothing along the line (blur along), as a colour-gradient norm."""
+        offs = self._offsets(t)
+        k, _, j, _ = offs.shape
+        pts = np.add(offs, origins.astype(np.float32)[:, None, None, :])
+        vals = cv2.remap(img, pts.reshape(k * 3, j, 2), None, cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)
+        v = vals.reshape(k, 3, j, -1).astype(np.float32)
+        line = v[:, 0] + 2.0 * v[:, 1] + v[:, 2]
+        # binomial smoothing [1 4 6 4 1] along the line, then a central difference
+        sm = line[:, 2:-2] * 6.0 + (line[:, 1:-3] + line[:, 3:-1]) * 4.0 \
+            + line[:, :-4] + line[:, 4:]
+        d = np.zeros_like(line)
+        d[:, 3:-3] = sm[:, 2:] - sm[:, :-2]
+        # kernel gain: 4 (across) * 16 (smoothing) * 2 samples (difference)
+        return np.sqrt(np.einsum("kjc,kjc->kj", d, d)) * (1.0 / (128.0 * self.p.step_px))
+
+    def _edge_search(self, img: np.ndarray, origins: np.ndarray, lo: float, hi: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+        """Strongest edge offset per line within [lo, hi] px (sub-pixel), and its G."""
+        t = np.arange(lo, hi + 1e-9, self.p.step_px)
+        g = self._profiles(img, origins, t)
+        j = np.clip(np.argmax(g[:, 1:-1], axis=1) + 1, 1, len(t) - 2)
+        return _refine(t, g, j), g[np.arange(len(j)), j]
+
+    # --- initialisation and tracking ---------------------------------------------
+
+    def initialise(self, idle: np.ndarray) -> None:
+        """Find both snakes on a frame of the idle rod; its outer snake is delta = 0."""
+        self.frame_size = (idle.shape[1], idle.shape[0])
+        r = self.p.inner_search_px
+        off, _ = self._edge_search(idle, self.inner_model_px, -r, r)
+        off = _median_smooth(off, 5)
+        self.inner_idle = self.inner_model_px + off[:, None] * self.out_dir
+        # outer: pushed outwards from just beyond the inner edge to the stable outer edge
+        lo = 0.5 * float(self.width_model_px.min())
+        hi = float(self.width_model_px.max()) * (1 + self.p.outer_margin_m / self.foam.width_m)
+        t_out, g = self._edge_search(idle, self.inner_idle, lo, hi)
+        self.t_idle = _median_smooth(t_out, 5)
+        self.t = self.t_idle.copy()
+        self.e_bar = float(np.mean(g))
+        self.width_idle_m = self._width_m(self.inner_idle, self.t_idle)
+
+    def _width_m(self, inner_px: np.ndarray, t: np.ndarray) -> np.ndarray:
+        a = self.cam.pixel_to_plane(inner_px)
+        b = self.cam.pixel_to_plane(inner_px + t[:, None] * self.out_dir)
+        return np.sum((b - a) * self._normal, axis=1)
+
+    def track(self, frame: np.ndarray) -> Measurement:
+        """Measure one frame (the same size as the idle frame)."""
+        if self.t_idle is None:
+            raise RuntimeError("FoamTracker.track before initialise")
+        p = self.p
+        # inner snake: re-found near its idle place (absorbs camera and plate motion)
+        r = p.inner_track_px
+        off, _ = self._edge_search(frame, self.inner_idle, -r, r)
+        off = _median_smooth(off, 7)
+        inner = self.inner_idle + off[:, None] * self.out_dir
+        # outer snake: 1-D search along d(s) from the inner reference point
+        t_min = p.min_width_frac * float(self.width_model_px.min())
+        t_max = float(self.t_idle.max()) + p.outer_margin_m / self.foam.width_m \
+            * float(self.width_model_px.max())
+        tt = np.arange(t_min, t_max + 1e-9, p.step_px)
+        g = self._profiles(frame, inner, tt)
+        e_bar = max(self.e_bar, 1e-6)
+        # E_j: edge strength accumulated from just past the inner edge to just before xi
+        start = int(np.ceil(3 * p.blur_px / p.step_px))
+        guard = int(np.ceil(2.5 * p.blur_px / p.step_px))
+        # only edges count as jumped, not the noise floor every line has
+        floor = np.median(g, axis=1, keepdims=True)
+        csum = np.cumsum(np.maximum(g - 2.0 * floor, 0.0), axis=1) * p.step_px
+        jumped = np.zeros_like(g)
+        jumped[:, start + guard:] = csum[:, start:-guard] - csum[:, start:start + 1]
+        width_scale = 3.0 * p.blur_px            # one edge's integral ~ e_bar * this
+        e_jump = np.minimum(jumped / (e_bar * width_scale), 1.0)
+        t = np.clip(self.t, tt[0], tt[-1])
+        fixed = -np.minimum(g, e_bar) / e_bar + p.w_jump * e_jump      # E_e + E_j
+        rows = np.arange(len(t))
+        for _ in range(p.iterations):
+            left, right = np.r_[t[1], t[:-1]], np.r_[t[1:], t[-2]]
+            sec = np.square((left + right)[:, None] - 2.0 * tt[None, :])
+            # each term is scaled to [-1, 1] over the search line (the paper's weights)
+            sec *= p.w_smooth / np.maximum(sec.max(axis=1, keepdims=True), 1e-9)
+            j = _local_peak(g, np.argmin(fixed + sec, axis=1), 2)
+            t = _refine(tt, g, j)          # the same sub-pixel estimator as at start-up
+        e_bar = float(np.clip(np.mean(g[rows, j]), 0.2 * self.e_bar, 5 * self.e_bar))
+        self.t = t
+        self.e_bar = 0.8 * self.e_bar + 0.2 * e_bar
+        width = self._width_m(inner, t)
+        delta = self.width_idle_m - width
+        outer = inner + t[:, None] * self.out_dir
+        cts = contacts(self.foam, self.s, delta, p.noise_m)
+        contour = self._inner_model + (self.foam.width_m - delta)[:, None] * self._normal
+        return Measurement(s_m=self.s, delta_m=delta, outer_px=outer, inner_px=inner,
+                           contacts=cts, inner_shift_px=float(np.mean(off)),
+                           edge_strength=e_bar, contour_m=contour)
+
+
+def _local_peak(g: np.ndarray, j: np.ndarray, r: int) -> np.ndarray:
+    """The index of the largest ``g`` within ``r`` samples of ``j``, kept off the ends."""
+    n = g.shape[1]
+    offs = np.arange(-r, r + 1)
+    cand = np.clip(j[:, None] + offs[None, :], 1, n - 2)
+    best = np.argmax(np.take_along_axis(g, cand, axis=1), axis=1)
+    return cand[np.arange(len(j)), best]
+
+
+def _refine(t: np.ndarray, score: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Sub-sample peak position of ``score`` around index ``j`` (parabola)."""
+    idx = np.arange(len(j))
+    a, b, c = score[idx, j - 1], score[idx, j], score[idx, j + 1]
+    den = a - 2 * b + c
+    frac = np.where(np.abs(den) > 1e-12, 0.5 * (a - c) / den, 0.0)
+    return t[j] + np.clip(frac, -0.5, 0.5) * (t[1] - t[0])
+
+
+def _median_smooth(x: np.ndarray, k: int) -> np.ndarray:
+    """Running median of odd width k (ends use what is there)."""
+    pad = k // 2
+    xp = np.pad(x, pad, mode="edge")
+    win = np.lib.stride_tricks.sliding_window_view(xp, k)
+    return np.median(win, axis=1)
