@@ -75,6 +75,7 @@ class Scene:
     shake_px: tuple[float, float] = (0.0, 0.0)
     seed: int = 0
     tension_n: float = DEFAULT_TENSION_N
+    edge_jitter_m: float = 0.0         # the foam's fuzzy free edge: per-frame contour noise
 
 
 @dataclass
@@ -239,7 +240,14 @@ def render(cam: Camera, foam: Foam, scene: Scene, truth: Truth | None = None
     # the foam: coverage from the signed distance, one pixel of ramp (anti-aliasing)
     band = _foam_band(cam, foam)
     sub = top_xy[band[0]:band[1], band[2]:band[3]]
-    sd = _foam_signed_distance(foam, sub, truth) / px_m
+    drawn = truth
+    if scene.edge_jitter_m > 0:
+        # a porous foam's edge flickers from frame to frame, about every millimetre
+        rng = np.random.default_rng(scene.seed + 7919)
+        knots = np.linspace(truth.s_m[0], truth.s_m[-1], int(foam.length_m / 0.001) + 1)
+        jitter = np.interp(truth.s_m, knots, rng.normal(0, scene.edge_jitter_m, len(knots)))
+        drawn = Truth(truth.s_m, truth.delta_m + jitter)
+    sd = _foam_signed_distance(foam, sub, drawn) / px_m
     alpha = np.clip(0.5 - sd, 0.0, 1.0)[..., None].astype(np.float32)
     ftex = _texture("noise", sub[..., 0], sub[..., 1], 0.002, 7)[..., None]
     # the foam's top darkens slightly towards its free edge (rounded corner)

@@ -23,7 +23,7 @@ from scipy.linalg import solve_banded
 
 from robot_app.perception.foam import Foam
 
-DEFAULT_TENSION_N = 3.6
+DEFAULT_TENSION_N = 0.45
 MAX_STRAIN = 0.97
 
 

@@ -80,7 +80,7 @@ class CalibrationResult:
 
 
 def fit_foam(samples: Samples, *, length_m: float, width_m: float, height_m: float,
-             contact_length_m: float | None = None, max_strain: float = 0.62,
+             contact_length_m: float | None = None, max_strain: float = 0.68,
              working_range: tuple[float, float] = (0.1, 0.5), material: str = "PUR foam",
              mounting_radius_m: float = 0.0, date: str | None = None) -> CalibrationResult:
     """Fit ``f(strain)`` to the loading samples with strain <= ``max_strain``.

@@ -170,35 +170,55 @@ class Contact:
     peak_delta_m: float
 
 
-def contact_regions(delta: np.ndarray, noise_m: float, k_point: float = 3.0,
-                    k_region: float = 6.0) -> list[tuple[int, int]]:
+def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0
+                    ) -> list[tuple[int, int]]:
     """Maximal runs of samples whose deformation is real, not noise.
 
-    A run starts from the samples above ``k_point * noise_m``, grows while the
-    deformation stays above ``noise_m`` (the smoothed flanks beyond an edge belong to
-    the contact), and is kept when its mean deformation is significant for its length:
-    ``mean > k_region * noise_m / sqrt(n)``. A wide shallow impression (a large plate at
-    a small force) is thus found where a per-point threshold would miss it.
+    The profile is smoothed along the rod (a Gaussian of 1.5 samples, which leaves
+    ``0.4 noise_m`` of noise). A core is a run where the smoothed profile exceeds that
+    noise level and whose mean is significant for its length,
+    ``mean > k_core * noise_m / sqrt(n)``; each core then grows outwards while the
+    smoothed profile stays above about zero (the smoothed flanks belong to the contact), and
+    touching runs merge. A wide shallow impression (a large plate at a small force) is
+    thus found whole, where a per-point threshold would miss or split it; including
+    a few noise-only samples costs nothing since Eqn. 1 averages their noise out.
     """
     delta = np.asarray(delta, dtype=float)
-    # runs of "above noise" samples; each must contain a strong sample or be long
-    above = delta > noise_m
-    edges = np.flatnonzero(np.diff(np.r_[0, above.astype(np.int8), 0]))
+    n = len(delta)
+    k = np.exp(-0.5 * (np.arange(-4, 5) / 1.5) ** 2)
+    k /= k.sum()
+    smooth = np.convolve(np.pad(delta, 4, mode="edge"), k, mode="valid")
+    noise_s = noise_m * float(np.sqrt(np.sum(k ** 2)))
     runs = []
-    for a, b in zip(edges[0::2], edges[1::2] - 1, strict=True):
-        seg = delta[a:b + 1]
-        m = len(seg)
-        if seg.max() > k_point * noise_m or seg.mean() > k_region * noise_m / np.sqrt(m):
-            if m >= 2 or seg.max() > 2 * k_point * noise_m:
-                runs.append((int(a), int(b)))
+    for a, b in _runs(smooth > noise_s):
+        if smooth[a:b + 1].mean() > k_core * noise_m / np.sqrt(b - a + 1):
+            while a > 0 and smooth[a - 1] > -0.5 * noise_s:
+                a -= 1
+            while b < n - 1 and smooth[b + 1] > -0.5 * noise_s:
+                b += 1
+            if runs and a <= runs[-1][1] + 1:
+                runs[-1] = (runs[-1][0], max(b, runs[-1][1]))
+            else:
+                runs.append((a, b))
     return runs
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[0::2], edges[1::2], strict=True)]
 
 
 def region_force(foam: Foam, s: np.ndarray, delta: np.ndarray, i0: int, i1: int) -> float:
     """Eqn. 1: ``F = h * integral of f(delta / w) ds`` over samples i0..i1, with half a
-    sample spacing added at each end (N)."""
+    sample spacing added at each end (N).
+
+    Measured profiles carry noise around zero; f is evaluated as the fitted polynomial
+    (f(0) = 0, negative just below), not clipped at zero, so noise averages out instead
+    of adding a positive bias.
+    """
     s = np.asarray(s, dtype=float)
-    p = foam.pressure(np.clip(delta[i0:i1 + 1], 0.0, None) / foam.width_m)
+    p = np.polynomial.polynomial.polyval(delta[i0:i1 + 1] / foam.width_m,
+                                         foam.pressure_coeffs_pa)
     ss = s[i0:i1 + 1]
     if len(ss) == 1:
         ds = np.median(np.diff(s)) if len(s) > 1 else 0.0

@@ -28,10 +28,10 @@ import numpy as np
 class PURFoam:
     """Parameters of the three-region model (Pa, strain)."""
 
-    e_modulus_pa: float = 25_000.0
+    e_modulus_pa: float = 50_000.0
     yield_strain: float = 0.06
-    plateau_slope_pa: float = 18_000.0
-    densification_strain: float = 0.62
+    plateau_slope_pa: float = 36_000.0
+    densification_strain: float = 0.70
     densification_pa: float = 400_000.0
     unloading_exponent: float = 3.0
     blend: float = 0.02

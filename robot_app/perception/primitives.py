@@ -1,0 +1,227 @@
+"""Geometric primitives fitted to a contact region's points (SPEC section 5, Eqn. 4).
+
+Candidates: line (walls, large boxes), segment (the centre points on a line, the end
+points not: small boxes), corner (two lines meeting at the point of maximal
+deformation: box corners, table legs) and circle (bins, bottles; Pratt's algebraic fit).
+Each is scored by
+
+    rho = exp(-(1 / (2 sigma^2)) * (1 / |D|) * sum_{k in D} d_M(P_k)^2) * n / |D|
+
+with D the deformation set (the region's points deformed by at least a quarter of
+its peak; for corners, whose faces fall away fast, a tenth), d_M the distance to the
+model over the points the model covers, n the points it explains (within 2 sigma) and
+sigma the tracker's edge uncertainty. The paper quotes 0.5 mm as the worst case;
+0.25 mm, a few times the 70 um point noise, is the default here, since a contact
+shallower than 2 sigma looks straight whatever its shape. The
+best candidate is kept if its score is above 0.5. Points are in the foam frame (m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+SIGMA_M = 2.5e-4
+D_FRACTION = 0.25
+CORNER_FRACTION = 0.10
+ACCEPT = 0.5
+MAX_RADIUS_M = 1.0
+MIN_CORNER_DEG = 15.0
+KINDS = ("line", "segment", "corner", "circle")
+
+
+@dataclass(frozen=True)
+class Primitive:
+    """A fitted primitive: kind, parameters (m, rad) and score in [0, 1]."""
+
+    kind: str
+    params: dict
+    score: float
+
+    def to_json(self) -> dict:
+        return {"kind": self.kind, "score": round(self.score, 4),
+                "params": {k: (round(v, 6) if isinstance(v, float) else
+                               [round(x, 6) for x in v]) for k, v in self.params.items()}}
+
+
+def pratt_circle(points: np.ndarray) -> tuple[float, float, float]:
+    """Pratt's (1987) algebraic circle fit: centre x, y and radius.
+
+    Newton iteration on the characteristic polynomial, after N. Chernov's formulation;
+    needs at least 3 points not on one line.
+    """
+    pts = np.asarray(points, dtype=float)
+    if len(pts) < 3:
+        raise ValueError("pratt_circle needs at least 3 points")
+    c = pts.mean(axis=0)
+    x, y = (pts - c).T
+    z = x * x + y * y
+    mxx, myy, mxy = np.mean(x * x), np.mean(y * y), np.mean(x * y)
+    mxz, myz, mzz = np.mean(x * z), np.mean(y * z), np.mean(z * z)
+    mz = mxx + myy
+    cov = mxx * myy - mxy * mxy
+    a2 = 4 * cov - 3 * mz * mz - mzz
+    a1 = mzz * mz + 4 * cov * mz - mxz * mxz - myz * myz - mz ** 3
+    a0 = mxz * mxz * myy + myz * myz * mxx - mzz * cov - 2 * mxz * myz * mxy + mz * mz * cov
+    xn, yn = 0.0, 1e20
+    for _ in range(50):
+        yo = yn
+        yn = a0 + xn * (a1 + xn * (a2 + 4 * xn * xn))
+        if abs(yn) > abs(yo):
+            xn = 0.0
+            break
+        dy = a1 + xn * (2 * a2 + 16 * xn * xn)
+        xo = xn
+        xn = xo - yn / dy
+        if xn == 0 or abs((xn - xo) / xn) < 1e-12:
+            break
+    det = xn * xn - xn * mz + cov
+    if abs(det) < 1e-300:
+        raise ValueError("pratt_circle: the points lie on a line")
+    cx = (mxz * (myy - xn) - myz * mxy) / det / 2
+    cy = (myz * (mxx - xn) - mxz * mxy) / det / 2
+    return float(cx + c[0]), float(cy + c[1]), float(math.sqrt(cx * cx + cy * cy + mz + 2 * xn))
+
+
+def fit_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Total least squares: a point on the line and its unit direction."""
+    c = points.mean(axis=0)
+    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
+    return c, vt[0]
+
+
+def _line_dist(points: np.ndarray, c: np.ndarray, u: np.ndarray) -> np.ndarray:
+    d = points - c
+    return np.abs(d[:, 0] * u[1] - d[:, 1] * u[0])
+
+
+def score(dist: np.ndarray, n_total: int, sigma: float) -> float:
+    """Eqn. 4 for distances of the covered points; unexplained points count in |D|."""
+    n = int(np.sum(dist < 2 * sigma))
+    return float(math.exp(-np.sum(dist ** 2) / (2 * sigma ** 2 * n_total)) * n / n_total)
+
+
+def _line(p: np.ndarray, sigma: float) -> Primitive:
+    c, u = fit_line(p)
+    t = (p - c) @ u
+    a, b = c + t.min() * u, c + t.max() * u
+    return Primitive("line", {"point": c.tolist(), "angle_rad": float(math.atan2(u[1], u[0])),
+                              "p1": a.tolist(), "p2": b.tolist()},
+                     score(_line_dist(p, c, u), len(p), sigma))
+
+
+def _segment(p: np.ndarray, sigma: float) -> Primitive:
+    n = len(p)
+    lo, hi = n // 3, max(n // 3 + 3, 2 * n // 3)
+    for _ in range(3):       # fit the centre, grow the explained run outwards, refit
+        c, u = fit_line(p[lo:hi])
+        d = _line_dist(p, c, u)
+        mid = (lo + hi) // 2
+        a = mid
+        while a > 0 and d[a - 1] < 2 * sigma:
+            a -= 1
+        b = mid
+        while b < n - 1 and d[b + 1] < 2 * sigma:
+            b += 1
+        if b - a + 1 < 3 or (a, b + 1) == (lo, hi):
+            break
+        lo, hi = a, b + 1
+    run = p[lo:hi]
+    c, u = fit_line(run)
+    t = (run - c) @ u
+    return Primitive("segment", {"p1": (c + t.min() * u).tolist(),
+                                 "p2": (c + t.max() * u).tolist(),
+                                 "angle_rad": float(math.atan2(u[1], u[0]))},
+                     score(_line_dist(run, c, u), n, sigma))
+
+
+def _ray_fit(p: np.ndarray, apex: np.ndarray) -> np.ndarray:
+    """Unit direction of the line through ``apex`` that best fits ``p``."""
+    d = p - apex
+    _, vecs = np.linalg.eigh(d.T @ d)
+    u = vecs[:, -1]
+    return u if np.sum(d @ u) >= 0 else -u
+
+
+def _corner(p: np.ndarray, delta: np.ndarray, sigma: float) -> Primitive | None:
+    k = int(np.argmax(delta))
+    if k < 2 or k > len(p) - 3:
+        return None
+    apex = p[k]
+    # the foam rounds the apex; fit each side away from it
+    far = np.linalg.norm(p - apex, axis=1) > 4 * sigma
+    left, right = p[:k][far[:k]], p[k + 1:][far[k + 1:]]
+    if len(left) < 2 or len(right) < 2:
+        return None
+    ul, ur = _ray_fit(left, apex), _ray_fit(right, apex)
+    angle = math.degrees(math.acos(float(np.clip(ul @ ur, -1, 1))))
+    if 180.0 - angle < MIN_CORNER_DEG:
+        return None          # a straight line, not a corner
+    d = np.r_[_line_dist(p[:k + 1], apex, ul), _line_dist(p[k + 1:], apex, ur)]
+    return Primitive("corner", {"apex": apex.tolist(),
+                                "angle1_rad": float(math.atan2(ul[1], ul[0])),
+                                "angle2_rad": float(math.atan2(ur[1], ur[0])),
+                                "opening_deg": angle}, score(d, len(p), sigma))
+
+
+def _circle(p: np.ndarray, normals: np.ndarray, sigma: float) -> Primitive | None:
+    keep = np.ones(len(p), dtype=bool)
+    cx = cy = r = 0.0
+    for _ in range(3):       # refit on the points the circle explains (flanks drop out)
+        if keep.sum() < 4:
+            return None
+        try:
+            cx, cy, r = pratt_circle(p[keep])
+        except (ValueError, FloatingPointError):
+            return None
+        d = np.abs(np.hypot(p[:, 0] - cx, p[:, 1] - cy) - r)
+        new = d < 2 * sigma
+        if new.sum() < 4 or np.array_equal(new, keep):
+            break
+        keep = new
+    if not math.isfinite(r) or r > MAX_RADIUS_M:
+        return None
+    # the object presses from outside: its centre lies beyond the contour along n
+    if np.mean(np.sum((np.array([cx, cy]) - p) * normals, axis=1)) <= 0:
+        return None
+    d = np.abs(np.hypot(p[:, 0] - cx, p[:, 1] - cy) - r)
+    covered = d[keep] if keep.sum() >= 4 else d
+    return Primitive("circle", {"centre": [cx, cy], "radius_m": r},
+                     score(covered, len(p), sigma))
+
+
+def candidates(points: np.ndarray, delta: np.ndarray, normals: np.ndarray,
+               sigma: float = SIGMA_M) -> list[Primitive]:
+    """All candidate primitives for a contact region's contour points (n, 2) with their
+    deformations (n,) and the rod normals there (n, 2)."""
+    points = np.asarray(points, dtype=float)
+    delta = np.asarray(delta, dtype=float)
+    if len(points) == 0:
+        return []
+    def deformation_set(frac: float) -> np.ndarray:
+        idx = np.flatnonzero(delta >= frac * delta.max())
+        return np.arange(idx.min(), idx.max() + 1)      # contiguous
+
+    idx = deformation_set(D_FRACTION)
+    if len(idx) < 5:
+        return []
+    p, nm = points[idx], normals[idx]
+    out = [_line(p, sigma), _segment(p, sigma)]
+    wide = deformation_set(CORNER_FRACTION)
+    for c in (_corner(points[wide], delta[wide], sigma), _circle(p, nm, sigma)):
+        if c is not None:
+            out.append(c)
+    return out
+
+
+def best_primitive(points: np.ndarray, delta: np.ndarray, normals: np.ndarray,
+                   sigma: float = SIGMA_M) -> Primitive | None:
+    """The best-scoring candidate if its score is above 0.5, else None; ties go to the
+    simpler kind (line, segment, corner, circle)."""
+    best = None
+    for c in candidates(points, delta, normals, sigma):
+        if best is None or c.score > best.score + 1e-9:
+            best = c
+    return best if best is not None and best.score > ACCEPT else None
