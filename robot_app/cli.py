@@ -1,4 +1,5 @@
-"""The ``robot-app`` command line: graph, route, demo.
+"""The ``robot-app`` command line: graph, route, demo, and the sensor's commands
+(:mod:`robot_app.cli_sensor`).
 
 Results go to stdout (JSON or one summary line), logs and errors to stderr. Bad input
 exits with status 2 and one line saying what is wrong and where.
@@ -155,6 +156,9 @@ def make_parser() -> argparse.ArgumentParser:
     r.add_argument("--radius", type=_positive, help="robot radius r_rob (m); default: config")
     r.add_argument("--out", default="out", help="output folder for route.png (default: out)")
     r.set_defaults(func=cmd_route)
+
+    from robot_app.cli_sensor import add_commands
+    add_commands(sub)
 
     d = sub.add_parser("demo", help="graph and route on the built-in office map")
     d.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")

@@ -75,7 +75,7 @@ class Chart:
             if kind == "band":
                 ua, ub = np.clip(X([u, v]), px0, px1)
                 cv2.rectangle(img, (int(ua), py0), (int(ub), py1), colour, -1)
-        for t in nice_ticks(a, b):
+        for t in nice_ticks(min(a, b), max(a, b)):
             cv2.line(img, (int(X(t)), py0), (int(X(t)), py1), (235, 235, 235), 1)
             cv2.putText(img, _fmt(t), (int(X(t)) - 14, py1 + 16), FONT, 0.4, (60, 60, 60), 1,
                         cv2.LINE_AA)
@@ -98,5 +98,5 @@ class Chart:
         cv2.putText(img, self.title, (px0, y0 + 18), FONT, 0.5, (0, 0, 0), 1, cv2.LINE_AA)
         cv2.putText(img, self.xlabel, ((px0 + px1) // 2 - 40, y0 + h - 10), FONT, 0.45,
                     (0, 0, 0), 1, cv2.LINE_AA)
-        cv2.putText(img, self.ylabel, (x0 + 4, y0 + 18 if not self.title else y0 + top - 2),
-                    FONT, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+        cv2.putText(img, self.ylabel, (px0 + 6, py0 + 16), FONT, 0.45, (0, 0, 0), 1,
+                    cv2.LINE_AA)

@@ -7,12 +7,7 @@ deformed by the contact (:mod:`drivers.sim.foam_rod`), then blur, brightness, se
 noise and camera shake. Each frame comes with its ground truth: delta(s), the contact
 regions and their forces by Eqn. 1 with the foam calibration, and the objects' shapes.
 
-Scene JSON (``robot-app render-foam --scene``): ``{"objects": [{"id", "circle": {"x",
-"y", "r"}} | {"id", "polygon": [[x, y], ...]}, with optional "height_m", "colour" [b, g,
-r], "texture" none|noise|stripes|checker, "texture_scale_m"], "floor": {"colour",
-"texture", "texture_scale_m"}, "brightness", "noise_sigma", "blur_sigma_px",
-"shake_px" [dx, dy], "seed", "frames": [ {per-frame overrides: "objects" moves as
-{"id": [dx, dy]} ...} ]}``; coordinates in the foam frame (m).
+The scene file format is in :mod:`drivers.sim.scene_file`; coordinates in the foam frame (m).
 """
 
 from __future__ import annotations
@@ -40,6 +35,7 @@ FLOOR_BGR = (150, 160, 170)
 FLOOR_DROP_M = 0.012          # the floor below the foam's top surface (m)
 PLATE_DEPTH_M = 0.12          # how far the mounting plate reaches behind the rod (m)
 PHYSICS_STEP_M = 0.0005       # sample spacing of the rod physics (m)
+TRUTH_DELTA_M = 1e-5          # a truth contact region: deformed by more than this (m)
 
 
 @dataclass(frozen=True)
@@ -52,6 +48,12 @@ class SceneObject:
     colour: tuple[int, int, int] = (60, 160, 60)
     texture: str = "noise"             # none | noise | stripes | checker
     texture_scale_m: float = 0.01
+
+    def to_json(self) -> dict:
+        shape = ({"circle": {"x": self.shape.x, "y": self.shape.y, "r": self.shape.r}}
+                 if isinstance(self.shape, Circle)
+                 else {"polygon": np.asarray(self.shape.vertices).round(6).tolist()})
+        return {"id": self.id, **shape, "height_m": self.height_m}
 
     def moved(self, dx: float, dy: float) -> SceneObject:
         if isinstance(self.shape, Circle):
@@ -107,8 +109,8 @@ def deform(foam: Foam, scene: Scene) -> Truth:
     forces = object_forces(foam, s, delta, depth, which, len(shapes), scene.tension_n)
     truth = Truth(s, delta, object_force_n={o.id: round(float(f), 6)
                                             for o, f in zip(scene.objects, forces, strict=True)})
-    # truth regions: where the contour is pushed in by at least a micrometre
-    on = delta > 1e-6
+    # truth regions: where the contour is pushed in by more than TRUTH_DELTA_M
+    on = delta > TRUTH_DELTA_M
     edges = np.flatnonzero(np.diff(np.r_[0, on.astype(np.int8), 0]))
     for a, b in zip(edges[0::2], edges[1::2] - 1, strict=True):
         touched = sorted({scene.objects[k].id for k in set(which[a:b + 1][

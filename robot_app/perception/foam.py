@@ -170,18 +170,22 @@ class Contact:
     peak_delta_m: float
 
 
-def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0
-                    ) -> list[tuple[int, int]]:
+def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
+                    max_gap: int = 3, valley: float = 0.1) -> list[tuple[int, int]]:
     """Maximal runs of samples whose deformation is real, not noise.
 
     The profile is smoothed along the rod (a Gaussian of 1.5 samples, which leaves
     ``0.4 noise_m`` of noise). A core is a run where the smoothed profile exceeds that
     noise level and whose mean is significant for its length,
     ``mean > k_core * noise_m / sqrt(n)``; each core then grows outwards while the
-    smoothed profile stays above about zero (the smoothed flanks belong to the contact), and
-    touching runs merge. A wide shallow impression (a large plate at a small force) is
-    thus found whole, where a per-point threshold would miss or split it; including
-    a few noise-only samples costs nothing since Eqn. 1 averages their noise out.
+    smoothed profile stays above about zero (the smoothed flanks belong to the contact),
+    across dips at noise level shorter than ``max_gap`` samples but not across longer
+    ones (which separate two objects), and touching runs merge. A run is also split
+    where its profile falls below ``valley`` of the smaller peak on either side, when
+    both peaks are well above noise: two objects whose flanks meet. A wide shallow
+    impression (a large plate at a small force) is thus found whole, where a per-point
+    threshold would miss or split it; including a few noise-only samples costs nothing
+    since Eqn. 1 averages their noise out.
     """
     delta = np.asarray(delta, dtype=float)
     n = len(delta)
@@ -190,17 +194,32 @@ def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0
     smooth = np.convolve(np.pad(delta, 4, mode="edge"), k, mode="valid")
     noise_s = noise_m * float(np.sqrt(np.sum(k ** 2)))
     runs = []
-    for a, b in _runs(smooth > noise_s):
+    low = smooth < noise_s
+
+    def grow(i: int, step: int) -> int:
+        # outwards while about above zero, across dips shorter than max_gap samples
+        quiet = 0
+        while 0 <= i + step < n and smooth[i + step] > -0.5 * noise_s:
+            quiet = quiet + 1 if low[i + step] else 0
+            if quiet >= max_gap:
+                return i - step * (quiet - 1)
+            i += step
+        return i - step * quiet
+
+    for a, b in _runs(~low):
         if smooth[a:b + 1].mean() > k_core * noise_m / np.sqrt(b - a + 1):
-            while a > 0 and smooth[a - 1] > -0.5 * noise_s:
-                a -= 1
-            while b < n - 1 and smooth[b + 1] > -0.5 * noise_s:
-                b += 1
+            a, b = grow(a, -1), grow(b, 1)
             if runs and a <= runs[-1][1] + 1:
                 runs[-1] = (runs[-1][0], max(b, runs[-1][1]))
             else:
                 runs.append((a, b))
-    return runs
+    out = []
+    for a, b in runs:
+        seg = smooth[a:b + 1]
+        walls = np.minimum(np.maximum.accumulate(seg), np.maximum.accumulate(seg[::-1])[::-1])
+        cut = (seg < valley * walls) & (walls > 10 * noise_m)
+        out += [(a + i, a + j) for i, j in _runs(~cut)]
+    return out
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:

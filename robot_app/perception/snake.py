@@ -70,7 +70,7 @@ class FoamTracker:
         self.p = params or SnakeParams()
         self.s = foam.samples(self.p.spacing_m)
         inner, normal = foam.inner_curve(self.s)
-        self._normal = normal
+        self.normals = normal
         self._inner_model = inner
         a = camera.plane_to_pixel(inner)
         b = camera.plane_to_pixel(inner + foam.width_m * normal)
@@ -148,7 +148,7 @@ class FoamTracker:
     def _width_m(self, inner_px: np.ndarray, t: np.ndarray) -> np.ndarray:
         a = self.cam.pixel_to_plane(inner_px)
         b = self.cam.pixel_to_plane(inner_px + t[:, None] * self.out_dir)
-        return np.sum((b - a) * self._normal, axis=1)
+        return np.sum((b - a) * self.normals, axis=1)
 
     def track(self, frame: np.ndarray) -> Measurement:
         """Measure one frame (the same size as the idle frame)."""
@@ -194,7 +194,7 @@ class FoamTracker:
         delta = self.width_idle_m - width
         outer = inner + t[:, None] * self.out_dir
         cts = contacts(self.foam, self.s, delta, p.noise_m)
-        contour = self._inner_model + (self.foam.width_m - delta)[:, None] * self._normal
+        contour = self._inner_model + (self.foam.width_m - delta)[:, None] * self.normals
         return Measurement(s_m=self.s, delta_m=delta, outer_px=outer, inner_px=inner,
                            contacts=cts, inner_shift_px=float(np.mean(off)),
                            edge_strength=e_bar, contour_m=contour)
