@@ -17,6 +17,8 @@ import numpy as np
 
 from robot_app.calibfile import CalibrationError, Fields, read_table, write_toml
 
+#: undistortion to well below a micrometre on the foam, even at strong distortion
+UNDISTORT_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 60, 1e-12)
 #: rays through the rod closer than this to the plane (deg) are refused
 MIN_RAY_ANGLE_DEG = 5.0
 
@@ -41,7 +43,8 @@ class Camera:
     def rays(self, uv: np.ndarray) -> np.ndarray:
         """Undistorted viewing rays p' = K^-1 p (n, 3) for pixels ``uv`` (n, 2)."""
         uv = np.asarray(uv, dtype=np.float64).reshape(-1, 1, 2)
-        xy = cv2.undistortPoints(uv, self.K, self.dist).reshape(-1, 2)
+        xy = cv2.undistortPointsIter(uv, self.K, self.dist, None, None, UNDISTORT_CRITERIA
+                                     ).reshape(-1, 2)
         return np.c_[xy, np.ones(len(xy))]
 
     def pixel_to_plane(self, uv: np.ndarray, z_m: float = 0.0) -> np.ndarray:
@@ -72,14 +75,18 @@ class Camera:
         return uv.reshape(-1, 2)
 
 
+def _check_facing(cam: Camera, where: str) -> None:
+    if not cam.P0 @ cam.normal < 0:
+        raise CalibrationError(f"{where}: foam_origin_m / foam_rotation: the foam plane is "
+                               f"behind the camera or faces away from it (its z axis must "
+                               f"point towards the camera)")
+
+
 def check_geometry(cam: Camera, foam_corners: np.ndarray, where: str) -> None:
     """Refuse a foam frame the camera cannot see as a plane: the plane behind the camera,
     the rod behind it, or rays through the rod (nearly) parallel to the plane."""
     n = cam.normal
-    if not cam.P0 @ n < 0:
-        raise CalibrationError(f"{where}: foam_origin_m / foam_rotation: the foam plane is "
-                               f"behind the camera or faces away from it (its z axis must "
-                               f"point towards the camera)")
+    _check_facing(cam, where)
     cam_pts = cam.foam_to_camera(foam_corners)
     if np.any(cam_pts[:, 2] <= 0):
         raise CalibrationError(f"{where}: foam_origin_m: part of the rod lies behind the "
@@ -112,7 +119,9 @@ def load_camera(path: str | os.PathLike[str]) -> Camera:
                                f"orthonormal, right-handed)")
     u, _, vt = np.linalg.svd(R)
     f.reject_unknown()
-    return Camera(width=w, height=h, K=K, dist=dist, P0=P0, R=u @ vt, source=where)
+    cam = Camera(width=w, height=h, K=K, dist=dist, P0=P0, R=u @ vt, source=where)
+    _check_facing(cam, where)
+    return cam
 
 
 def save_camera(cam: Camera, path: str | os.PathLike[str], header: str = "") -> None:

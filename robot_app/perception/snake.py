@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from robot_app.perception.camera import Camera
+from robot_app.perception.camera import Camera, check_geometry
 from robot_app.perception.foam import Contact, Foam, contacts
 
 
@@ -68,6 +68,10 @@ class FoamTracker:
         self.cam = camera
         self.foam = foam
         self.p = params or SnakeParams()
+        ends = foam.samples(foam.length_m / 4)
+        rod_in, rod_n = foam.inner_curve(ends)
+        check_geometry(camera, np.vstack([rod_in, rod_in + foam.width_m * rod_n]),
+                       camera.source)
         self.s = foam.samples(self.p.spacing_m)
         inner, normal = foam.inner_curve(self.s)
         self.normals = normal
