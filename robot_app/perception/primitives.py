@@ -8,7 +8,7 @@ Each is scored by
     rho = exp(-(1 / (2 sigma^2)) * (1 / |D|) * sum_{k in D} d_M(P_k)^2) * n / |D|
 
 with D the deformation set (the region's points deformed by at least a quarter of
-its peak; for corners, whose faces fall away fast, a tenth), d_M the distance to the
+its peak), d_M the distance to the
 model over the points the model covers, n the points it explains (within 2 sigma) and
 sigma the tracker's edge uncertainty. The paper quotes 0.5 mm as the worst case;
 0.25 mm, a few times the 70 um point noise, is the default here, since a contact
@@ -25,7 +25,6 @@ import numpy as np
 
 SIGMA_M = 2.5e-4
 D_FRACTION = 0.25
-CORNER_FRACTION = 0.10
 ACCEPT = 0.5
 MAX_RADIUS_M = 1.0
 MIN_CORNER_DEG = 15.0
@@ -145,31 +144,55 @@ def _ray_fit(p: np.ndarray, apex: np.ndarray) -> np.ndarray:
     return u if np.sum(d @ u) >= 0 else -u
 
 
+def _face(side: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """A face's line grown outwards from the apex (``side`` ordered from it): start on
+    the two nearest points, add points while they lie within 2 sigma of the refit line."""
+    m = 2
+    c, u = fit_line(side[:m])
+    while m < len(side) and _line_dist(side[m:m + 1], c, u)[0] < 2 * sigma:
+        m += 1
+        c, u = fit_line(side[:m])
+    return c, u, m
+
+
 def _corner(p: np.ndarray, delta: np.ndarray, sigma: float) -> Primitive | None:
+    """Two lines, one per face, meeting near the point of maximal deformation.
+
+    The foam rounds the apex (its tension), so each face's line is fitted without the
+    apex point, grown outwards from it, and the apex is where the two lines cross.
+    """
     k = int(np.argmax(delta))
-    if k < 2 or k > len(p) - 3:
-        return None
-    apex = p[k]
-    # the foam rounds the apex; fit each side away from it
-    far = np.linalg.norm(p - apex, axis=1) > 4 * sigma
-    left, right = p[:k][far[:k]], p[k + 1:][far[k + 1:]]
+    left, right = p[:k][::-1], p[k + 1:]
     if len(left) < 2 or len(right) < 2:
         return None
-    ul, ur = _ray_fit(left, apex), _ray_fit(right, apex)
-    angle = math.degrees(math.acos(float(np.clip(ul @ ur, -1, 1))))
-    if 180.0 - angle < MIN_CORNER_DEG:
+    cl, ul, _ = _face(left, sigma)
+    cr, ur, _ = _face(right, sigma)
+    if math.degrees(math.acos(min(abs(float(ul @ ur)), 1.0))) < MIN_CORNER_DEG:
         return None          # a straight line, not a corner
-    d = np.r_[_line_dist(p[:k + 1], apex, ul), _line_dist(p[k + 1:], apex, ur)]
+    t = np.linalg.solve(np.stack([ul, -ur], axis=1), cr - cl)
+    apex = cl + t[0] * ul    # where the faces cross: beyond the foam's rounded tip
+    if np.linalg.norm(apex - p[k]) > 8 * sigma + 0.003:
+        return None
+    u1 = ul if (left.mean(axis=0) - apex) @ ul >= 0 else -ul
+    u2 = ur if (right.mean(axis=0) - apex) @ ur >= 0 else -ur
+    d = np.r_[_line_dist(p[:k], apex, u1),
+              min(_line_dist(p[k:k + 1], apex, u1)[0], _line_dist(p[k:k + 1], apex, u2)[0]),
+              _line_dist(p[k + 1:], apex, u2)]
     return Primitive("corner", {"apex": apex.tolist(),
-                                "angle1_rad": float(math.atan2(ul[1], ul[0])),
-                                "angle2_rad": float(math.atan2(ur[1], ur[0])),
-                                "opening_deg": angle}, score(d, len(p), sigma))
+                                "angle1_rad": float(math.atan2(u1[1], u1[0])),
+                                "angle2_rad": float(math.atan2(u2[1], u2[0])),
+                                "opening_deg": math.degrees(
+                                    math.acos(float(np.clip(u1 @ u2, -1, 1))))},
+                     score(d, len(p), sigma))
 
 
-def _circle(p: np.ndarray, normals: np.ndarray, sigma: float) -> Primitive | None:
-    keep = np.ones(len(p), dtype=bool)
+def _circle(p: np.ndarray, normals: np.ndarray, sigma: float,
+            core: np.ndarray | None = None) -> Primitive | None:
+    # start on the deep core, refit on the points within one sigma: the flanks, which
+    # lie on the robot's side of the circle where the foam leaves the object, drop out
+    keep = np.ones(len(p), dtype=bool) if core is None or core.sum() < 4 else core.copy()
     cx = cy = r = 0.0
-    for _ in range(3):       # refit on the points the circle explains (flanks drop out)
+    for _ in range(4):
         if keep.sum() < 4:
             return None
         try:
@@ -177,7 +200,7 @@ def _circle(p: np.ndarray, normals: np.ndarray, sigma: float) -> Primitive | Non
         except (ValueError, FloatingPointError):
             return None
         d = np.abs(np.hypot(p[:, 0] - cx, p[:, 1] - cy) - r)
-        new = d < 2 * sigma
+        new = d < sigma
         if new.sum() < 4 or np.array_equal(new, keep):
             break
         keep = new
@@ -209,8 +232,8 @@ def candidates(points: np.ndarray, delta: np.ndarray, normals: np.ndarray,
         return []
     p, nm = points[idx], normals[idx]
     out = [_line(p, sigma), _segment(p, sigma)]
-    wide = deformation_set(CORNER_FRACTION)
-    for c in (_corner(points[wide], delta[wide], sigma), _circle(p, nm, sigma)):
+    core = delta[idx] >= 0.5 * delta.max()
+    for c in (_corner(p, delta[idx], sigma), _circle(p, nm, sigma, core)):
         if c is not None:
             out.append(c)
     return out

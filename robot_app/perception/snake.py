@@ -8,10 +8,15 @@ direction of the deformation vector d(s) (the E_c constraint), and takes the min
     E(xi) = -min(G(xi), e_bar) / e_bar                         (E_e, edges, capped)
           + w_s * |p_{k-1} - 2 xi + p_{k+1}|^2 / max               (E_s, smoothness)
           + w_j * min(1, (1 / e_bar) * sum of G from p_rk to xi / edge)   (E_j, jumps)
+          + w_f * E_f(xi)                                         (the path is foam)
 
 where G is the colour-gradient magnitude of the blurred image along the line, e_bar
 the mean edge strength over the snake, and each term is scaled to [-1, 1] over the
 search line (E_s by its largest value there, E_j by the integral of one full edge).
+E_f carries the paper's "no edges inside the foam" over to colour: the mean colour
+distance, from the foam's colour read just outside the inner edge, of the samples on
+the path to the candidate; an object of nearly the foam's colour has weak edges but
+still fills much of a path that runs past the true contour.
 Only samples on these lines are read from the frame, never the whole image. The rough
 rod position comes from the camera and foam files alone
 (:mod:`robot_app.perception.camera`, :mod:`robot_app.perception.foam`).
@@ -41,6 +46,11 @@ class SnakeParams:
     blur_px: float = 1.0              # spacing of the parallel lines (blur across, px)
     w_smooth: float = 0.6
     w_jump: float = 0.8
+    w_foam: float = 1.5               # E_f: the path to a candidate must look like foam
+    weak_edge: float = 0.5            # an edge below this fraction of e_bar is weak
+    drag_px: float = 4.0              # a weak point this far off its neighbours is dragged
+    foam_ref_px: float = 5.0          # where the foam's colour is read, past the inner edge
+    foam_colour_scale: float = 8.0    # chromaticity distance (gray levels) that is unlike
     iterations: int = 2
     noise_m: float = 7e-5             # per-point noise of delta (SPEC: 70 um)
 
@@ -104,7 +114,8 @@ class FoamTracker:
             self._offset_cache[key] = got
         return got
 
-    def _profiles(self, img: np.ndarray, origins: np.ndarray, t: np.ndarray) -> np.ndarray:
+    def _profiles(self, img: np.ndarray, origins: np.ndarray, t: np.ndarray,
+                  colours: bool = False):
         """Edge strength G (K, J) along lines origins + t * out_dir: colour samples from
         three parallel lines weighted 1-2-1 (blur across), then the derivative of a
         binomial smoothing along the line (blur along), as a colour-gradient norm."""
@@ -121,7 +132,8 @@ class FoamTracker:
         d = np.zeros_like(line)
         d[:, 3:-3] = sm[:, 2:] - sm[:, :-2]
         # kernel gain: 4 (across) * 16 (smoothing) * 2 samples (difference)
-        return np.sqrt(np.einsum("kjc,kjc->kj", d, d)) * (1.0 / (128.0 * self.p.step_px))
+        g = np.sqrt(np.einsum("kjc,kjc->kj", d, d)) * (1.0 / (128.0 * self.p.step_px))
+        return (g, line * 0.25) if colours else g
 
     def _edge_search(self, img: np.ndarray, origins: np.ndarray, lo: float, hi: float
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -149,6 +161,26 @@ class FoamTracker:
         self.e_bar = float(np.mean(g))
         self.width_idle_m = self._width_m(self.inner_idle, self.t_idle)
 
+    def _foam_term(self, col: np.ndarray, first: int) -> np.ndarray:
+        """E_f (K, J) in [0, 1]: how unlike foam the samples between the inner edge and
+        each candidate are, in chromaticity (shading and lighting change brightness, not
+        hue). The foam's colour is read in this frame just outside the inner edge,
+        where the foam always is."""
+        ref_len = max(3, int(round(self.p.foam_ref_px / self.p.step_px)))
+        col = _chroma(col)
+        window = col[:, first:first + ref_len]
+        ref = window.mean(axis=1)
+        # the foam's own scatter (texture, noise) is not "unlike"
+        spread = np.sqrt(np.sum(window.var(axis=1), axis=-1))
+        floor = np.maximum(2.0 * spread, 2.0)[:, None]
+        dist = _foam_colour_distance(col, ref)
+        csum = np.cumsum(np.clip((dist - floor) / self.p.foam_colour_scale, 0.0, 2.0), axis=1)
+        n = np.arange(1, col.shape[1] + 1)[None, :]
+        mean_unlike = np.zeros_like(dist)
+        mean_unlike[:, first:] = (csum[:, first:] - csum[:, first - 1:first]) / \
+            (n[:, first:] - first + 1)
+        return np.minimum(mean_unlike, 1.0)
+
     def _width_m(self, inner_px: np.ndarray, t: np.ndarray) -> np.ndarray:
         a = self.cam.pixel_to_plane(inner_px)
         b = self.cam.pixel_to_plane(inner_px + t[:, None] * self.out_dir)
@@ -169,7 +201,7 @@ class FoamTracker:
         t_max = float(self.t_idle.max()) + p.outer_margin_m / self.foam.width_m \
             * float(self.width_model_px.max())
         tt = np.arange(t_min, t_max + 1e-9, p.step_px)
-        g = self._profiles(frame, inner, tt)
+        g, col = self._profiles(frame, inner, tt, colours=True)
         e_bar = max(self.e_bar, 1e-6)
         # E_j: edge strength accumulated from just past the inner edge to just before xi
         start = int(np.ceil(3 * p.blur_px / p.step_px))
@@ -181,8 +213,9 @@ class FoamTracker:
         jumped[:, start + guard:] = csum[:, start:-guard] - csum[:, start:start + 1]
         width_scale = 3.0 * p.blur_px            # one edge's integral ~ e_bar * this
         e_jump = np.minimum(jumped / (e_bar * width_scale), 1.0)
+        e_foam = self._foam_term(col, start + guard)
         t = np.clip(self.t, tt[0], tt[-1])
-        fixed = -np.minimum(g, e_bar) / e_bar + p.w_jump * e_jump      # E_e + E_j
+        fixed = -np.minimum(g, e_bar) / e_bar + p.w_jump * e_jump + p.w_foam * e_foam
         rows = np.arange(len(t))
         for _ in range(p.iterations):
             left, right = np.r_[t[1], t[:-1]], np.r_[t[1:], t[-2]]
@@ -191,6 +224,21 @@ class FoamTracker:
             sec *= p.w_smooth / np.maximum(sec.max(axis=1, keepdims=True), 1e-9)
             j = _local_peak(g, np.argmin(fixed + sec, axis=1), 2)
             t = _refine(tt, g, j)          # the same sub-pixel estimator as at start-up
+        # weak edges are dragged by their neighbours: a point on a weak edge far off the
+        # line through its neighbours goes to the edge near that line, if there is one
+        # at least half as strong
+        left, right = np.r_[t[1], t[:-1]], np.r_[t[1:], t[-2]]
+        pred = 0.5 * (left + right)
+        cand = (g[rows, j] < p.weak_edge * e_bar) & (np.abs(t - pred) > p.drag_px)
+        if cand.any():
+            idx = np.flatnonzero(cand)
+            jp = np.clip(np.round((pred[idx] - tt[0]) / p.step_px).astype(int), 1,
+                         len(tt) - 2)
+            jd = _local_peak(g[idx], jp, int(round(2.0 / p.step_px)))
+            ok = g[idx, jd] >= 0.5 * g[idx, j[idx]]
+            idx, jd = idx[ok], jd[ok]
+            j[idx] = jd
+            t[idx] = _refine(tt, g[idx], jd)
         e_bar = float(np.clip(np.mean(g[rows, j]), 0.2 * self.e_bar, 5 * self.e_bar))
         self.t = t
         self.e_bar = 0.8 * self.e_bar + 0.2 * e_bar
@@ -202,6 +250,15 @@ class FoamTracker:
         return Measurement(s_m=self.s, delta_m=delta, outer_px=outer, inner_px=inner,
                            contacts=cts, inner_shift_px=float(np.mean(off)),
                            edge_strength=e_bar, contour_m=contour)
+
+
+def _chroma(col: np.ndarray) -> np.ndarray:
+    """Colour without its brightness (shading, lighting), in gray-level units."""
+    return col * (255.0 / np.maximum(col.sum(axis=-1, keepdims=True), 30.0))
+
+
+def _foam_colour_distance(col: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    return np.sqrt(np.sum((col - ref[:, None, :]) ** 2, axis=-1))
 
 
 def _local_peak(g: np.ndarray, j: np.ndarray, r: int) -> np.ndarray:

@@ -1,0 +1,84 @@
+"""The tracker's robustness cases (sensor issue section 3)."""
+
+import numpy as np
+import pytest
+
+from drivers.sim.foam_camera import Scene, SceneObject, render
+from drivers.sim.foam_objects import cylinder, small_plate
+from tests.sensor_helpers import NOISE, camera, depth, foam, frame, tracker
+
+#: nearly the foam's colour (40, 135, 250): the same orange family, 60 gray levels off in
+#: blue; an object of exactly the foam's colour has no contour edge at all (the paper's
+#: answer is a foam whose colour changes along the rod)
+FOAM_BGR_NEAR = (100, 150, 240)
+
+
+def force_of(m):
+    return sum(c.force_n for c in m.contacts)
+
+
+def truth_force(truth):
+    return sum(r["force_n"] for r in truth.regions)
+
+
+def test_object_of_nearly_the_foams_colour():
+    img, truth = frame("cylinder_12cm", 3.0, 5, obj={"colour": FOAM_BGR_NEAR,
+                                                     "texture": "none"})
+    m = tracker().track(img)
+    err = np.abs(m.delta_m - truth.delta_at(m.s_m))
+    assert np.mean(err < 0.5e-3) >= 0.95
+    assert force_of(m) == pytest.approx(truth_force(truth), abs=0.15)
+
+
+def test_strong_edges_inside_the_object_do_not_capture_the_snake():
+    for tex in ("stripes", "checker"):
+        img, truth = frame("small_plate_4cm", 3.0, 6, obj={"texture": tex,
+                                                           "colour": (250, 250, 250),
+                                                           "texture_scale_m": 0.004})
+        m = tracker().track(img)
+        err = m.delta_m - truth.delta_at(m.s_m)
+        assert np.abs(err).max() < 0.5e-3, tex
+        assert force_of(m) == pytest.approx(truth_force(truth), abs=0.15)
+
+
+def test_weak_edges_are_dragged_by_their_neighbours():
+    # a mottled object around a foam-like colour: along the contour the edge comes and
+    # goes, and the weak stretches are held by the strong ones
+    img, truth = frame("large_plate", 3.0, 7, obj={"colour": FOAM_BGR_NEAR,
+                                                   "texture": "noise",
+                                                   "texture_scale_m": 0.01})
+    m = tracker().track(img)
+    err = m.delta_m - truth.delta_at(m.s_m)
+    assert np.sqrt(np.mean(err ** 2)) < 0.15e-3
+    assert force_of(m) == pytest.approx(truth_force(truth), abs=0.2)
+
+
+def test_several_objects_at_once():
+    f = foam()
+    objs = (SceneObject("bin", cylinder(f, depth("cylinder_4cm", 3.0), -0.07, 0.04)),
+            SceneObject("box", small_plate(f, depth("small_plate_4cm", 2.0), 0.06, 0.04),
+                        colour=(200, 90, 50)))
+    img, truth = render(camera(), f, Scene(objects=objs, seed=8, **NOISE))
+    m = tracker().track(img)
+    assert len(m.contacts) == 2 and len(truth.regions) == 2
+    for c, r in zip(m.contacts, truth.regions, strict=True):
+        assert c.force_n == pytest.approx(r["force_n"], abs=0.15)
+
+
+@pytest.mark.parametrize("brightness", [0.6, 1.4])
+def test_lighting_change(brightness):
+    img, truth = frame("cylinder_12cm", 4.0, 9, brightness=brightness)
+    m = tracker().track(img)
+    # at 1.4 the foam's red channel clips, which shifts its edge a little
+    assert force_of(m) == pytest.approx(truth_force(truth), rel=0.05)
+
+
+@pytest.mark.parametrize("shake", [(3.0, -2.0), (-2.5, 2.5)])
+def test_camera_shake_is_absorbed_by_the_inner_snake(shake):
+    tr = tracker()
+    img, truth = frame("small_plate_4cm", 4.0, 10, shake_px=shake)
+    m = tr.track(img)
+    assert abs(m.inner_shift_px) > 1.0               # the reference moved with the image
+    assert force_of(m) == pytest.approx(truth_force(truth), abs=0.15)
+    idle, _ = render(camera(), foam(), Scene(seed=11, shake_px=shake, **NOISE))
+    assert tr.track(idle).contacts == []             # no phantom contact from the shake
