@@ -85,10 +85,13 @@ def pratt_circle(points: np.ndarray) -> tuple[float, float, float]:
 
 
 def fit_line(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Total least squares: a point on the line and its unit direction."""
+    """Total least squares: a point on the line and its unit direction (the principal
+    axis of the points' 2x2 scatter, in closed form)."""
     c = points.mean(axis=0)
-    _, _, vt = np.linalg.svd(points - c, full_matrices=False)
-    return c, vt[0]
+    d = points - c
+    sxx, syy, sxy = float(d[:, 0] @ d[:, 0]), float(d[:, 1] @ d[:, 1]), float(d[:, 0] @ d[:, 1])
+    a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    return c, np.array([math.cos(a), math.sin(a)])
 
 
 def _line_dist(points: np.ndarray, c: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -208,6 +211,13 @@ def _circle(p: np.ndarray, normals: np.ndarray, sigma: float,
         return None
     # the object presses from outside: its centre lies beyond the contour along n
     if np.mean(np.sum((np.array([cx, cy]) - p) * normals, axis=1)) <= 0:
+        return None
+    # a circle whose arc over the explained points bulges less than 2 sigma is a
+    # straight face: a line or a segment explains it as well
+    ex = p[keep]
+    half = 0.5 * float(np.max(np.linalg.norm(ex[:, None] - ex[None], axis=-1)))
+    sagitta = r - math.sqrt(max(r * r - half * half, 0.0))
+    if sagitta < 2 * sigma:
         return None
     d = np.abs(np.hypot(p[:, 0] - cx, p[:, 1] - cy) - r)
     covered = d[keep] if keep.sum() >= 4 else d

@@ -38,7 +38,7 @@ class SnakeParams:
     """Tracker parameters; lengths in m unless marked px."""
 
     spacing_m: float = 0.003          # snake points along the rod
-    step_px: float = 0.5              # sampling step along a search line
+    step_px: float = 1.0              # sampling step along a search line (px)
     inner_search_px: float = 14.0     # initial inner-edge search, each way
     inner_track_px: float = 6.0       # per-frame inner search (camera shake), each way
     outer_margin_m: float = 0.004     # search beyond the idle outer edge
@@ -159,7 +159,14 @@ class FoamTracker:
         self.t_idle = _median_smooth(t_out, 5)
         self.t = self.t_idle.copy()
         self.e_bar = float(np.mean(g))
-        self.width_idle_m = self._width_m(self.inner_idle, self.t_idle)
+        # inner and outer points always lie on the same fixed line through the idle inner
+        # point: tabulate that line's foam-plane coordinate once (Eqn. 3 per sample)
+        a = np.arange(-self.p.inner_track_px - 2, hi + 2 + 1e-9, 0.25)
+        uv = self.inner_idle[:, None, :] + a[None, :, None] * self.out_dir[:, None, :]
+        xy = self.cam.pixel_to_plane(uv.reshape(-1, 2)).reshape(len(self.s), len(a), 2)
+        self._line_a = a
+        self._line_m = np.einsum("kjc,kc->kj", xy, self.normals)   # along the normal (m)
+        self.width_idle_m = self._width_m(np.zeros(len(self.s)), self.t_idle)
 
     def _foam_term(self, col: np.ndarray, first: int) -> np.ndarray:
         """E_f (K, J) in [0, 1]: how unlike foam the samples between the inner edge and
@@ -173,18 +180,32 @@ class FoamTracker:
         # the foam's own scatter (texture, noise) is not "unlike"
         spread = np.sqrt(np.sum(window.var(axis=1), axis=-1))
         floor = np.maximum(2.0 * spread, 2.0)[:, None]
-        dist = _foam_colour_distance(col, ref)
-        csum = np.cumsum(np.clip((dist - floor) / self.p.foam_colour_scale, 0.0, 2.0), axis=1)
-        n = np.arange(1, col.shape[1] + 1)[None, :]
-        mean_unlike = np.zeros_like(dist)
-        mean_unlike[:, first:] = (csum[:, first:] - csum[:, first - 1:first]) / \
-            (n[:, first:] - first + 1)
-        return np.minimum(mean_unlike, 1.0)
+        diff = col[:, first:] - ref[:, None, :]
+        dist = np.sqrt(np.einsum("kjc,kjc->kj", diff, diff))
+        unlike = np.clip((dist - floor) * (1.0 / self.p.foam_colour_scale), 0.0, 2.0)
+        out = np.zeros(col.shape[:2], np.float32)
+        out[:, first:] = np.cumsum(unlike, axis=1) / np.arange(1, unlike.shape[1] + 1)
+        return np.minimum(out, 1.0)
 
-    def _width_m(self, inner_px: np.ndarray, t: np.ndarray) -> np.ndarray:
-        a = self.cam.pixel_to_plane(inner_px)
-        b = self.cam.pixel_to_plane(inner_px + t[:, None] * self.out_dir)
-        return np.sum((b - a) * self.normals, axis=1)
+    @property
+    def outer_idle_px(self) -> np.ndarray:
+        """The idle outer snake (K, 2) px: the zero of delta."""
+        return self.inner_idle + self.t_idle[:, None] * self.out_dir
+
+    def _along(self, a: np.ndarray) -> np.ndarray:
+        """Foam-plane position (m) along each line's normal at offsets ``a`` (px) from
+        the idle inner point, by linear interpolation in the line's table."""
+        step = self._line_a[1] - self._line_a[0]
+        x = np.clip((a - self._line_a[0]) / step, 0, len(self._line_a) - 1.001)
+        i = x.astype(int)
+        f = x - i
+        rows = np.arange(len(a))
+        return self._line_m[rows, i] * (1 - f) + self._line_m[rows, i + 1] * f
+
+    def _width_m(self, inner_off: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Foam width (m) between the inner point (offset ``inner_off`` px from idle along
+        the line) and the outer point ``t`` px beyond it."""
+        return self._along(inner_off + t) - self._along(inner_off)
 
     def track(self, frame: np.ndarray) -> Measurement:
         """Measure one frame (the same size as the idle frame)."""
@@ -206,8 +227,9 @@ class FoamTracker:
         # E_j: edge strength accumulated from just past the inner edge to just before xi
         start = int(np.ceil(3 * p.blur_px / p.step_px))
         guard = int(np.ceil(2.5 * p.blur_px / p.step_px))
-        # only edges count as jumped, not the noise floor every line has
-        floor = np.median(g, axis=1, keepdims=True)
+        # only edges count as jumped, not the noise floor every line has (a line holds
+        # one or two edges among some 200 samples, so its mean is about its floor)
+        floor = g.mean(axis=1, keepdims=True)
         csum = np.cumsum(np.maximum(g - 2.0 * floor, 0.0), axis=1) * p.step_px
         jumped = np.zeros_like(g)
         jumped[:, start + guard:] = csum[:, start:-guard] - csum[:, start:start + 1]
@@ -242,7 +264,7 @@ class FoamTracker:
         e_bar = float(np.clip(np.mean(g[rows, j]), 0.2 * self.e_bar, 5 * self.e_bar))
         self.t = t
         self.e_bar = 0.8 * self.e_bar + 0.2 * e_bar
-        width = self._width_m(inner, t)
+        width = self._width_m(off, t)
         delta = self.width_idle_m - width
         outer = inner + t[:, None] * self.out_dir
         cts = contacts(self.foam, self.s, delta, p.noise_m)
@@ -255,10 +277,6 @@ class FoamTracker:
 def _chroma(col: np.ndarray) -> np.ndarray:
     """Colour without its brightness (shading, lighting), in gray-level units."""
     return col * (255.0 / np.maximum(col.sum(axis=-1, keepdims=True), 30.0))
-
-
-def _foam_colour_distance(col: np.ndarray, ref: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.sum((col - ref[:, None, :]) ** 2, axis=-1))
 
 
 def _local_peak(g: np.ndarray, j: np.ndarray, r: int) -> np.ndarray:
