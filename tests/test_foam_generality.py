@@ -1,0 +1,47 @@
+"""Other cameras, resolutions and a curved mounting plate: the rough rod position comes
+from the two calibration files alone."""
+
+from dataclasses import replace
+
+import pytest
+
+from drivers.sim.foam_camera import Scene, SceneObject, render
+from drivers.sim.foam_objects import cylinder, depth_for_force, small_plate
+from robot_app.perception.camera import look_down_camera
+from robot_app.perception.snake import FoamTracker
+from tests.sensor_helpers import NOISE, foam
+
+CAMERAS = {
+    "640x360 straight down": dict(width=640, height=360, hfov_deg=70, tilt_deg=0.0,
+                                  height_m=0.16, dist=(0.0, 0.0, 0.0, 0.0, 0.0)),
+    "1280x720 tilted, barrel": dict(width=1280, height=720, hfov_deg=78, tilt_deg=15.0,
+                                    height_m=0.22, dist=(-0.12, 0.03, 0.001, -0.001, 0.0)),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CAMERAS))
+def test_other_cameras(name):
+    cam = look_down_camera(**CAMERAS[name])
+    f = foam()
+    d = depth_for_force(f, lambda x: cylinder(f, x, 0.02, 0.08), 3.0)
+    tr = FoamTracker(cam, f)
+    tr.initialise(render(cam, f, Scene(seed=1, **NOISE))[0])
+    img, truth = render(cam, f, Scene(objects=(SceneObject("bin", cylinder(f, d, 0.02, 0.08)),),
+                                      seed=2, **NOISE))
+    m = tr.track(img)
+    assert len(m.contacts) == 1
+    assert m.contacts[0].force_n == pytest.approx(truth.regions[0]["force_n"], abs=0.2)
+
+
+def test_curved_mounting_plate():
+    f = replace(foam(), mounting_radius_m=0.3)
+    cam = look_down_camera()
+    shape = small_plate(f, 0.0, 0.0, 0.04)
+    d = depth_for_force(f, lambda x: small_plate(f, x, 0.0, 0.04), 2.0)
+    shape = small_plate(f, d, 0.0, 0.04)
+    tr = FoamTracker(cam, f)
+    tr.initialise(render(cam, f, Scene(seed=1, **NOISE))[0])
+    img, truth = render(cam, f, Scene(objects=(SceneObject("box", shape),), seed=3, **NOISE))
+    m = tr.track(img)
+    assert sum(c.force_n for c in m.contacts) == pytest.approx(
+        sum(r["force_n"] for r in truth.regions), abs=0.15)
