@@ -45,3 +45,26 @@ def test_curved_mounting_plate():
     m = tr.track(img)
     assert sum(c.force_n for c in m.contacts) == pytest.approx(
         sum(r["force_n"] for r in truth.regions), abs=0.15)
+
+
+@pytest.mark.parametrize("shift_px", [(0.0, 15.0), (0.0, -22.0), (12.0, 0.0)])
+def test_rough_rod_position_may_be_off_by_a_few_mm(shift_px):
+    """The camera file's rod is where the real one is to a few millimetres: the inner
+    snake snaps point by point from the middle outwards."""
+    import numpy as np
+
+    from tests.sensor_helpers import camera
+    cam = camera()
+    f = foam()
+    d = depth_for_force(f, lambda x: cylinder(f, x, 0.02, 0.08), 3.0)
+    scene_idle = Scene(seed=1, shake_px=shift_px, **NOISE)
+    objs = (SceneObject("bin", cylinder(f, d, 0.02, 0.08)),)
+    img, truth = render(cam, f, Scene(objects=objs, seed=2, shake_px=shift_px, **NOISE))
+    tr = FoamTracker(cam, f)
+    tr.initialise(render(cam, f, scene_idle)[0])
+    moved = np.abs(tr.inner_idle - tr.inner_model_px).max(axis=0)
+    if shift_px[1]:                              # across the rod: it found the real edge
+        assert moved[1] > 0.6 * abs(shift_px[1])
+    m = tr.track(img)
+    assert sum(c.force_n for c in m.contacts) == pytest.approx(truth.regions[0]["force_n"],
+                                                               abs=0.2)

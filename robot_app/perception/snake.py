@@ -39,7 +39,7 @@ class SnakeParams:
 
     spacing_m: float = 0.003          # snake points along the rod
     step_px: float = 1.0              # sampling step along a search line (px)
-    inner_search_px: float = 14.0     # initial inner-edge search, each way
+    inner_search_px: float = 30.0     # first inner point's search around the model, each way
     inner_track_px: float = 6.0       # per-frame inner search (camera shake), each way
     outer_margin_m: float = 0.004     # search beyond the idle outer edge
     min_width_frac: float = 0.08      # the foam never gets thinner than this
@@ -148,9 +148,7 @@ class FoamTracker:
     def initialise(self, idle: np.ndarray) -> None:
         """Find both snakes on a frame of the idle rod; its outer snake is delta = 0."""
         self.frame_size = (idle.shape[1], idle.shape[0])
-        r = self.p.inner_search_px
-        off, _ = self._edge_search(idle, self.inner_model_px, -r, r)
-        off = _median_smooth(off, 5)
+        off = self._snap_inner(idle)
         self.inner_idle = self.inner_model_px + off[:, None] * self.out_dir
         # outer: pushed outwards from just beyond the inner edge to the stable outer edge
         lo = 0.5 * float(self.width_model_px.min())
@@ -201,6 +199,24 @@ class FoamTracker:
         f = x - i
         rows = np.arange(len(a))
         return self._line_m[rows, i] * (1 - f) + self._line_m[rows, i + 1] * f
+
+    def _snap_inner(self, idle: np.ndarray) -> np.ndarray:
+        """Inner snake on the idle frame, point by point (SPEC section 3): the middle
+        point searches widely around the rough rod position, each next point near where
+        its neighbour snapped; returns offsets (px) along the lines from the model."""
+        k = len(self.s)
+        mid = k // 2
+        r = self.p.inner_search_px
+        off = np.zeros(k)
+        off[mid] = self._edge_search(idle, self.inner_model_px[mid:mid + 1], -r, r)[0][0]
+        near = self.p.inner_track_px
+        for order in (range(mid + 1, k), range(mid - 1, -1, -1)):
+            prev = mid
+            for i in order:
+                o = self.inner_model_px[i:i + 1] + off[prev] * self.out_dir[i:i + 1]
+                off[i] = off[prev] + self._edge_search(idle, o, -near, near)[0][0]
+                prev = i
+        return _median_smooth(off, 5)
 
     def _width_m(self, inner_off: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Foam width (m) between the inner point (offset ``inner_off`` px from idle along
