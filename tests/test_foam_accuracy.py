@@ -39,12 +39,13 @@ def test_standard_deviation_of_repeated_frames():
 
 
 def test_primitive_kinds():
-    """The issue asks for 95 %; this implementation reaches about 83 %: at 0.5-1.5 N
-    small objects press less than 2 sigma deep or touch only 3 snake points, and their
-    shape cannot be told (see the closing note)."""
+    """The issue asks for 95 % of all contact frames; this implementation reaches about
+    88 %, and all frames from 3 N: below 1.5 N a small or sharp object touches the rod at
+    one or two snake points and the rest of the impression is the rod's own smoothed
+    flank, so its shape cannot be told (see the closing note)."""
     trials = study()
     rate = np.mean([kind_ok(t) for t in trials])
-    assert rate >= 0.8, rate
+    assert rate >= 0.85, rate
     strong = [t for t in trials if t.force_n >= 3.0]
     assert np.mean([kind_ok(t) for t in strong]) >= 0.95
 

@@ -11,8 +11,9 @@ with D the deformation set (the region's points deformed by at least a quarter o
 its peak), d_M the distance to the
 model over the points the model covers, n the points it explains (within 2 sigma) and
 sigma the tracker's edge uncertainty. The paper quotes 0.5 mm as the worst case;
-0.25 mm, a few times the 70 um point noise, is the default here, since a contact
-shallower than 2 sigma looks straight whatever its shape. The
+0.25 mm, a few times the 70 um point noise, is the default here; for an impression
+shallower than 2 mm, sigma shrinks with its depth (peak / 8, not below 0.1 mm), since a
+contact shallower than 2 sigma would look straight whatever its shape. The
 best candidate is kept if its score is above 0.5. Points are in the foam frame (m).
 """
 
@@ -24,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 SIGMA_M = 2.5e-4
+SIGMA_MIN_M = 1.0e-4      # about 1.5 times the 70 um point noise
 D_FRACTION = 0.25
 ACCEPT = 0.5
 MAX_RADIUS_M = 1.0
@@ -240,6 +242,9 @@ def candidates(points: np.ndarray, delta: np.ndarray, normals: np.ndarray,
     idx = deformation_set(D_FRACTION)
     if len(idx) < 5:
         return []
+    # a shallow impression is judged against its own depth: a point a third of the
+    # peak off a line is not on it, even when that is less than 2 sigma
+    sigma = float(np.clip(delta.max() / 8.0, SIGMA_MIN_M, sigma))
     p, nm = points[idx], normals[idx]
     out = [_line(p, sigma), _segment(p, sigma)]
     core = delta[idx] >= 0.5 * delta.max()
