@@ -30,6 +30,8 @@ D_FRACTION = 0.25
 ACCEPT = 0.5
 MAX_RADIUS_M = 1.0
 MIN_CORNER_DEG = 15.0
+MIN_FACE_DEG = 10.0       # each face of a corner falls away from the apex this much
+POINTED = 0.65            # neighbours below this fraction of the peak: a point contact
 KINDS = ("line", "segment", "corner", "circle")
 
 
@@ -160,7 +162,8 @@ def _face(side: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray, int]:
     return c, u, m
 
 
-def _corner(p: np.ndarray, delta: np.ndarray, sigma: float) -> Primitive | None:
+def _corner(p: np.ndarray, delta: np.ndarray, normals: np.ndarray, sigma: float
+            ) -> Primitive | None:
     """Two lines, one per face, meeting near the point of maximal deformation.
 
     The foam rounds the apex (its tension), so each face's line is fitted without the
@@ -168,21 +171,36 @@ def _corner(p: np.ndarray, delta: np.ndarray, sigma: float) -> Primitive | None:
     """
     k = int(np.argmax(delta))
     left, right = p[:k][::-1], p[k + 1:]
-    if len(left) < 2 or len(right) < 2:
+    if len(left) < 1 or len(right) < 1:
         return None
-    cl, ul, _ = _face(left, sigma)
-    cr, ur, _ = _face(right, sigma)
+    pointed = max(delta[k - 1], delta[k + 1]) <= POINTED * delta[k]
+    if not pointed and (len(left) < 2 or len(right) < 2):
+        return None
+    if pointed:
+        # a pointed impression: the object touches at one snake point (a corner or a
+        # leg at a small force); its faces are the chords from there to the neighbours
+        cl, ul = fit_line(np.stack([p[k], p[k - 1]]))
+        cr, ur = fit_line(np.stack([p[k], p[k + 1]]))
+        ml = mr = 1
+    else:
+        cl, ul, ml = _face(left, sigma)
+        cr, ur, mr = _face(right, sigma)
     if math.degrees(math.acos(min(abs(float(ul @ ur)), 1.0))) < MIN_CORNER_DEG:
         return None          # a straight line, not a corner
+    n = normals[k]
+    if min(abs(float(ul @ n)), abs(float(ur @ n))) < math.sin(math.radians(MIN_FACE_DEG)):
+        return None          # a face along the rod: a plate's flat top and its flank
     t = np.linalg.solve(np.stack([ul, -ur], axis=1), cr - cl)
     apex = cl + t[0] * ul    # where the faces cross: beyond the foam's rounded tip
     if np.linalg.norm(apex - p[k]) > 8 * sigma + 0.003:
         return None
     u1 = ul if (left.mean(axis=0) - apex) @ ul >= 0 else -ul
     u2 = ur if (right.mean(axis=0) - apex) @ ur >= 0 else -ur
-    d = np.r_[_line_dist(p[:k], apex, u1),
+    # like a segment's ends, points beyond the faces' reach (the rod's free flanks) are
+    # not covered by the model: they count in |D| but add no distance
+    d = np.r_[_line_dist(p[k - ml:k], apex, u1),
               min(_line_dist(p[k:k + 1], apex, u1)[0], _line_dist(p[k:k + 1], apex, u2)[0]),
-              _line_dist(p[k + 1:], apex, u2)]
+              _line_dist(p[k + 1:k + 1 + mr], apex, u2)]
     return Primitive("corner", {"apex": apex.tolist(),
                                 "angle1_rad": float(math.atan2(u1[1], u1[0])),
                                 "angle2_rad": float(math.atan2(u2[1], u2[0])),
@@ -240,15 +258,18 @@ def candidates(points: np.ndarray, delta: np.ndarray, normals: np.ndarray,
         return np.arange(idx.min(), idx.max() + 1)      # contiguous
 
     idx = deformation_set(D_FRACTION)
-    if len(idx) < 5:
+    if len(idx) < 3:
         return []
     # a shallow impression is judged against its own depth: a point a third of the
     # peak off a line is not on it, even when that is less than 2 sigma
     sigma = float(np.clip(delta.max() / 8.0, SIGMA_MIN_M, sigma))
     p, nm = points[idx], normals[idx]
+    corner = _corner(p, delta[idx], nm, sigma)
+    if len(idx) < 5:        # three or four points: only a pointed contact says anything
+        return [corner] if corner is not None else []
     out = [_line(p, sigma), _segment(p, sigma)]
     core = delta[idx] >= 0.5 * delta.max()
-    for c in (_corner(p, delta[idx], sigma), _circle(p, nm, sigma, core)):
+    for c in (corner, _circle(p, nm, sigma, core)):
         if c is not None:
             out.append(c)
     return out
