@@ -7,7 +7,7 @@ import functools
 from dataclasses import dataclass
 
 from robot_app.cli_sensor import fit_contacts
-from tests.sensor_helpers import EXPECTED_KIND, MAKERS, frame, tracker
+from tests.sensor_helpers import EXPECTED_KIND, MAKERS, frame, idle_frame, tracker
 
 FORCES = (0.5, 1.5, 3.0, 5.0, 7.0)
 #: a 90-degree box corner densifies the rod before 7 N: up to 3 N
@@ -29,6 +29,8 @@ class Trial:
 @functools.cache
 def study() -> tuple[Trial, ...]:
     tr = tracker()
+    for seed in range(2, 12):        # the rod is idle while the robot approaches
+        tr.track(idle_frame(seed))
     out = []
     for kind in MAKERS:
         for f in (CORNER_FORCES if kind == "box_corner" else FORCES):

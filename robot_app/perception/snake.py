@@ -53,6 +53,7 @@ class SnakeParams:
     foam_colour_scale: float = 8.0    # chromaticity distance (gray levels) that is unlike
     iterations: int = 2
     noise_m: float = 7e-5             # per-point noise of delta (SPEC: 70 um)
+    zero_frames: int = 30             # idle frames averaged into the zero of delta
 
 
 @dataclass
@@ -146,7 +147,9 @@ class FoamTracker:
     # --- initialisation and tracking ---------------------------------------------
 
     def initialise(self, idle: np.ndarray) -> None:
-        """Find both snakes on a frame of the idle rod; its outer snake is delta = 0."""
+        """Find both snakes on a frame of the idle rod; its outer snake is delta = 0.
+
+        Later frames without contact refine that zero (``zero_frames``)."""
         self.frame_size = (idle.shape[1], idle.shape[0])
         off = self._snap_inner(idle)
         self.inner_idle = self.inner_model_px + off[:, None] * self.out_dir
@@ -165,6 +168,7 @@ class FoamTracker:
         self._line_a = a
         self._line_m = np.einsum("kjc,kc->kj", xy, self.normals)   # along the normal (m)
         self.width_idle_m = self._width_m(np.zeros(len(self.s)), self.t_idle)
+        self.zero_count = 1
 
     def _foam_term(self, col: np.ndarray, first: int) -> np.ndarray:
         """E_f (K, J) in [0, 1]: how unlike foam the samples between the inner edge and
@@ -284,6 +288,11 @@ class FoamTracker:
         delta = self.width_idle_m - width
         outer = inner + t[:, None] * self.out_dir
         cts = contacts(self.foam, self.s, delta, p.noise_m)
+        if not cts and self.zero_count < p.zero_frames:
+            # the rod is idle: refine the zero of delta with this frame (running mean of
+            # the first frames), which averages the single idle frame's noise away
+            self.zero_count += 1
+            self.width_idle_m += (width - self.width_idle_m) / self.zero_count
         contour = self._inner_model + (self.foam.width_m - delta)[:, None] * self.normals
         return Measurement(s_m=self.s, delta_m=delta, outer_px=outer, inner_px=inner,
                            contacts=cts, inner_shift_px=float(np.mean(off)),
