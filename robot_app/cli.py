@@ -133,6 +133,26 @@ def cmd_demo(args: argparse.Namespace, cfg: Config) -> int:
     return 0
 
 
+def cmd_decode(args: argparse.Namespace, cfg: Config) -> int:
+    from drivers import decode
+
+    if args.protocol == "kobuki":
+        text = "".join(args.data).replace(" ", "").replace(":", "")
+        try:
+            data = bytes.fromhex(text)
+        except ValueError:
+            raise RobotAppError(f"decode kobuki: {text[:40]!r} is not hex bytes") from None
+        print(json.dumps(decode.kobuki(data)))
+    else:
+        path = Path(args.data[0])
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise RobotAppError(f"{path}: cannot read ({exc})") from None
+        print(json.dumps(decode.scip(data)))
+    return 0
+
+
 def make_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robot-app", description=__doc__.splitlines()[0])
     p.add_argument("--config", help="robot configuration TOML (default: config/robot.toml "
@@ -159,6 +179,12 @@ def make_parser() -> argparse.ArgumentParser:
 
     from robot_app.cli_sensor import add_commands
     add_commands(sub)
+
+    dc = sub.add_parser("decode", help="what captured Kobuki or SCIP bytes contain (JSON)")
+    dc.add_argument("protocol", choices=["kobuki", "scip"])
+    dc.add_argument("data", nargs="+", metavar="HEX|FILE",
+                    help="kobuki: hex bytes (spaces allowed); scip: a capture file")
+    dc.set_defaults(func=cmd_decode)
 
     d = sub.add_parser("demo", help="graph and route on the built-in office map")
     d.add_argument("--out", default="demo-out", help="output folder (default: demo-out)")

@@ -1,0 +1,1 @@
+"""The Kobuki (TurtleBot 2) base: protocol, odometry, driver, emulator."""
