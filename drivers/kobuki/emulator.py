@@ -1,0 +1,191 @@
+"""A Kobuki emulator that speaks the real bytes over a pseudo-terminal.
+
+It streams feedback every 20 ms (basic sensor data, docking IR, inertial, cliff ADC,
+current, raw gyro, GP input), integrates the wheels kinematically from the last Base
+Control, answers Request Extra and Get Controller Gain in the next frame, and validates
+every incoming frame. Faults on request: garbage bytes, a bad checksum, a truncated
+frame, a stall (no feedback), unplug (the port disappears) and replug.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import threading
+import time
+from dataclasses import dataclass, field
+
+from drivers.kobuki import protocol as kp
+from drivers.kobuki.odometry import TICK_TO_RAD, WHEEL_BASE_M, WHEEL_RADIUS_M
+from drivers.pty_link import PtyLink
+
+PERIOD_S = 0.02
+TICKS_PER_M = 1.0 / (TICK_TO_RAD * WHEEL_RADIUS_M)
+
+
+@dataclass
+class RobotState:
+    """What the emulated robot is doing: pose (m, rad), encoders, inputs."""
+
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+    left_m: float = 0.0
+    right_m: float = 0.0
+    wheel_speeds: tuple[float, float] = (0.0, 0.0)
+    speed_mm_s: int = 0
+    radius_mm: int = 0
+    stamp_ms: int = 0
+    bumper: int = 0
+    cliff: int = 0
+    wheel_drop: int = 0
+    buttons: int = 0
+    battery_dv: int = 157
+    charger: int = 0
+    commands: list[bytes] = field(default_factory=list)
+    bad_frames: int = 0
+
+
+def wheel_speeds(speed_mm_s: int, radius_mm: int) -> tuple[float, float]:
+    """Rim speeds (m/s) of the left and right wheels for a Base Control command."""
+    s = speed_mm_s / 1000.0
+    b = WHEEL_BASE_M * 1000.0
+    if radius_mm == 0:
+        return s, s
+    if radius_mm == 1:
+        return -s, s
+    r = float(radius_mm)
+    if r > 1:
+        return s * (r - b / 2) / (r + b / 2), s
+    return s, s * (r + b / 2) / (r - b / 2)
+
+
+class KobukiEmulator:
+    """Run with :meth:`start`; the driver opens :attr:`path`."""
+
+    def __init__(self, path: str, real_time: bool = True) -> None:
+        self.link = PtyLink(path)
+        self.path = str(self.link.path)
+        self.state = RobotState()
+        self.real_time = real_time
+        self._finder = kp.PacketFinder()
+        self._pending: list[bytes] = []
+        self._faults: list[str] = []
+        self._stalled = False
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._gyro_frame = 0
+
+    # --- faults, from tests or the CLI -------------------------------------------------
+
+    def inject(self, fault: str) -> None:
+        """'garbage', 'bad_checksum', 'truncated', 'stall', 'resume', 'unplug', 'replug'."""
+        with self._lock:
+            if fault == "stall":
+                self._stalled = True
+            elif fault == "resume":
+                self._stalled = False
+            elif fault == "unplug":
+                self.link.unplug()
+            elif fault == "replug":
+                self.link.replug()
+            elif fault in ("garbage", "bad_checksum", "truncated"):
+                self._faults.append(fault)
+            else:
+                raise ValueError(f"unknown fault {fault!r}")
+
+    # --- the loop -----------------------------------------------------------------------
+
+    def start(self) -> KobukiEmulator:
+        self._thread = threading.Thread(target=self._run, name="kobuki-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2)
+        self.link.close()
+
+    def _run(self) -> None:
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            self.step()
+            next_t += PERIOD_S
+            if self.real_time:
+                time.sleep(max(0.0, next_t - time.monotonic()))
+
+    def step(self) -> None:
+        """One 20 ms period: read commands, move, send a feedback frame."""
+        with self._lock:
+            for payload in self._finder.feed(self.link.read()):
+                self._command(payload)
+            self.state.bad_frames = self._finder.bad_checksums
+            self._integrate(PERIOD_S)
+            if self._stalled or self.link.master is None:
+                return
+            out = kp.frame(self._feedback())
+            for f in self._faults:
+                if f == "garbage":
+                    out = bytes([0x55, 0xAA, 0x12, 0x00, 0xAA, 0x01, 0x99]) + out
+                elif f == "bad_checksum":
+                    out = out[:-1] + bytes([out[-1] ^ 0x5A]) + kp.frame(self._feedback())
+                elif f == "truncated":
+                    out = out[:len(out) // 2] + kp.frame(self._feedback())
+            self._faults.clear()
+            self.link.write(out)
+
+    def _command(self, payload: bytes) -> None:
+        i = 0
+        while i + 2 <= len(payload):
+            sid, n = payload[i], payload[i + 1]
+            data = payload[i + 2:i + 2 + n]
+            self.state.commands.append(payload[i:i + 2 + n])
+            if sid == 0x01 and n == 4:
+                self.state.speed_mm_s, self.state.radius_mm = struct.unpack("<hh", data)
+            elif sid == 0x09 and n == 2:
+                flags = struct.unpack("<H", data)[0]
+                if flags & 0x01:
+                    self._pending.append(kp.sub(0x0A, bytes([4, 0, 1, 0])))
+                if flags & 0x02:
+                    self._pending.append(kp.sub(0x0B, bytes([0, 2, 1, 0])))
+                if flags & 0x08:
+                    self._pending.append(kp.sub(0x13, struct.pack("<III", 97713968,
+                                                                  842422349, 1361404194)))
+            elif sid == 0x0E:
+                self._pending.append(kp.sub(0x15, struct.pack("<BIII", 0, 100000, 100, 2000)))
+            i += 2 + n
+
+    def _integrate(self, dt: float) -> None:
+        st = self.state
+        vl, vr = wheel_speeds(st.speed_mm_s, st.radius_mm)
+        st.wheel_speeds = (vl, vr)
+        st.left_m += vl * dt
+        st.right_m += vr * dt
+        v, w = 0.5 * (vl + vr), (vr - vl) / WHEEL_BASE_M
+        st.x += v * math.cos(st.theta + 0.5 * w * dt) * dt
+        st.y += v * math.sin(st.theta + 0.5 * w * dt) * dt
+        st.theta = (st.theta + w * dt + math.pi) % (2 * math.pi) - math.pi
+        st.stamp_ms = (st.stamp_ms + int(round(dt * 1000))) & 0xFFFF
+
+    def _feedback(self) -> bytes:
+        st = self.state
+        le = int(round(st.left_m * TICKS_PER_M)) & 0xFFFF
+        re = int(round(st.right_m * TICKS_PER_M)) & 0xFFFF
+        basic = struct.pack("<HBBBHHbbBBBB", st.stamp_ms, st.bumper, st.wheel_drop, st.cliff,
+                            le, re, 0, 0, st.buttons, st.charger, st.battery_dv, 0)
+        w = (st.wheel_speeds[1] - st.wheel_speeds[0]) / WHEEL_BASE_M
+        angle = int(round(math.degrees(st.theta) * 100))
+        rate = max(-32768, min(32767, int(round(math.degrees(w) * 100))))
+        self._gyro_frame = (self._gyro_frame + 1) & 0xFF
+        gz = max(-32768, min(32767, int(round(math.degrees(w) / 0.00875))))
+        gyro = bytes([self._gyro_frame, 6]) + struct.pack("<6h", 0, 0, gz, 0, 0, gz)
+        payload = (kp.sub(0x01, basic) + kp.sub(0x03, b"\x00\x00\x00")
+                   + kp.sub(0x04, struct.pack("<hh3x", angle, rate))
+                   + kp.sub(0x05, struct.pack("<HHH", 1673, 1965, 1609))
+                   + kp.sub(0x06, b"\x00\x00") + kp.sub(0x0D, gyro)
+                   + kp.sub(0x10, struct.pack("<8H", 0, 4095, 4095, 4095, 4095, 0x0FF0, 0, 0)))
+        while self._pending:
+            payload += self._pending.pop(0)
+        return payload

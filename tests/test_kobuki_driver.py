@@ -1,0 +1,121 @@
+"""The Kobuki driver against the emulator over a real pseudo-terminal."""
+
+import time
+
+import pytest
+
+from drivers.kobuki.driver import KobukiBase, KobukiConfig
+from drivers.kobuki.emulator import KobukiEmulator
+
+
+def wait_for(cond, timeout=4.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+@pytest.fixture
+def rig(tmp_path):
+    emu = KobukiEmulator(str(tmp_path / "kobuki")).start()
+    base = KobukiBase(KobukiConfig(port=emu.path)).start()
+    assert wait_for(lambda: base.connected and base.feedback() is not None)
+    yield emu, base
+    base.close()
+    emu.stop()
+
+
+def test_connect_versions_and_gains(rig):
+    emu, base = rig
+    assert wait_for(lambda: base.versions.get("udid") and base.gains)
+    assert base.versions["hardware"] == "1.0.4" and base.versions["firmware"] == "1.2.0"
+    assert base.versions["udid"] == "97713968-842422349-1361404194"
+    assert base.gains == {"type": "factory", "p": 100.0, "i": 0.1, "d": 2.0}
+    fb = base.feedback()
+    assert fb.battery_v == 15.7 and not fb.safety_stop
+
+
+def test_drive_round_trip_odometry_and_watchdog(rig):
+    emu, base = rig
+    base.drive(0.2, 0.0)
+    assert wait_for(lambda: emu.state.speed_mm_s == 200 and emu.state.radius_mm == 0)
+    for _ in range(20):                         # keep commanding for about 0.4 s
+        base.drive(0.2, 0.0)
+        time.sleep(0.02)
+    assert wait_for(lambda: base.feedback().odometry.x > 0.03)
+    # no more commands: the host side zeroes the velocity after 0.6 s
+    assert wait_for(lambda: emu.state.speed_mm_s == 0)
+    x = emu.state.x
+    assert base.feedback().odometry.x == pytest.approx(x, abs=0.02)
+    base.drive(0.0, 1.0)
+    assert wait_for(lambda: (emu.state.speed_mm_s, emu.state.radius_mm) == (115, 1))
+    base.stop()
+    assert wait_for(lambda: emu.state.speed_mm_s == 0)
+
+
+def test_bumper_stops_the_base_until_a_new_command(rig):
+    emu, base = rig
+    base.drive(0.1, 0.0)
+    assert wait_for(lambda: emu.state.speed_mm_s == 100)
+    emu.state.bumper = 0x02
+    assert wait_for(lambda: base.feedback().safety_stop and emu.state.speed_mm_s == 0)
+    assert base.feedback().bumpers == {"centre"}
+    emu.state.bumper = 0
+    base.drive(-0.05, 0.0)                     # back off: a new command after it cleared
+    assert wait_for(lambda: emu.state.speed_mm_s == -50)
+
+
+@pytest.mark.parametrize("fault", ["garbage", "bad_checksum", "truncated"])
+def test_corrupt_bytes_are_survived_and_counted(rig, fault):
+    emu, base = rig
+    before = base.counters["frames"]
+    for _ in range(5):
+        emu.inject(fault)
+        time.sleep(0.03)
+    assert wait_for(lambda: base.counters["frames"] > before + 10)
+    assert base.connected
+    key = "garbage" if fault != "bad_checksum" else "bad_checksums"
+    assert base.counters[key] > 0 or base.counters["garbage"] > 0
+
+
+def test_stall_is_reported_and_clears(rig):
+    emu, base = rig
+    emu.inject("stall")
+    assert wait_for(lambda: base.fault is not None and "no feedback" in base.fault)
+    emu.inject("resume")
+    assert wait_for(lambda: base.fault is None)
+
+
+def test_unplug_reports_and_reconnects(rig):
+    emu, base = rig
+    emu.inject("unplug")
+    assert wait_for(lambda: base.fault is not None)
+    assert not base.connected
+    time.sleep(0.3)
+    emu.inject("replug")
+    assert wait_for(lambda: base.connected, timeout=6)
+    n = base.counters["frames"]
+    assert wait_for(lambda: base.counters["frames"] > n + 5)
+    base.drive(0.1, 0.0)
+    assert wait_for(lambda: emu.state.speed_mm_s == 100)
+
+
+def test_close_sends_zero(tmp_path):
+    emu = KobukiEmulator(str(tmp_path / "k")).start()
+    base = KobukiBase(KobukiConfig(port=emu.path)).start()
+    assert wait_for(lambda: base.connected)
+    base.drive(0.15, 0.0)
+    assert wait_for(lambda: emu.state.speed_mm_s == 150)
+    base.close()
+    assert wait_for(lambda: emu.state.speed_mm_s == 0)
+    emu.stop()
+
+
+def test_missing_port_is_a_fault_not_a_crash(tmp_path):
+    base = KobukiBase(KobukiConfig(port=str(tmp_path / "nothing"))).start()
+    assert wait_for(lambda: base.fault and "cannot open" in base.fault)
+    base.drive(0.1, 0.0)                       # no port: ignored, no exception
+    assert base.feedback() is None
+    base.close()
