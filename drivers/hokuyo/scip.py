@@ -107,6 +107,8 @@ def parse_reply(block: bytes) -> Reply:
     if len(lines) < 2:
         raise ScipError(f"reply {text[:20]!r} has no status line")
     echo, st = lines[0], lines[1]
+    if echo == "SCIP2.0" and len(st) == 1:
+        return Reply(echo=echo, status="0" + st, lines=[])   # the SCIP 1.1 switch reply
     if len(st) != 3:
         raise ScipError(f"{echo[:2]} status line {st!r} must be two characters and a check")
     if check_char(st[:2]) != st[2]:

@@ -1,0 +1,225 @@
+"""The Hokuyo URG-04LX driver (pyserial, SCIP 2.0).
+
+Connect: switch to SCIP 2.0, read VV, PP (the beam geometry) and II, switch the laser on.
+Then either single scans (``GD``) or a continuous stream (``MD``) read by a thread that
+keeps the newest scan. Every line's check character is verified; a corrupt reply is
+dropped and counted, a stalled stream is reset (QT, RS) and restarted, a lost port is a
+fault and is reopened when it returns.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import serial
+
+from drivers.hokuyo.scip import (
+    Reply,
+    ScipError,
+    SensorSpec,
+    command_line,
+    parse_reply,
+    parse_scan,
+    ranges_m,
+    scan_command,
+    split_replies,
+)
+from drivers.interfaces import LaserScan
+from robot_app.log import get_logger
+
+
+class LaserError(RuntimeError):
+    """The scanner cannot deliver (not connected, error status, timeout)."""
+
+
+@dataclass(frozen=True)
+class HokuyoConfig:
+    port: str = "/dev/hokuyo"
+    baud: int = 115200
+    first_step: int = 44
+    last_step: int = 725
+    cluster: int = 1
+    reply_timeout_s: float = 1.0
+    stall_s: float = 0.5
+    reconnect_s: float = 0.5
+
+
+class HokuyoLaser:
+    """Implements :class:`drivers.interfaces.Laser`."""
+
+    def __init__(self, cfg: HokuyoConfig, clock: Callable[[], float] = time.monotonic) -> None:
+        self.cfg = cfg
+        self.clock = clock
+        self.log = get_logger(driver="hokuyo", port=cfg.port)
+        self.spec: SensorSpec | None = None
+        self.info: dict[str, str] = {}
+        self.fault: str | None = "not connected"
+        self.counters = {"scans": 0, "corrupt": 0, "resets": 0, "reconnects": 0}
+        self._port: serial.Serial | None = None
+        self._buf = bytearray()
+        self._latest: LaserScan | None = None
+        self._cond = threading.Condition()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._streaming = False
+
+    # --- connection -----------------------------------------------------------------------
+
+    def connect(self) -> None:
+        """Open the port and run the connect sequence; raises :class:`LaserError`."""
+        try:
+            self._port = serial.Serial(self.cfg.port, self.cfg.baud, timeout=0.05,
+                                       exclusive=True)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            self.fault = f"cannot open {self.cfg.port}: {exc}"
+            raise LaserError(self.fault) from None
+        self._buf.clear()
+        self._request("SCIP2.0", allow_any=True)
+        self.info = self._request("VV").values()
+        self.spec = SensorSpec.from_pp(self._request("PP").values())
+        self.info.update(self._request("II").values())
+        self.laser(True)
+        self.fault = None
+        self.log.info("laser connected", model=self.spec.model)
+
+    def laser(self, on: bool) -> None:
+        r = self._request("BM" if on else "QT")
+        if not r.ok():
+            raise LaserError(f"{r.command} failed with status {r.status}")
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2)
+        if self._port is not None:
+            try:
+                self._port.write(command_line("QT"))
+                self._port.close()
+            except (serial.SerialException, OSError):
+                pass
+        self._port = None
+
+    # --- request / reply ---------------------------------------------------------------
+
+    def _read_reply(self, timeout: float) -> Reply:
+        end = self.clock() + timeout
+        while True:
+            for block in split_replies(self._buf):
+                try:
+                    return parse_reply(block)
+                except ScipError as exc:
+                    self.counters["corrupt"] += 1
+                    self.log.warning("corrupt reply dropped", error=str(exc))
+            if self.clock() > end:
+                raise LaserError(f"{self.cfg.port}: no reply within {timeout} s")
+            try:
+                data = self._port.read(self._port.in_waiting or 1)
+            except (serial.SerialException, OSError, TypeError) as exc:
+                raise LaserError(f"lost connection to {self.cfg.port}: {exc}") from None
+            self._buf += data
+
+    def _request(self, cmd: str, allow_any: bool = False) -> Reply:
+        if self._port is None:
+            raise LaserError(f"{self.cfg.port}: not connected")
+        self._port.write(command_line(cmd))
+        end = self.clock() + self.cfg.reply_timeout_s
+        while True:
+            r = self._read_reply(max(0.0, end - self.clock()))
+            if r.echo.split(";")[0] == cmd or r.echo == cmd:
+                return r
+            if allow_any and r.command == cmd[:2]:
+                return r
+
+    # --- single scans --------------------------------------------------------------------
+
+    def _to_scan(self, r: Reply) -> LaserScan:
+        s = parse_scan(r)
+        rng, valid = ranges_m(s)
+        steps = np.arange(s.start, s.end + 1, max(s.cluster, 1))[:len(rng)]
+        return LaserScan(ranges_m=rng, angles_rad=self.spec.angle(steps), t_s=self.clock(),
+                         stamp_s=s.timestamp_ms / 1000.0, valid=valid)
+
+    def scan(self, timeout: float = 1.0) -> LaserScan:
+        """The newest streamed scan (waits for the next one), or a single GD scan."""
+        if self._streaming:
+            with self._cond:
+                last = self._latest
+                self._cond.wait_for(lambda: self._latest is not last or self._stop.is_set(),
+                                    timeout)
+                if self._latest is None or self._latest is last:
+                    raise LaserError(f"{self.cfg.port}: no scan within {timeout} s"
+                                     + (f" ({self.fault})" if self.fault else ""))
+                return self._latest
+        cmd = scan_command("GD", self.cfg.first_step, self.cfg.last_step, self.cfg.cluster)
+        r = self._request(cmd.decode().strip())
+        if r.status != "00":
+            raise LaserError(f"GD failed with status {r.status}")
+        self.counters["scans"] += 1
+        return self._to_scan(r)
+
+    # --- continuous scans --------------------------------------------------------------
+
+    def stream(self) -> HokuyoLaser:
+        """Start MD streaming in a reader thread (reconnecting and resetting as needed)."""
+        self._streaming = True
+        self._thread = threading.Thread(target=self._run, name="hokuyo-reader", daemon=True)
+        self._thread.start()
+        return self
+
+    def _start_md(self) -> None:
+        cmd = scan_command("MD", self.cfg.first_step, self.cfg.last_step, self.cfg.cluster, 0, 0)
+        self._port.write(cmd)
+
+    def _run(self) -> None:
+        last_scan = self.clock()
+        while not self._stop.is_set():
+            try:
+                if self._port is None:
+                    self.connect()
+                    self.counters["reconnects"] += 1
+                    self._start_md()
+                    last_scan = self.clock()
+                try:
+                    data = self._port.read(self._port.in_waiting or 1)
+                except (serial.SerialException, OSError, TypeError) as exc:
+                    raise LaserError(f"lost connection to {self.cfg.port}: {exc}") from None
+                self._buf += data
+                for block in split_replies(self._buf):
+                    try:
+                        r = parse_reply(block)
+                    except ScipError as exc:
+                        self.counters["corrupt"] += 1
+                        self.log.warning("corrupt scan line", error=str(exc))
+                        continue
+                    if r.command == "MD" and r.status == "99":
+                        scan = self._to_scan(r)
+                        with self._cond:
+                            self._latest = scan
+                            self.counters["scans"] += 1
+                            self._cond.notify_all()
+                        last_scan = self.clock()
+                        self.fault = None
+                if self.clock() - last_scan > self.cfg.stall_s:
+                    self.fault = f"scan stream from {self.cfg.port} stalled"
+                    self.log.warning("stream stalled: reset", port=self.cfg.port)
+                    self.counters["resets"] += 1
+                    self._port.write(command_line("QT") + command_line("RS"))
+                    time.sleep(0.05)
+                    self._buf.clear()
+                    self._port.reset_input_buffer()
+                    self.laser(True)
+                    self._start_md()
+                    last_scan = self.clock()
+            except (LaserError, ScipError) as exc:
+                self.fault = str(exc)
+                if self._port is not None:
+                    try:
+                        self._port.close()
+                    except (serial.SerialException, OSError):
+                        pass
+                self._port = None
+                self._stop.wait(self.cfg.reconnect_s)
