@@ -24,6 +24,7 @@ test: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/graph_bench.py
 	$(BIN)/python bench/foam_bench.py
+	$(BIN)/python bench/driver_bench.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check robot_app drivers behaviors tests bench

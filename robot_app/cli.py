@@ -133,6 +133,32 @@ def cmd_demo(args: argparse.Namespace, cfg: Config) -> int:
     return 0
 
 
+def cmd_emulate(args: argparse.Namespace, cfg: Config) -> int:
+    import tempfile
+
+    link = args.link or str(Path(tempfile.mkdtemp(prefix="robot-app-")) / args.device)
+    if args.device == "kobuki":
+        from drivers.kobuki.emulator import KobukiEmulator
+        emu = KobukiEmulator(link)
+    else:
+        from drivers.hokuyo.emulator import HokuyoEmulator
+        emu = HokuyoEmulator(link)
+    emu.start()
+    print(f"{args.device} emulator on {emu.link.slave_name}, linked at {link}", flush=True)
+    try:
+        time.sleep(args.seconds) if args.seconds else _wait_forever()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emu.stop()
+    return 0
+
+
+def _wait_forever() -> None:
+    while True:
+        time.sleep(3600)
+
+
 def cmd_decode(args: argparse.Namespace, cfg: Config) -> int:
     from drivers import decode
 
@@ -179,6 +205,13 @@ def make_parser() -> argparse.ArgumentParser:
 
     from robot_app.cli_sensor import add_commands
     add_commands(sub)
+
+    em = sub.add_parser("emulate", help="run a Kobuki or Hokuyo emulator on a pty and print "
+                        "the tty path to connect to")
+    em.add_argument("device", choices=["kobuki", "hokuyo"])
+    em.add_argument("--link", help="symlink to publish the pty at (default: a temp folder)")
+    em.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
+    em.set_defaults(func=cmd_emulate)
 
     dc = sub.add_parser("decode", help="what captured Kobuki or SCIP bytes contain (JSON)")
     dc.add_argument("protocol", choices=["kobuki", "scip"])

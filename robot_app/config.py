@@ -24,10 +24,11 @@ DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "robot
 
 
 def key(doc: str, *, above: float | None = None, below: float | None = None,
-        minval: float | None = None, maxval: float | None = None) -> Any:
-    """Declare a config key: its documentation and numeric bounds."""
+        minval: float | None = None, maxval: float | None = None,
+        choices: tuple[str, ...] | None = None) -> Any:
+    """Declare a config key: its documentation, numeric bounds or allowed words."""
     return field(metadata={"doc": doc, "above": above, "below": below,
-                           "minval": minval, "maxval": maxval})
+                           "minval": minval, "maxval": maxval, "choices": choices})
 
 
 @dataclass(frozen=True)
@@ -68,16 +69,69 @@ class GraphConfig:
 
 
 @dataclass(frozen=True)
+class BaseSection:
+    """The mobile base."""
+
+    driver: str = key("which base: kobuki (the serial driver) or fake (in-process)",
+                      choices=("kobuki", "fake"))
+    port: str = key("serial port of the Kobuki (udev link /dev/kobuki)")
+    cmd_timeout_s: float = key("zero velocity when no command came for this long (s)",
+                               above=0, maxval=10)
+    feedback_timeout_s: float = key("no feedback for this long is a fault (s)", above=0,
+                                    maxval=10)
+    reconnect_s: float = key("pause between attempts to reopen a lost port (s)", above=0,
+                             maxval=60)
+
+
+@dataclass(frozen=True)
+class LaserSection:
+    """The laser scanner."""
+
+    driver: str = key("which laser: hokuyo (SCIP 2.0) or fake", choices=("hokuyo", "fake"))
+    port: str = key("serial port of the URG-04LX (udev link /dev/hokuyo)")
+    first_step: int = key("first scan step (URG-04LX: 44)", minval=0, maxval=1080)
+    last_step: int = key("last scan step (URG-04LX: 725)", minval=0, maxval=1080)
+    stall_s: float = key("a stream silent this long is reset (s)", above=0, maxval=10)
+
+    def check(self, where: str) -> None:
+        if self.last_step < self.first_step:
+            raise ConfigError(f"{where} [laser] last_step = {self.last_step}: must not be "
+                              f"below first_step = {self.first_step}")
+
+
+@dataclass(frozen=True)
+class CameraSection:
+    """The USB camera."""
+
+    driver: str = key("which camera: usb (OpenCV V4L2, also video files and image "
+                      "folders) or fake", choices=("usb", "fake"))
+    device: str = key("V4L2 device (udev link /dev/robot-camera), video file or image folder")
+    width: int = key("frame width (px)", minval=16, maxval=8192)
+    height: int = key("frame height (px)", minval=16, maxval=8192)
+    fps: float = key("frame rate (1/s)", above=0, maxval=240)
+    focus: float = key("fixed focus in the device's units; -1 leaves it alone", minval=-1,
+                       maxval=10000)
+    exposure: float = key("fixed exposure in the device's units; -1 leaves auto exposure",
+                          minval=-1, maxval=100000)
+    timeout_s: float = key("no frame for this long is an error (s)", above=0, maxval=60)
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole robot configuration; one attribute per TOML section."""
 
     robot: RobotConfig
     map: MapConfig
     graph: GraphConfig
+    base: BaseSection
+    laser: LaserSection
+    camera: CameraSection
     source: str = "<defaults>"
 
 
-_SECTIONS: dict[str, type] = {"robot": RobotConfig, "map": MapConfig, "graph": GraphConfig}
+_SECTIONS: dict[str, type] = {"robot": RobotConfig, "map": MapConfig, "graph": GraphConfig,
+                              "base": BaseSection, "laser": LaserSection,
+                              "camera": CameraSection}
 
 
 def _fmt(value: Any) -> str:
@@ -99,6 +153,11 @@ def _check_value(where: str, section: str, f: dataclasses.Field, value: Any) -> 
     elif f.type in ("str", str):
         if not isinstance(value, str):
             raise ConfigError(f"{place}: must be a string")
+        choices = f.metadata.get("choices")
+        if choices and value not in choices:
+            raise ConfigError(f"{place}: must be one of {', '.join(choices)}")
+        if not value:
+            raise ConfigError(f"{place}: must not be empty")
         return value
     elif f.type in ("bool", bool):
         if not isinstance(value, bool):

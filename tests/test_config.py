@@ -105,3 +105,30 @@ def test_every_key_is_documented_in_the_shipped_file():
         for k in keys:
             i = next(i for i, line in enumerate(lines) if line.startswith(f"{k} ="))
             assert lines[i - 1].startswith("#"), f"{k} has no comment above it"
+
+
+def test_driver_sections_build_drivers(tmp_path):
+    from drivers.factory import make_base, make_camera, make_laser
+    from drivers.fakes import FakeBase, FakeLaser
+    from drivers.hokuyo.driver import HokuyoLaser
+    from drivers.kobuki.driver import KobukiBase
+    cfg = load_config(DEFAULT_CONFIG_PATH)
+    assert isinstance(make_base(cfg.base), KobukiBase)
+    assert make_base(cfg.base).cfg.port == "/dev/kobuki"
+    assert isinstance(make_laser(cfg.laser), HokuyoLaser)
+    assert make_camera(cfg.camera).cfg.exposure is None
+    p = write(tmp_path, GOOD.replace('driver = "kobuki"', 'driver = "fake"')
+              .replace('driver = "hokuyo"', 'driver = "fake"'))
+    fake = load_config(p)
+    assert isinstance(make_base(fake.base), FakeBase)
+    assert isinstance(make_laser(fake.laser), FakeLaser)
+
+
+def test_driver_choice_and_steps_are_checked(tmp_path):
+    p = write(tmp_path, GOOD.replace('driver = "kobuki"', 'driver = "roomba"'))
+    with pytest.raises(ConfigError, match=r"\[base\] driver = 'roomba': must be one of "
+                                          r"kobuki, fake"):
+        load_config(p)
+    p = write(tmp_path, GOOD.replace("last_step = 725", "last_step = 10"))
+    with pytest.raises(ConfigError, match=r"\[laser\] last_step = 10: must not be below"):
+        load_config(p)
