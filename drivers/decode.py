@@ -47,33 +47,50 @@ def kobuki(data: bytes) -> dict:
     return {"frames": frames, "errors": errors, "garbage_bytes": garbage}
 
 
+def _scip_item(r, offset: int) -> dict:
+    item: dict = {"offset": offset, "command": r.command, "echo": r.echo,
+                  "status": r.status, "ok": r.ok()}
+    if r.command in ("VV", "PP", "II") and r.ok():
+        item["values"] = r.values()
+    elif r.command in ("GD", "GS", "MD", "MS") and r.lines:
+        s = parse_scan(r)
+        rng, valid = ranges_m(s)
+        item.update({"start_step": s.start, "end_step": s.end,
+                     "timestamp_s": s.timestamp_ms / 1000.0,
+                     "ranges_m": [None if math.isnan(v) else round(float(v), 3) for v in rng],
+                     "invalid": int((~valid).sum())})
+        if s.remaining is not None:
+            item["remaining_scans"] = s.remaining
+    return item
+
+
 def scip(data: bytes) -> dict:
-    """Every reply in ``data`` (replies end with an empty line)."""
+    """Every reply in ``data`` (replies end with an empty line). Lines in front of a
+    reply that do not belong to it are garbage, skipped and counted."""
     replies, errors = [], []
+    garbage = 0
     pos = 0
     for block in data.split(b"\n\n"):
         start = pos
         pos += len(block) + 2
-        if not block.strip(b"\n"):
-            continue
-        lead = len(block) - len(block.lstrip(b"\n"))
-        try:
-            r = parse_reply(block.lstrip(b"\n") + b"\n")
-            item: dict = {"offset": start + lead, "command": r.command, "echo": r.echo,
-                          "status": r.status, "ok": r.ok()}
-            if r.command in ("VV", "PP", "II") and r.ok():
-                item["values"] = r.values()
-            elif r.command in ("GD", "GS", "MD", "MS") and r.lines:
-                s = parse_scan(r)
-                rng, valid = ranges_m(s)
-                item.update({"start_step": s.start, "end_step": s.end,
-                             "timestamp_s": s.timestamp_ms / 1000.0,
-                             "ranges_m": [None if math.isnan(v) else round(float(v), 3)
-                                          for v in rng],
-                             "invalid": int((~valid).sum())})
-                if s.remaining is not None:
-                    item["remaining_scans"] = s.remaining
-            replies.append(item)
-        except ScipError as exc:
-            errors.append({"offset": start + lead, "error": str(exc)})
-    return {"replies": replies, "errors": errors}
+        lines = block.split(b"\n")
+        skipped = 0
+        first_error = None
+        while lines and any(lines):
+            if not lines[0]:
+                skipped += 1
+                lines = lines[1:]
+                continue
+            try:
+                r = parse_reply(b"\n".join(lines) + b"\n")
+                replies.append(_scip_item(r, start + skipped))
+                garbage += skipped
+                break
+            except ScipError as exc:
+                first_error = first_error or str(exc)
+                skipped += len(lines[0]) + 1
+                lines = lines[1:]
+        else:
+            if first_error is not None:
+                errors.append({"offset": start, "error": first_error})
+    return {"replies": replies, "errors": errors, "garbage_bytes": garbage}

@@ -96,3 +96,11 @@ def test_a_refused_setting_names_device_and_setting():
     with pytest.raises(CameraError, match=r"camera /dev/video7: width = 1600 refused "
                                           r"\(the device reports 1280.0\)"):
         cam._configure()
+
+
+def test_frame_timeout_names_the_device(folder):
+    cam = UsbCamera(CameraConfig(device=str(folder), width=160, height=90, pace_fps=1)).open()
+    cam.read(timeout=2)
+    with pytest.raises(CameraError, match=rf"camera {folder}: no frame within 0.2 s"):
+        cam.read(timeout=0.2)
+    cam.close()

@@ -119,3 +119,12 @@ def test_missing_port_is_a_fault_not_a_crash(tmp_path):
     base.drive(0.1, 0.0)                       # no port: ignored, no exception
     assert base.feedback() is None
     base.close()
+
+
+def test_sounds_and_leds_go_out_with_the_next_frame(rig):
+    from drivers.kobuki import protocol as kp
+    emu, base = rig
+    base.send(kp.sound_sequence("button"))
+    base.send(kp.outputs(led1="green"))
+    assert wait_for(lambda: bytes.fromhex("04 01 03") in emu.state.commands
+                    and bytes.fromhex("0C 02 F0 02") in emu.state.commands)

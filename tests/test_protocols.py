@@ -265,3 +265,20 @@ def test_decode_cli(tmp_path, capsys):
     assert [r["command"] for r in out["replies"]] == ["QT", "GD"]
     assert main(["decode", "kobuki", "zz"]) == 2
     assert "not hex bytes" in capsys.readouterr().err
+
+
+REPLIES = [b"QT\n00P\n", b"BM\n02R\n", b"GD0384038701\n00P\n018dm\n0?X0CB1Dh007`\n",
+           b"VV\n00P\nPROT:SCIP 2.0;N\n"]
+
+
+@settings(max_examples=60, deadline=None)
+@given(order=st.lists(st.sampled_from(range(len(REPLIES))), min_size=1, max_size=6),
+       junk=st.lists(st.binary(max_size=12).map(
+           lambda b: b.replace(b"\n", b"x")), min_size=6, max_size=6))
+def test_no_scip_reply_is_lost_around_garbage(order, junk):
+    stream = b""
+    for k, j in zip(order, junk, strict=False):
+        stream += (j + b"\n" if j else b"") + REPLIES[k] + b"\n"
+    out = decode.scip(stream)
+    assert [r["echo"] for r in out["replies"]] == [REPLIES[k].split(b"\n")[0].decode()
+                                                  for k in order]
