@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import pty
 import termios
+import threading
 import tty
 from pathlib import Path
 
@@ -66,3 +67,56 @@ class PtyLink:
 
     def close(self) -> None:
         self.unplug()
+
+
+class PtyEmulator:
+    """What both protocol emulators share: a pty behind a link, a loop thread, and the
+    faults a test or the CLI injects. Subclasses set ``STREAM_FAULTS`` (faults applied to
+    the next bytes sent) and implement :meth:`_run`; ``_on_replug`` resets their state."""
+
+    STREAM_FAULTS: tuple[str, ...] = ()
+    NAME = "emulator"
+
+    def __init__(self, path: str) -> None:
+        self.link = PtyLink(path)
+        self.path = str(self.link.path)
+        self._faults: list[str] = []
+        self._stalled = False
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+
+    def inject(self, fault: str) -> None:
+        """'stall', 'resume', 'unplug', 'replug', or one of ``STREAM_FAULTS``."""
+        with self._lock:
+            if fault == "stall":
+                self._stalled = True
+            elif fault == "resume":
+                self._stalled = False
+            elif fault == "unplug":
+                self.link.unplug()
+            elif fault == "replug":
+                self.link.replug()
+                self._on_replug()
+            elif fault in self.STREAM_FAULTS:
+                self._faults.append(fault)
+            else:
+                known = ", ".join(("stall", "resume", "unplug", "replug") + self.STREAM_FAULTS)
+                raise ValueError(f"unknown fault {fault!r} (known: {known})")
+
+    def _on_replug(self) -> None:
+        pass
+
+    def _run(self) -> None:
+        raise NotImplementedError
+
+    def start(self):
+        self._thread = threading.Thread(target=self._run, name=self.NAME, daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2)
+        self.link.close()

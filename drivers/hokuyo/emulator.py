@@ -8,13 +8,12 @@ truncated reply, a stalled stream, unplug and replug.
 
 from __future__ import annotations
 
-import threading
 import time
 
 import numpy as np
 
 from drivers.hokuyo.scip import check_char, encode
-from drivers.pty_link import PtyLink
+from drivers.pty_link import PtyEmulator
 
 VV = ["VEND:Hokuyo Automatic Co.,Ltd.", "PROD:SOKUIKI Sensor URG-04LX",
       "FIRM:3.1.00(18/Jan./2007)", "PROT:SCIP 2.0", "SERI:H0614967"]
@@ -38,49 +37,22 @@ def data_lines(text: str) -> str:
                    for i in range(0, len(text), 64))
 
 
-class HokuyoEmulator:
+class HokuyoEmulator(PtyEmulator):
+    STREAM_FAULTS = ("garbage", "bad_check", "truncated")
+    NAME = "scip-emulator"
+
     def __init__(self, path: str, profile_mm: np.ndarray | None = None) -> None:
-        self.link = PtyLink(path)
-        self.path = str(self.link.path)
+        super().__init__(path)
         self.profile = (np.full(STEPS, 2000, dtype=np.int64) if profile_mm is None
                         else np.asarray(profile_mm, dtype=np.int64))
         self.laser_on = False
         self.t0 = time.monotonic()
         self._buf = b""
         self._stream: dict | None = None
-        self._faults: list[str] = []
-        self._stalled = False
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self.commands: list[str] = []
 
-    def inject(self, fault: str) -> None:
-        with self._lock:
-            if fault == "stall":
-                self._stalled = True
-            elif fault == "resume":
-                self._stalled = False
-            elif fault == "unplug":
-                self.link.unplug()
-            elif fault == "replug":
-                self.link.replug()
-                self._stream = None
-            elif fault in ("garbage", "bad_check", "truncated"):
-                self._faults.append(fault)
-            else:
-                raise ValueError(f"unknown fault {fault!r}")
-
-    def start(self) -> HokuyoEmulator:
-        self._thread = threading.Thread(target=self._run, name="scip-emulator", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2)
-        self.link.close()
+    def _on_replug(self) -> None:
+        self._stream = None
 
     def _now_ms(self) -> int:
         return int((time.monotonic() - self.t0) * 1000) & 0xFFFFFF

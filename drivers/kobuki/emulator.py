@@ -11,13 +11,12 @@ from __future__ import annotations
 
 import math
 import struct
-import threading
 import time
 from dataclasses import dataclass, field
 
 from drivers.kobuki import protocol as kp
 from drivers.kobuki.odometry import TICK_TO_RAD, WHEEL_BASE_M, WHEEL_RADIUS_M
-from drivers.pty_link import PtyLink
+from drivers.pty_link import PtyEmulator
 
 PERIOD_S = 0.02
 TICKS_PER_M = 1.0 / (TICK_TO_RAD * WHEEL_RADIUS_M)
@@ -60,53 +59,19 @@ def wheel_speeds(speed_mm_s: int, radius_mm: int) -> tuple[float, float]:
     return s, s * (r + b / 2) / (r - b / 2)
 
 
-class KobukiEmulator:
+class KobukiEmulator(PtyEmulator):
     """Run with :meth:`start`; the driver opens :attr:`path`."""
 
+    STREAM_FAULTS = ("garbage", "bad_checksum", "truncated")
+    NAME = "kobuki-emulator"
+
     def __init__(self, path: str, real_time: bool = True) -> None:
-        self.link = PtyLink(path)
-        self.path = str(self.link.path)
+        super().__init__(path)
         self.state = RobotState()
         self.real_time = real_time
         self._finder = kp.PacketFinder()
         self._pending: list[bytes] = []
-        self._faults: list[str] = []
-        self._stalled = False
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
         self._gyro_frame = 0
-
-    # --- faults, from tests or the CLI -------------------------------------------------
-
-    def inject(self, fault: str) -> None:
-        """'garbage', 'bad_checksum', 'truncated', 'stall', 'resume', 'unplug', 'replug'."""
-        with self._lock:
-            if fault == "stall":
-                self._stalled = True
-            elif fault == "resume":
-                self._stalled = False
-            elif fault == "unplug":
-                self.link.unplug()
-            elif fault == "replug":
-                self.link.replug()
-            elif fault in ("garbage", "bad_checksum", "truncated"):
-                self._faults.append(fault)
-            else:
-                raise ValueError(f"unknown fault {fault!r}")
-
-    # --- the loop -----------------------------------------------------------------------
-
-    def start(self) -> KobukiEmulator:
-        self._thread = threading.Thread(target=self._run, name="kobuki-emulator", daemon=True)
-        self._thread.start()
-        return self
-
-    def stop(self) -> None:
-        self._stop.set()
-        if self._thread is not None:
-            self._thread.join(timeout=2)
-        self.link.close()
 
     def _run(self) -> None:
         next_t = time.monotonic()
