@@ -69,6 +69,19 @@ class GraphConfig:
 
 
 @dataclass(frozen=True)
+class CandidatesSection:
+    """Which occupied regions of the map are objects worth probing (SPEC section 11)."""
+
+    min_size_m: float = key("smallest footprint side of a candidate (m)", above=0, maxval=10)
+    max_size_m: float = key("largest footprint side of a candidate (m)", above=0, maxval=10)
+
+    def check(self, where: str) -> None:
+        if self.max_size_m < self.min_size_m:
+            raise ConfigError(f"{where} [candidates] max_size_m = {self.max_size_m}: must not "
+                              f"be below min_size_m = {self.min_size_m}")
+
+
+@dataclass(frozen=True)
 class BaseSection:
     """The mobile base."""
 
@@ -123,6 +136,7 @@ class Config:
     robot: RobotConfig
     map: MapConfig
     graph: GraphConfig
+    candidates: CandidatesSection
     base: BaseSection
     laser: LaserSection
     camera: CameraSection
@@ -130,8 +144,8 @@ class Config:
 
 
 _SECTIONS: dict[str, type] = {"robot": RobotConfig, "map": MapConfig, "graph": GraphConfig,
-                              "base": BaseSection, "laser": LaserSection,
-                              "camera": CameraSection}
+                              "candidates": CandidatesSection, "base": BaseSection,
+                              "laser": LaserSection, "camera": CameraSection}
 
 
 def _fmt(value: Any) -> str:
