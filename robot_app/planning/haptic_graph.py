@@ -1,0 +1,179 @@
+"""The visuo-haptic graph G_H (SPEC section 9): the visual graph G plus one manipulation
+node per movable object, costed by the haptic tag and the push plan.
+
+For each object with a movable tag: 1) its cells are freed in a copy of the map; 2) the
+cost map is recomputed; 3) a manipulation node sits at its centre; 4) it takes the cells
+that become reachable and belong to no region; 5) it is linked to the nodes of the
+regions next to those cells; 6) each link costs the grid search between the two nodes
+on the updated cost map plus t_mani / 2; 7) links that shorten no path between two of its
+neighbours by at least ``significant`` are dropped. G itself is never changed.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+from scipy import ndimage
+from scipy.sparse import csgraph
+
+from robot_app.haptic_tag import HapticTag
+from robot_app.planning.costmap import cost_map
+from robot_app.planning.navgraph import NavGraph
+from robot_app.planning.push import PushPlan, plan_push, prepare
+from robot_app.planning.regions import grid_graph
+
+MANIPULATION = "manipulation"
+
+
+@dataclass(frozen=True)
+class ManipulationParams:
+    """The platform's manipulation constants (SI)."""
+
+    setup_s: float = 4.0                 # positioning before and after a push (paper: 4 s)
+    push_capability_n: float = 20.0      # the most the platform can push
+    drift_limit_m: float = 0.15          # drift x push length beyond this: unmanipulable
+    failure_penalty_s: float = 20.0      # cost of a failed push, weighted by its chance
+    r_mani_m: float = 1.5                # how far an object may be pushed
+    significant: float = 0.05            # a link must shorten some path by 5 %
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """An object in the map: id, footprint polygon (world m), tag (None = unknown)."""
+
+    id: str
+    polygon: np.ndarray
+    tag: HapticTag | None = None
+
+
+def t_mani(tag: HapticTag | None, push_length_m: float, v_max: float,
+           p: ManipulationParams) -> float:
+    """Manipulation time (s): setup + push length / push speed + failure penalty; infinite
+    when the object is unknown, fixed, falls, too heavy or drifts too much."""
+    if tag is None or not tag.movable:
+        return math.inf
+    force = tag.dynamic_friction_n if tag.dynamic_friction_n is not None \
+        else tag.static_friction_n
+    if force is None or force >= p.push_capability_n:
+        return math.inf
+    if tag.drift is not None and abs(tag.drift) * push_length_m > p.drift_limit_m:
+        return math.inf
+    # the heavier the object, the slower the push (the platform's spare force drives it)
+    v_push = v_max * max(0.2, 1.0 - force / p.push_capability_n)
+    t_fail = (1.0 - tag.success_probability) * p.failure_penalty_s
+    return p.setup_s + push_length_m / v_push + t_fail
+
+
+@dataclass
+class ManipulationNode:
+    id: int
+    obstacle: Obstacle
+    push: PushPlan
+    t_mani_s: float
+    neighbours: dict[int, float] = field(default_factory=dict)   # node -> cost incl. t/2
+    benefit_s: float = 0.0
+
+
+@dataclass
+class HapticGraph:
+    """G_H as a networkx graph (G's nodes and edges plus manipulation nodes) and the
+    manipulation nodes by object id; ``nav`` is the visual graph, untouched."""
+
+    nav: NavGraph
+    graph: nx.Graph
+    manipulation: dict[str, ManipulationNode]
+    skipped: dict[str, str]             # object id -> why it has no manipulation node
+
+
+def _node_costs(nav: NavGraph, sources: list[int]) -> np.ndarray:
+    return csgraph.dijkstra(nav.cost_matrix(), directed=True, indices=sources)
+
+
+def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
+                       p: ManipulationParams | None = None) -> HapticGraph:
+    """G_H for the objects of ``nav``'s map (their footprints must be occupied in it)."""
+    p = p or ManipulationParams()
+    gh = nav.graph.copy()
+    mnodes: dict[str, ManipulationNode] = {}
+    skipped: dict[str, str] = {}
+    grid = nav.grid
+    r = nav.params.radius_m
+    next_id = max(gh.nodes, default=-1) + 1
+    for ob in obstacles:
+        if ob.tag is None or not ob.tag.movable:
+            skipped[ob.id] = "no movable tag (unknown, fixed or falls)"
+            continue
+        pp = prepare(grid, ob.polygon, r)                              # step 1
+        mc = cost_map(pp.md, pp.grid.state, r, nav.params.v_min_m_s, nav.params.v_max_m_s)
+        push = plan_push(pp, p.r_mani_m)
+        if isinstance(push, str):
+            skipped[ob.id] = push
+            continue
+        tm = t_mani(ob.tag, push.push_length_m, nav.params.v_max_m_s, p)
+        if not math.isfinite(tm):
+            skipped[ob.id] = "not manipulable by this platform (force or drift)"
+            continue
+        cr, cc = (int(v) for v in grid.world_to_cell(*pp.centre))      # step 3
+        if not np.isfinite(mc[cr, cc]):
+            skipped[ob.id] = "the robot cannot stand where the object is, even without it"
+            continue
+        # step 4: newly reachable cells that no region owns, connected to the node
+        free_new = np.isfinite(mc) & (nav.regions.region < 0)
+        lab, _ = ndimage.label(free_new, structure=np.ones((3, 3)))
+        own = lab == lab[cr, cc] if lab[cr, cc] else np.zeros_like(free_new)
+        own[cr, cc] = True
+        # step 5: the regions next to it
+        ring = ndimage.binary_dilation(own, structure=np.ones((3, 3))) & ~own
+        neigh = sorted({int(v) for v in nav.regions.region[ring] if v >= 0})
+        if not neigh:
+            skipped[ob.id] = "touches no region of the navigation graph"
+            continue
+        # step 6: grid search from the node to each neighbour node on the updated map
+        gg = grid_graph(mc, grid.resolution)
+        src = gg.vertex[cr * grid.width + cc]
+        dist = csgraph.dijkstra(gg.matrix, directed=True, indices=int(src))
+        cost = {}
+        for n in neigh:
+            nr, nc = nav.graph.nodes[n]["cell"]
+            v = gg.vertex[nr * grid.width + nc]
+            if v >= 0 and np.isfinite(dist[v]):
+                cost[n] = float(dist[v]) + 0.5 * tm
+        # step 7: keep links that shorten some path between two neighbours
+        ids = sorted(cost)
+        base = _node_costs(nav, ids) if ids else np.zeros((0, 0))
+        keep: set[int] = set()
+        best_gain = 0.0
+        for a_i, a in enumerate(ids):
+            for b in ids[a_i + 1:]:
+                via = cost[a] + cost[b]
+                before = base[a_i, b]
+                if via < (1.0 - p.significant) * before:
+                    keep.update((a, b))
+                    best_gain = max(best_gain, before - via if math.isfinite(before)
+                                    else math.inf)
+        if not keep:
+            skipped[ob.id] = "pushing it shortens no path"
+            continue
+        nid = next_id
+        next_id += 1
+        x, y = pp.centre
+        gh.add_node(nid, cell=(cr, cc), x=x, y=y, kind=MANIPULATION, object=ob.id)
+        mn = ManipulationNode(nid, ob, push, tm, {k: cost[k] for k in sorted(keep)},
+                              benefit_s=best_gain)
+        for k, c in mn.neighbours.items():
+            gh.add_edge(nid, k, cost_s=c, length_m=float(np.hypot(
+                x - nav.graph.nodes[k]["x"], y - nav.graph.nodes[k]["y"])), manipulation=ob.id)
+        mnodes[ob.id] = mn
+    return HapticGraph(nav=nav, graph=gh, manipulation=mnodes, skipped=skipped)
+
+
+def node_path(graph: nx.Graph, a: int, b: int) -> tuple[list[int], float] | None:
+    """Cheapest node path by cost_s in G or G_H, or None."""
+    try:
+        cost, path = nx.single_source_dijkstra(graph, a, b, weight="cost_s")
+    except nx.NetworkXNoPath:
+        return None
+    return path, float(cost)
