@@ -133,6 +133,24 @@ def cmd_demo(args: argparse.Namespace, cfg: Config) -> int:
     return 0
 
 
+def cmd_plan(args: argparse.Namespace, cfg: Config) -> int:
+    from robot_app.planning import haptic_plan as hp
+
+    obstacles = hp.load_objects(args.objects)
+    grid = load_any(args.map, cfg.map.bare_resolution_m, cfg.map.bare_free_min_gray)
+    params = GraphParams.from_config(cfg, radius_m=args.radius)
+    doc, nav, gh = hp.plan(grid, obstacles, tuple(args.start), tuple(args.goal), params)
+    out = Path(args.out)
+    write_png(out / "plan.png", hp.plan_picture(nav, gh, doc))
+    pushed = {st["object"] for st in (doc["haptic"] or {}).get("steps", [])
+              if st["kind"] == "push"}
+    for oid in sorted(pushed):
+        write_png(out / f"push_{oid}.png", hp.push_picture(nav, gh, oid))
+    haptic = doc["haptic"] and {k: doc["haptic"][k] for k in ("length_m", "time_s", "steps")}
+    print(json.dumps({"visual": doc["visual"], "haptic": haptic, "benefit_s": doc["benefit_s"]}))
+    return 0
+
+
 def cmd_emulate(args: argparse.Namespace, cfg: Config) -> int:
     import tempfile
 
@@ -205,6 +223,16 @@ def make_parser() -> argparse.ArgumentParser:
 
     from robot_app.cli_sensor import add_commands
     add_commands(sub)
+
+    pl = sub.add_parser("plan", help="plan on the visuo-haptic graph: push or detour")
+    pl.add_argument("map", metavar="MAP", help="map_server YAML, or a bare image (ipa maps)")
+    pl.add_argument("--objects", required=True, help="OBJECTS.json: ids, footprints, tags")
+    pl.add_argument("--from", dest="start", nargs=2, type=float, required=True,
+                    metavar=("X", "Y"))
+    pl.add_argument("--to", dest="goal", nargs=2, type=float, required=True, metavar=("X", "Y"))
+    pl.add_argument("--radius", type=_positive, help="robot radius r_rob (m); default: config")
+    pl.add_argument("--out", default="out", help="output folder for plan.png, push_<id>.png")
+    pl.set_defaults(func=cmd_plan)
 
     em = sub.add_parser("emulate", help="run a Kobuki or Hokuyo emulator on a pty and print "
                         "the tty path to connect to")
