@@ -25,6 +25,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/graph_bench.py
 	$(BIN)/python bench/foam_bench.py
 	$(BIN)/python bench/driver_bench.py
+	$(BIN)/python bench/haptic_bench.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check robot_app drivers behaviors tests bench

@@ -58,3 +58,12 @@ def test_stata_basement_yaw():
     half = 0.5 * 0.0504
     assert math.isclose(x, 25.9 + c * half - s * half)
     assert math.isclose(y, 48.5 + s * half + c * half)
+
+
+@settings(max_examples=50, deadline=None)
+@given(yaw=st.floats(-math.pi, math.pi), r0=st.integers(0, 20), c0=st.integers(0, 30),
+       row=st.integers(0, 19), col=st.integers(0, 29))
+def test_a_crop_keeps_world_coordinates(yaw, r0, c0, row, col):
+    g = grid(50, 80, 0.05, (1.5, -2.0, yaw))
+    sub = g.crop(r0, r0 + 20, c0, c0 + 30)
+    assert np.allclose(sub.cell_to_world(row, col), g.cell_to_world(r0 + row, c0 + col))

@@ -123,6 +123,16 @@ class OccupancyGrid:
         col = np.asarray(col)
         return (row >= 0) & (row < self.height) & (col >= 0) & (col < self.width)
 
+    def crop(self, r0: int, r1: int, c0: int, c1: int) -> OccupancyGrid:
+        """The rows r0..r1-1 and columns c0..c1-1 as a grid at the same place in the
+        world (its origin moved to the window's lower-left corner)."""
+        c, s = self._rot()
+        lx, ly = c0 * self.resolution, (self.height - r1) * self.resolution
+        origin = (self.origin[0] + c * lx - s * ly, self.origin[1] + s * lx + c * ly,
+                  self.origin[2])
+        return OccupancyGrid(self.data[r0:r1, c0:c1].copy(), self.resolution, origin,
+                             self.source)
+
     def extent(self) -> tuple[float, float, float, float]:
         """Axis-aligned bounding box of the map in the world: (xmin, ymin, xmax, ymax)."""
         h, w = self.shape

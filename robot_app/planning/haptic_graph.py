@@ -106,8 +106,24 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         if ob.tag is None or not ob.tag.movable:
             skipped[ob.id] = "no movable tag (unknown, fixed or falls)"
             continue
-        pp = prepare(grid, ob.polygon, r)                              # step 1
-        mc = cost_map(pp.md, pp.grid.state, r, nav.params.v_min_m_s, nav.params.v_max_m_s)
+        # work in a window around the object: the push, the changed cost map and the
+        # local searches never reach further (SPEC: "recompute mc near o_i")
+        centre = ob.polygon.mean(axis=0)
+        r_obj = float(np.max(np.hypot(*(ob.polygon - centre).T)))
+        pad = int(math.ceil(3 * r / grid.resolution)) + 2
+        half = int(math.ceil((p.r_mani_m + r_obj + 2 * r) / grid.resolution)) + pad
+        ccr, ccc = (int(v) for v in grid.world_to_cell(*centre))
+        r0, r1 = max(ccr - half, 0), min(ccr + half + 1, grid.height)
+        c0, c1 = max(ccc - half, 0), min(ccc + half + 1, grid.width)
+        win = grid.crop(r0, r1, c0, c1)
+        pp = prepare(win, ob.polygon, r)                               # step 1
+        mc = cost_map(pp.md, pp.grid.state, r, nav.params.v_min_m_s,   # step 2
+                      nav.params.v_max_m_s)
+        # the rim's distances miss obstacles outside the window: never use it
+        rim = np.ones(mc.shape, dtype=bool)
+        rim[pad if r0 else 0:mc.shape[0] - (pad if r1 < grid.height else 0),
+            pad if c0 else 0:mc.shape[1] - (pad if c1 < grid.width else 0)] = False
+        mc[rim] = np.inf
         push = plan_push(pp, p.r_mani_m)
         if isinstance(push, str):
             skipped[ob.id] = push
@@ -116,31 +132,40 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         if not math.isfinite(tm):
             skipped[ob.id] = "not manipulable by this platform (force or drift)"
             continue
-        cr, cc = (int(v) for v in grid.world_to_cell(*pp.centre))      # step 3
+        cr, cc = (int(v) for v in win.world_to_cell(*pp.centre))       # step 3
         if not np.isfinite(mc[cr, cc]):
             skipped[ob.id] = "the robot cannot stand where the object is, even without it"
             continue
         # step 4: newly reachable cells that no region owns, connected to the node
-        free_new = np.isfinite(mc) & (nav.regions.region < 0)
+        region = nav.regions.region[r0:r1, c0:c1]
+        potential = nav.regions.potential[r0:r1, c0:c1]
+        free_new = np.isfinite(mc) & (region < 0)
         lab, _ = ndimage.label(free_new, structure=np.ones((3, 3)))
         own = lab == lab[cr, cc] if lab[cr, cc] else np.zeros_like(free_new)
         own[cr, cc] = True
         # step 5: the regions next to it
-        ring = ndimage.binary_dilation(own, structure=np.ones((3, 3))) & ~own
-        neigh = sorted({int(v) for v in nav.regions.region[ring] if v >= 0})
+        ring = ndimage.binary_dilation(own, structure=np.ones((3, 3))) & ~own & np.isfinite(mc)
+        neigh = sorted({int(v) for v in region[ring] if v >= 0})
         if not neigh:
             skipped[ob.id] = "touches no region of the navigation graph"
             continue
-        # step 6: grid search from the node to each neighbour node on the updated map
+        # step 6: search from the node through the window to the rim of each neighbour's
+        # region, then down its potential MP to the neighbour node
         gg = grid_graph(mc, grid.resolution)
-        src = gg.vertex[cr * grid.width + cc]
-        dist = csgraph.dijkstra(gg.matrix, directed=True, indices=int(src))
+        w = mc.shape[1]
+        dist = csgraph.dijkstra(gg.matrix, directed=True,
+                                indices=int(gg.vertex[cr * w + cc]))
         cost = {}
+        rr, rc = np.nonzero(ring & (region >= 0))
+        vv = gg.vertex[rr * w + rc]
+        ok = vv >= 0
+        total = np.full(len(rr), np.inf)
+        total[ok] = dist[vv[ok]] + potential[rr[ok], rc[ok]]
         for n in neigh:
-            nr, nc = nav.graph.nodes[n]["cell"]
-            v = gg.vertex[nr * grid.width + nc]
-            if v >= 0 and np.isfinite(dist[v]):
-                cost[n] = float(dist[v]) + 0.5 * tm
+            sel = region[rr, rc] == n
+            best = float(total[sel].min()) if sel.any() else math.inf
+            if math.isfinite(best):
+                cost[n] = best + 0.5 * tm
         # step 7: keep links that shorten some path between two neighbours
         ids = sorted(cost)
         base = _node_costs(nav, ids) if ids else np.zeros((0, 0))
@@ -160,6 +185,7 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         nid = next_id
         next_id += 1
         x, y = pp.centre
+        cr, cc = cr + r0, cc + c0
         gh.add_node(nid, cell=(cr, cc), x=x, y=y, kind=MANIPULATION, object=ob.id)
         mn = ManipulationNode(nid, ob, push, tm, {k: cost[k] for k in sorted(keep)},
                               benefit_s=best_gain)
