@@ -83,3 +83,30 @@ def test_trashbin_markers_are_single_cells_found_with_a_smaller_minimum():
     for r, c in markers:
         x, y = bins.cell_to_world(r, c)
         assert any(np.hypot(k.centre[0] - x, k.centre[1] - y) < 0.1 for k in cands)
+
+
+@pytest.mark.parametrize("name", ["lab_ipa_furnitures", "Freiburg52_scan_furnitures"])
+def test_pushes_on_real_furniture_maps_keep_eqn7_and_are_collision_free(name):
+    from robot_app.haptic_tag import HapticTag
+    from robot_app.planning.haptic_graph import Obstacle, build_haptic_graph
+    from robot_app.planning.navgraph import GraphParams, build_nav_graph
+    from robot_app.planning.push import _md_at, m_goal, prepare
+
+    grid = load_bare_image(shared_path("segmentation_maps", f"{name}.png"))
+    nav = build_nav_graph(grid, GraphParams())
+    prior = HapticTag(dynamic_friction_n=3.0, fixed=False, fall=False, explorations=1)
+    obstacles = [Obstacle(f"c{k}", c.footprint, prior)
+                 for k, c in enumerate(find_candidates(grid))]
+    gh = build_haptic_graph(nav, obstacles)
+    assert gh.manipulation, "some furniture should be worth pushing"
+    for mn in gh.manipulation.values():
+        pp = prepare(grid, mn.obstacle.polygon, nav.params.radius_m)
+        c, t = np.array(pp.centre), np.array(mn.push.target)
+        assert m_goal(pp, t)
+        # clearance as the map can know it: to one cell (points on cell boundaries may
+        # be read from either neighbour)
+        res = grid.resolution
+        sweep = c + np.linspace(0, 1, 40)[:, None] * (t - c)
+        assert np.all(_md_at(pp, sweep) > pp.r_obj - res)
+        behind = sweep - (pp.r_obj + pp.r_rob) * np.array(mn.push.direction)
+        assert np.all(_md_at(pp, behind) > pp.r_rob - res)

@@ -80,3 +80,53 @@ def test_t_mani_components():
                                        explorations=1), 0.5, 0.3, p))
     assert math.isinf(t_mani(HapticTag(dynamic_friction_n=1.0, drift=0.5, fixed=False,
                                        explorations=1), 0.5, 0.3, p))
+
+
+def test_after_a_push_the_node_is_a_navigation_node(nav):
+    from robot_app.planning.haptic_graph import after_push
+    s, g = nodes_of(nav, (1.4, 1.5), (1.4, 4.5))
+    gh = build_haptic_graph(nav, [Obstacle("stool", STOOL, MOVABLE)])
+    before = node_path(gh.graph, s, g)[1]
+    mn = gh.manipulation["stool"]
+    done = after_push(gh, "stool")
+    assert done.graph.nodes[mn.id]["kind"] == "navigation" and done.manipulation == {}
+    after = node_path(done.graph, s, g)[1]
+    assert after == pytest.approx(before - mn.t_mani_s)
+    moved = done.moved["stool"].polygon.mean(axis=0)
+    assert moved == pytest.approx(mn.push.target)
+
+
+def test_a_failed_push_replans_the_next_best(nav):
+    from robot_app.planning.haptic_graph import after_failed_push
+    s, g = nodes_of(nav, (1.4, 1.5), (1.4, 4.5))
+    gh = build_haptic_graph(nav, [Obstacle("stool", STOOL, MOVABLE)])
+    failed = after_failed_push(gh, "stool")
+    path, cost = node_path(failed.graph, s, g)
+    assert cost == pytest.approx(node_path(nav.graph, s, g)[1])    # back to the detour
+    assert gh.manipulation["stool"].id not in path
+
+
+def test_side_conditions(nav):
+    from robot_app.planning.haptic_graph import weighted
+    s, g = nodes_of(nav, (1.4, 1.5), (1.4, 4.5))
+    gh = build_haptic_graph(nav, [Obstacle("stool", STOOL, MOVABLE)])
+    mid = gh.manipulation["stool"].id
+    assert mid in node_path(weighted(gh, "time"), s, g)[0]
+    assert mid not in node_path(weighted(gh, "fewest_pushes"), s, g)[0]
+    risky = HapticTag(dynamic_friction_n=7.5, fixed=False, explorations=4, failures=3)
+    gr = build_haptic_graph(nav, [Obstacle("stool", STOOL, risky)])
+    assert gr.manipulation["stool"].id not in node_path(weighted(gr, "most_reliable"), s, g)[0]
+    with pytest.raises(ValueError, match="objective 'fun'"):
+        weighted(gh, "fun")
+
+
+def test_exploration_order_by_benefit_and_proximity(nav):
+    from robot_app.planning.haptic_graph import exploration_order
+    near = Obstacle("near", STOOL + [3.0, -1.5])
+    far = Obstacle("far", STOOL + [5.5, 1.5])
+    unknown = Obstacle("unknown", STOOL + [1.0, -1.0])
+    order = exploration_order(nav, (4.0, 1.5), [near, far, unknown],
+                              {"near": 1.0, "far": 60.0})
+    assert order == ["far", "near", "unknown"]
+    assert exploration_order(nav, (4.0, 1.5), [near, far], {"near": 1.0, "far": 1.0}) == \
+        ["near", "far"]

@@ -86,6 +86,7 @@ class HapticGraph:
     graph: nx.Graph
     manipulation: dict[str, ManipulationNode]
     skipped: dict[str, str]             # object id -> why it has no manipulation node
+    moved: dict[str, Obstacle] = field(default_factory=dict)   # pushed, at their new place
 
 
 def _node_costs(nav: NavGraph, sources: list[int]) -> np.ndarray:
@@ -203,3 +204,81 @@ def node_path(graph: nx.Graph, a: int, b: int) -> tuple[list[int], float] | None
     except nx.NetworkXNoPath:
         return None
     return path, float(cost)
+
+
+OBJECTIVES = ("time", "fewest_pushes", "most_reliable")
+#: per push, in seconds of route time: large enough to order by pushes first
+PUSH_PENALTY_S = 1e5
+
+
+def weighted(gh: HapticGraph, objective: str = "time") -> nx.Graph:
+    """G_H with edge weights for a side condition: plain time; fewest pushes (each push
+    outweighs any drive); most reliable (each push also costs its failure chance times a
+    large penalty)."""
+    if objective not in OBJECTIVES:
+        raise ValueError(f"objective {objective!r}: one of {', '.join(OBJECTIVES)}")
+    g = gh.graph.copy()
+    if objective == "time":
+        return g
+    by_obj = gh.manipulation
+    for *_, d in g.edges(data=True):
+        oid = d.get("manipulation")
+        if oid is None:
+            continue
+        extra = 0.5 * PUSH_PENALTY_S if objective == "fewest_pushes" else \
+            0.5 * PUSH_PENALTY_S * (1.0 - by_obj[oid].obstacle.tag.success_probability)
+        d["cost_s"] = d["cost_s"] + extra
+    return g
+
+
+def after_push(gh: HapticGraph, object_id: str) -> HapticGraph:
+    """G_H after the object was pushed to its target: its node becomes a navigation node
+    (no t_mani on its edges any more) and the object stands at its new place."""
+    mn = gh.manipulation[object_id]
+    g = gh.graph.copy()
+    g.nodes[mn.id]["kind"] = "navigation"
+    for k in list(g.neighbors(mn.id)):
+        g.edges[mn.id, k]["cost_s"] -= 0.5 * mn.t_mani_s
+        g.edges[mn.id, k].pop("manipulation", None)
+    shift = np.subtract(mn.push.target, mn.obstacle.polygon.mean(axis=0))
+    moved = Obstacle(mn.obstacle.id, mn.obstacle.polygon + shift, mn.obstacle.tag)
+    rest = {k: v for k, v in gh.manipulation.items() if k != object_id}
+    return HapticGraph(nav=gh.nav, graph=g, manipulation=rest, skipped=dict(gh.skipped),
+                       moved={**gh.moved, object_id: moved})
+
+
+def after_failed_push(gh: HapticGraph, object_id: str) -> HapticGraph:
+    """G_H after pushing the object failed: its edges are impassable, so replanning finds
+    the next best plan."""
+    mn = gh.manipulation[object_id]
+    g = gh.graph.copy()
+    for k in list(g.neighbors(mn.id)):
+        g.edges[mn.id, k]["cost_s"] = math.inf
+    rest = {k: v for k, v in gh.manipulation.items() if k != object_id}
+    return HapticGraph(nav=gh.nav, graph=g, manipulation=rest,
+                       skipped={**gh.skipped, object_id: "the push failed"},
+                       moved=dict(gh.moved))
+
+
+def exploration_order(nav: NavGraph, robot_xy: tuple[float, float],
+                      candidates: list[Obstacle], benefit_s: dict[str, float]) -> list[str]:
+    """Which candidates to probe first (SPEC section 11): greedily the one whose benefit
+    (Eqn. 6, s) most exceeds the drive there (straight-line time at v_max), from where the
+    robot is, then from that candidate, and so on. Candidates without a benefit come last,
+    nearest first."""
+    here = np.asarray(robot_xy, dtype=float)
+    left = {c.id: c.polygon.mean(axis=0) for c in candidates}
+    order: list[str] = []
+    v = nav.params.v_max_m_s
+    def score(cid: str, here: np.ndarray) -> tuple[bool, float]:
+        drive = float(np.hypot(*(left[cid] - here))) / v
+        b = benefit_s.get(cid)
+        if b is None:
+            return True, drive
+        return False, drive - b if math.isfinite(b) else -1e9
+
+    while left:
+        nxt = min(left, key=lambda cid: score(cid, here))
+        order.append(nxt)
+        here = left.pop(nxt)
+    return order

@@ -100,7 +100,8 @@ def plan_push(pp: PushProblem, r_mani: float, reachable=None, directions: int = 
     ``reachable(x, y) -> bool`` says whether the robot can drive to a contact point
     (default: any free point counts)."""
     c = np.array(pp.centre)
-    step = step_m or max(pp.grid.resolution, 0.02)
+    # clearance is checked every half cell, so no cell on the way is skipped
+    step = step_m or 0.5 * pp.grid.resolution
     stand = pp.r_obj + pp.r_rob
     reasons = {"contact": 0, "reach": 0, "sweep": 0, "target": 0}
     best: PushPlan | None = None
