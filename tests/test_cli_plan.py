@@ -93,3 +93,22 @@ def test_bad_objects_name_the_entry(tmp_path, capsys, bad, message):
                  "4.5", "--out", str(tmp_path)]) == 2
     import re
     assert re.search(message, capsys.readouterr().err.strip().splitlines()[-1])
+
+
+def test_the_map_after_a_push_has_the_object_at_its_target(tmp_path):
+    from robot_app.planning.haptic_graph import after_push
+    from robot_app.planning.haptic_plan import load_objects, map_after, plan
+    from robot_app.planning.mapio import load_map
+    from robot_app.planning.navgraph import GraphParams
+    from robot_app.planning.route import route
+    grid = load_map(office_map(tmp_path, True))
+    obs = load_objects(objects(tmp_path))
+    doc, nav, gh = plan(grid, obs, (1.4, 1.5), (1.4, 4.5), GraphParams())
+    done = after_push(gh, "stool")
+    after = map_after(grid, done, obs)
+    tr, tc = after.world_to_cell(*gh.manipulation["stool"].push.target)
+    sr, sc = after.world_to_cell(1.4, 3.0)
+    assert after.state[tr, tc] == CellState.OCCUPIED and after.state[sr, sc] == CellState.FREE
+    from robot_app.planning.navgraph import build_nav_graph
+    r = route(build_nav_graph(after, GraphParams()), (1.4, 1.5), (1.4, 4.5))
+    assert r.length_m < doc["visual"]["length_m"]            # the short passage is open

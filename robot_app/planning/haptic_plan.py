@@ -228,3 +228,16 @@ def push_picture(nav: NavGraph, gh: HapticGraph, object_id: str) -> np.ndarray:
     cv2.arrowedLine(img, (int(a), int(b)), (int(e), int(f)), (200, 90, 0), max(2, s // 2),
                     cv2.LINE_AA, tipLength=0.3)
     return img
+
+
+def map_after(grid: OccupancyGrid, gh: HapticGraph, obstacles: list[Obstacle]
+              ) -> OccupancyGrid:
+    """The map after the pushes recorded in ``gh``: each moved object's old footprint is
+    free and its new one occupied (the graph is rebuilt from it when the robot rests)."""
+    state = with_objects(grid, obstacles).state.copy()
+    for oid in gh.moved:
+        old = next(o for o in obstacles if o.id == oid)
+        state[footprint_mask(grid, old.polygon)] = CellState.FREE
+    for moved in gh.moved.values():
+        state[footprint_mask(grid, moved.polygon)] = CellState.OCCUPIED
+    return OccupancyGrid.from_state(state, grid.resolution, grid.origin, grid.source)
