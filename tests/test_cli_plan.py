@@ -49,7 +49,7 @@ def test_plan_pushes_the_stool(tmp_path, capsys, drawn):
     push = doc["haptic"]["steps"][1]
     assert push["object"] == "stool" and push["t_mani_s"] > 4.0
     assert set(push) == {"kind", "object", "contact", "target", "t_mani_s"}
-    assert doc["benefit_s"]["stool"] > 0 and "bin" not in doc["benefit_s"]
+    assert doc["benefit_s"]["stool"] > 0 and doc["benefit_s"]["bin"] == 0.0
     for name in ("plan.png", "push_stool.png"):
         assert cv2.imread(str(tmp_path / "out" / name)) is not None
 
@@ -62,7 +62,16 @@ def test_a_fixed_stool_means_the_detour(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert [s["kind"] for s in doc["haptic"]["steps"]] == ["navigate"]
     assert doc["haptic"]["time_s"] == pytest.approx(doc["visual"]["time_s"])
-    assert doc["benefit_s"] == {}
+    assert doc["benefit_s"] == {"stool": 0.0, "bin": 0.0}
+
+
+def test_an_unexplored_object_gets_a_prior_benefit(tmp_path, capsys):
+    m = office_map(tmp_path, True)
+    assert main(["plan", str(m), "--objects", str(objects(tmp_path, tag=None)), "--from",
+                 "1.4", "1.5", "--to", "1.4", "4.5", "--out", str(tmp_path)]) == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert [s["kind"] for s in doc["haptic"]["steps"]] == ["navigate"]   # never pushed
+    assert doc["benefit_s"]["stool"] > 5.0                               # worth probing
 
 
 def test_a_blockade_no_visual_route_but_a_haptic_one(tmp_path, capsys):

@@ -155,15 +155,34 @@ def plan(grid: OccupancyGrid, obstacles: list[Obstacle], start, goal,
             raise
         visual = None
     haptic = haptic_route(gh, start, goal)
-    doc = {"visual": visual, "haptic": haptic,
-           "benefit_s": {k: round(m.benefit_s, 3) if math.isfinite(m.benefit_s) else None
-                         for k, m in gh.manipulation.items()}}
+    doc = {"visual": visual, "haptic": haptic, "benefit_s": benefits(nav, gh, obstacles, mp)}
     if visual is not None and haptic is not None and haptic["time_s"] >= visual["time_s"]:
         # the visual route is the plan: no push pays off
         doc["haptic"] = {**visual, "steps": [{"kind": "navigate", "polyline": [
             [round(float(x), 3), round(float(y), 3)] for x, y in v.polyline]}],
             "nodes": v.nodes}
     return doc, nav, gh
+
+
+#: what an unexplored object is assumed to be when ranking it for exploration: a light,
+#: movable object probed once (Eqn. 6 then says what pushing it could gain)
+PRIOR = HapticTag(static_friction_n=5.0, dynamic_friction_n=4.5, fixed=False, fall=False,
+                  explorations=1)
+
+
+def benefits(nav: NavGraph, gh: HapticGraph, obstacles: list[Obstacle],
+             mp: ManipulationParams | None = None) -> dict[str, float | None]:
+    """Eqn. 6 for every object (s): from G_H for movable ones, 0 for fixed or falling
+    ones, and with :data:`PRIOR` for unexplored ones (what probing them could gain).
+    None stands for an unbounded gain (a blockade that only a push opens)."""
+    unknown = [Obstacle(o.id, o.polygon, PRIOR) for o in obstacles if o.tag is None]
+    guess = build_haptic_graph(nav, unknown, mp).manipulation if unknown else {}
+    out: dict[str, float | None] = {}
+    for o in obstacles:
+        m = gh.manipulation.get(o.id) or guess.get(o.id)
+        b = m.benefit_s if m is not None else 0.0
+        out[o.id] = round(b, 3) if math.isfinite(b) else None
+    return out
 
 
 def plan_picture(nav: NavGraph, gh: HapticGraph, doc: dict) -> np.ndarray:
