@@ -17,3 +17,14 @@ def read_text(path: str | os.PathLike[str], error: type[RobotAppError], what: st
         raise error(f"{path}: no such {what}") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise error(f"{path}: cannot read {what} ({exc})") from None
+
+
+def read_json(path: str | os.PathLike[str], error: type[RobotAppError], what: str):
+    """The parsed JSON of ``path``; unreadable or invalid JSON raises ``error`` naming
+    the file."""
+    import json
+
+    try:
+        return json.loads(read_text(path, error, what))
+    except json.JSONDecodeError as exc:
+        raise error(f"{path}: not valid JSON ({exc})") from None

@@ -22,7 +22,6 @@ as given when ``frames`` is absent.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass, replace
@@ -34,7 +33,7 @@ import numpy as np
 from drivers.sim.foam_camera import Scene, SceneObject
 from drivers.sim.foam_rod import Circle, Polygon
 from robot_app.errors import RobotAppError
-from robot_app.files import read_text
+from robot_app.files import read_json
 
 TEXTURES = ("none", "noise", "stripes", "checker")
 SETTINGS = ("noise_sigma", "edge_jitter_m", "blur_sigma_px", "brightness", "seed")
@@ -134,10 +133,7 @@ def _settings(where: str, d: dict, base: Scene) -> Scene:
 def load_scene(path: str | os.PathLike[str]) -> SceneSpec:
     """Read and check a scene file; errors name the file and the entry."""
     where = str(path)
-    try:
-        doc = json.loads(read_text(path, SceneError, "scene file"))
-    except json.JSONDecodeError as exc:
-        raise SceneError(f"{where}: not valid JSON ({exc})") from None
+    doc = read_json(path, SceneError, "scene file")
     if not isinstance(doc, dict):
         raise SceneError(f"{where}: must be a JSON object")
     known = {"camera", "foam", "objects", "floor", "frames", "shake_px", *SETTINGS}

@@ -9,7 +9,6 @@ drawn into the map as obstacles, so it does not matter whether the map image sho
 
 from __future__ import annotations
 
-import json
 import math
 import os
 
@@ -17,7 +16,7 @@ import cv2
 import numpy as np
 
 from robot_app.errors import PlanningError, RobotAppError
-from robot_app.files import read_text
+from robot_app.files import read_json
 from robot_app.haptic_tag import HapticTag
 from robot_app.planning.grid import CellState, OccupancyGrid
 from robot_app.planning.haptic_graph import (
@@ -45,10 +44,7 @@ def _num(where: str, v) -> float:
 def load_objects(path: str | os.PathLike[str]) -> list[Obstacle]:
     """Read OBJECTS.json; errors name the file and the entry."""
     where = str(path)
-    try:
-        doc = json.loads(read_text(path, ObjectsError, "objects file"))
-    except json.JSONDecodeError as exc:
-        raise ObjectsError(f"{where}: not valid JSON ({exc})") from None
+    doc = read_json(path, ObjectsError, "objects file")
     if not isinstance(doc, list):
         raise ObjectsError(f"{where}: must be a list of objects")
     out, ids = [], set()
