@@ -130,3 +130,10 @@ def test_exploration_order_by_benefit_and_proximity(nav):
     assert order == ["far", "near", "unknown"]
     assert exploration_order(nav, (4.0, 1.5), [near, far], {"near": 1.0, "far": 1.0}) == \
         ["near", "far"]
+
+
+def test_contacts_the_robot_cannot_reach_are_not_used(nav):
+    from robot_app.planning.haptic_graph import _reachable
+    gh = build_haptic_graph(nav, [Obstacle("stool", STOOL, MOVABLE)])
+    assert _reachable(nav, *gh.manipulation["stool"].push.contact)
+    assert not _reachable(nav, 0.02, 0.02)                 # inside the corner walls

@@ -89,6 +89,13 @@ class HapticGraph:
     moved: dict[str, Obstacle] = field(default_factory=dict)   # pushed, at their new place
 
 
+def _reachable(nav: NavGraph, x: float, y: float) -> bool:
+    """A contact point the robot can drive to: in some node's region (to a cell)."""
+    r, c = (int(v) for v in nav.grid.world_to_cell(x, y))
+    reg = nav.regions.region[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]
+    return bool((reg >= 0).any())
+
+
 def _node_costs(nav: NavGraph, sources: list[int]) -> np.ndarray:
     return csgraph.dijkstra(nav.cost_matrix(), directed=True, indices=sources)
 
@@ -125,7 +132,7 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         rim[pad if r0 else 0:mc.shape[0] - (pad if r1 < grid.height else 0),
             pad if c0 else 0:mc.shape[1] - (pad if c1 < grid.width else 0)] = False
         mc[rim] = np.inf
-        push = plan_push(pp, p.r_mani_m)
+        push = plan_push(pp, p.r_mani_m, reachable=lambda x, y: _reachable(nav, x, y))
         if isinstance(push, str):
             skipped[ob.id] = push
             continue
