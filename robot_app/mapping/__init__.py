@@ -1,0 +1,1 @@
+"""Mapping: laser scans + odometry -> occupancy grid (logs, ray casting; SLAM to come)."""

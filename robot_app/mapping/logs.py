@@ -1,0 +1,131 @@
+"""Laser logs: CARMEN (FLASER, ODOM) and the MINES rover format (``../shared/logs``).
+
+A scan carries its time (s), ranges (m, NaN where there was no return), beam angles
+(rad, CCW, 0 ahead), the odometry pose of the robot and the laser's mounting offset
+ahead of the robot's origin (m). A malformed line is an error naming the file and line.
+"""
+
+from __future__ import annotations
+
+import gzip
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drivers.interfaces import Pose2D
+from robot_app.errors import RobotAppError
+
+
+class LogError(RobotAppError):
+    """A log file cannot be read."""
+
+
+@dataclass(frozen=True)
+class LogScan:
+    t_s: float
+    ranges_m: np.ndarray
+    angles_rad: np.ndarray
+    odometry: Pose2D
+    laser_offset_m: float = 0.0
+    logged_pose: Pose2D | None = None        # CARMEN's corrected pose, when given
+    max_range_m: float = 40.0
+
+
+def _lines(path: Path):
+    try:
+        opener = gzip.open if path.suffix == ".gz" else open
+        with opener(path, "rt", encoding="latin-1") as fh:
+            yield from enumerate(fh, start=1)
+    except FileNotFoundError:
+        raise LogError(f"{path}: no such log file") from None
+    except (OSError, EOFError) as exc:
+        raise LogError(f"{path}: cannot read ({exc})") from None
+
+
+def _floats(path: Path, n: int, toks: list[str], what: str) -> list[float]:
+    try:
+        vals = [float(t) for t in toks]
+    except ValueError:
+        raise LogError(f"{path}: line {n}: {what} holds a field that is not a number") \
+            from None
+    if not all(math.isfinite(v) for v in vals):
+        raise LogError(f"{path}: line {n}: {what} holds a non-finite number")
+    return vals
+
+
+CARMEN_MAX_RANGE_M = 40.0
+
+
+def read_carmen(path: str | os.PathLike[str]) -> list[LogScan]:
+    """FLASER scans of a CARMEN log (plain or .gz); beam i of n at -90 deg + i * 180/n."""
+    p = Path(path)
+    scans = []
+    for n, line in _lines(p):
+        toks = line.split()
+        if not toks or toks[0].startswith("#") or toks[0] != "FLASER":
+            continue
+        if len(toks) < 2:
+            raise LogError(f"{p}: line {n}: FLASER without a beam count")
+        try:
+            k = int(toks[1])
+        except ValueError:
+            raise LogError(f"{p}: line {n}: FLASER beam count {toks[1]!r} is not a number") \
+                from None
+        if k <= 0 or len(toks) != 2 + k + 9:
+            raise LogError(f"{p}: line {n}: FLASER with {k} beams needs {2 + k + 9} fields, "
+                           f"got {len(toks)}")
+        vals = _floats(p, n, toks[2:2 + k + 6] + [toks[2 + k + 6]], "FLASER")
+        r = np.array(vals[:k])
+        x, y, th, ox, oy, oth, t = vals[k:k + 7]
+        step = math.pi / k if k != 181 else math.pi / 180
+        angles = -math.pi / 2 + step * np.arange(k)
+        ranges = np.where((r > 0) & (r < CARMEN_MAX_RANGE_M), r, np.nan)
+        scans.append(LogScan(t, ranges, angles, Pose2D(ox, oy, oth), 0.0, Pose2D(x, y, th),
+                             CARMEN_MAX_RANGE_M))
+    if not scans:
+        raise LogError(f"{p}: no FLASER lines (is it a CARMEN log?)")
+    return scans
+
+
+ROVER_WHEEL_R_M = 0.077
+ROVER_HALF_AXLE_M = 0.165
+ROVER_TICKS_PER_REV = 2000
+ROVER_LASER_OFFSET_M = 0.145
+ROVER_BEAMS = 682
+
+
+def read_rover(path: str | os.PathLike[str]) -> list[LogScan]:
+    """The MINES rover log: one scan a line, wheel ticks integrated to dead reckoning."""
+    p = Path(path)
+    scans = []
+    pose = Pose2D()
+    last: tuple[float, float] | None = None
+    angles = np.radians(-120.0 + np.arange(ROVER_BEAMS) * 240.0 / (ROVER_BEAMS - 1))
+    k_rad = 2 * math.pi / ROVER_TICKS_PER_REV
+    for n, line in _lines(p):
+        toks = line.split()
+        if not toks:
+            continue
+        if len(toks) < 24 + ROVER_BEAMS:
+            raise LogError(f"{p}: line {n}: a rover line needs {24 + ROVER_BEAMS} fields, got "
+                           f"{len(toks)}")
+        vals = _floats(p, n, toks[:24 + ROVER_BEAMS], "the rover line")
+        t = vals[0] / 1e6
+        left, right = vals[2], vals[3]
+        if last is not None:
+            dl, dr = (left - last[0]) * k_rad, (right - last[1]) * k_rad
+            ds = ROVER_WHEEL_R_M * (dl + dr) / 2
+            dth = ROVER_WHEEL_R_M * (dr - dl) / (2 * ROVER_HALF_AXLE_M)
+            mid = pose.theta + dth / 2
+            pose = Pose2D(pose.x + ds * math.cos(mid), pose.y + ds * math.sin(mid),
+                          pose.theta + dth)
+        last = (left, right)
+        r = np.array(vals[24:24 + ROVER_BEAMS]) / 1000.0
+        ranges = np.where(r > 0, r, np.nan)
+        scans.append(LogScan(t, ranges, angles, pose, ROVER_LASER_OFFSET_M, None, 5.6))
+    if not scans:
+        raise LogError(f"{p}: no scan lines")
+    return scans
