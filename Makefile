@@ -26,6 +26,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/foam_bench.py
 	$(BIN)/python bench/driver_bench.py
 	$(BIN)/python bench/haptic_bench.py
+	$(BIN)/python bench/mapping_bench.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check robot_app drivers behaviors tests bench
