@@ -223,6 +223,8 @@ def make_parser() -> argparse.ArgumentParser:
 
     from robot_app.cli_sensor import add_commands
     add_commands(sub)
+    from robot_app.cli_map import add_commands as add_map_commands
+    add_map_commands(sub)
 
     pl = sub.add_parser("plan", help="plan on the visuo-haptic graph: push or detour")
     pl.add_argument("map", metavar="MAP", help="map_server YAML, or a bare image (ipa maps)")
