@@ -10,7 +10,7 @@ import numpy as np
 
 from drivers.camera.driver import CameraError
 from drivers.hokuyo.driver import LaserError
-from drivers.interfaces import BaseFeedback, CameraFrame, LaserScan, Pose2D
+from drivers.interfaces import BaseFeedback, CameraFrame, LaserScan, Pose2D, advance
 
 URG_STEPS = np.arange(44, 726)
 URG_ANGLES = (URG_STEPS - 384) * (2 * math.pi / 1024)
@@ -51,10 +51,7 @@ class FakeBase:
         moving_until = min(now, max(start, expire))
         dt = max(0.0, moving_until - start)
         v, w = (0.0, 0.0) if self.bumpers or self.cliffs or self.wheel_drops else self.cmd
-        p = self.pose
-        mid = p.theta + 0.5 * w * dt
-        self.pose = Pose2D(p.x + v * math.cos(mid) * dt, p.y + v * math.sin(mid) * dt,
-                           (p.theta + w * dt + math.pi) % (2 * math.pi) - math.pi)
+        self.pose = advance(self.pose, v * dt, w * dt)
 
     def current(self) -> tuple[float, float]:
         """What the wheels do: the command, unless stale or a safety input is active."""

@@ -4,6 +4,7 @@ counter-clockwise positive) inside; conversions happen at the driver edge."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -17,6 +18,19 @@ class Pose2D:
     x: float = 0.0
     y: float = 0.0
     theta: float = 0.0
+
+
+def wrap_angle(a):
+    """An angle (rad, float or array) folded into [-pi, pi)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def advance(pose: Pose2D, ds: float, dtheta: float) -> Pose2D:
+    """``pose`` driven ``ds`` (m) along an arc turning ``dtheta`` (rad), taken at its
+    mid heading (the usual dead-reckoning step)."""
+    mid = pose.theta + 0.5 * dtheta
+    return Pose2D(pose.x + ds * math.cos(mid), pose.y + ds * math.sin(mid),
+                  wrap_angle(pose.theta + dtheta))
 
 
 @dataclass(frozen=True)

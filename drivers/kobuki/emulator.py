@@ -14,6 +14,7 @@ import struct
 import time
 from dataclasses import dataclass, field
 
+from drivers.interfaces import wrap_angle
 from drivers.kobuki import protocol as kp
 from drivers.kobuki.odometry import TICK_TO_RAD, WHEEL_BASE_M, WHEEL_RADIUS_M
 from drivers.pty_link import PtyEmulator
@@ -131,7 +132,7 @@ class KobukiEmulator(PtyEmulator):
         v, w = 0.5 * (vl + vr), (vr - vl) / WHEEL_BASE_M
         st.x += v * math.cos(st.theta + 0.5 * w * dt) * dt
         st.y += v * math.sin(st.theta + 0.5 * w * dt) * dt
-        st.theta = (st.theta + w * dt + math.pi) % (2 * math.pi) - math.pi
+        st.theta = wrap_angle(st.theta + w * dt)
         st.stamp_ms = (st.stamp_ms + int(round(dt * 1000))) & 0xFFFF
 
     def _feedback(self) -> bytes:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from drivers.interfaces import Pose2D
+from drivers.interfaces import Pose2D, wrap_angle
 
 TICK_TO_RAD = 0.002436916871363930      # wheel rad per encoder tick
 WHEEL_RADIUS_M = 0.035
@@ -46,10 +46,10 @@ class Odometry:
         self._left, self._right, self._stamp_ms = left_ticks, right_ticks, stamp_ms
         ds = 0.5 * (dl + dr)
         if self.use_gyro and gyro_rad is not None and self._gyro0 is not None:
-            new_theta = _wrap(gyro_rad - self._gyro0)
+            new_theta = wrap_angle(gyro_rad - self._gyro0)
         else:
-            new_theta = _wrap(self.theta + (dr - dl) / WHEEL_BASE_M)
-        mid = self.theta + 0.5 * _wrap(new_theta - self.theta)
+            new_theta = wrap_angle(self.theta + (dr - dl) / WHEEL_BASE_M)
+        mid = self.theta + 0.5 * wrap_angle(new_theta - self.theta)
         self.x += ds * math.cos(mid)
         self.y += ds * math.sin(mid)
         self.theta = new_theta
@@ -60,6 +60,3 @@ class Odometry:
     def pose(self) -> Pose2D:
         return Pose2D(self.x, self.y, self.theta)
 
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers.interfaces import Pose2D
+from drivers.interfaces import Pose2D, advance
 from robot_app.errors import RobotAppError
 
 
@@ -119,9 +119,7 @@ def read_rover(path: str | os.PathLike[str]) -> list[LogScan]:
             dl, dr = (left - last[0]) * k_rad, (right - last[1]) * k_rad
             ds = ROVER_WHEEL_R_M * (dl + dr) / 2
             dth = ROVER_WHEEL_R_M * (dr - dl) / (2 * ROVER_HALF_AXLE_M)
-            mid = pose.theta + dth / 2
-            pose = Pose2D(pose.x + ds * math.cos(mid), pose.y + ds * math.sin(mid),
-                          pose.theta + dth)
+            pose = advance(pose, ds, dth)
         last = (left, right)
         r = np.array(vals[24:24 + ROVER_BEAMS]) / 1000.0
         ranges = np.where(r > 0, r, np.nan)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import distance_transform_edt, map_coordinates
 
-from drivers.interfaces import Pose2D
+from drivers.interfaces import Pose2D, wrap_angle
 from robot_app.mapping.logs import LogScan
 
 
@@ -63,18 +63,14 @@ def compose(a: Pose2D, b: Pose2D) -> Pose2D:
     """a ⊕ b: ``b`` expressed in ``a``'s frame, taken to the world."""
     c, s = math.cos(a.theta), math.sin(a.theta)
     return Pose2D(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y,
-                  wrap(a.theta + b.theta))
+                  wrap_angle(a.theta + b.theta))
 
 
 def between(a: Pose2D, b: Pose2D) -> Pose2D:
     """⊖a ⊕ b: the motion from ``a`` to ``b`` in ``a``'s frame."""
     c, s = math.cos(a.theta), math.sin(a.theta)
     dx, dy = b.x - a.x, b.y - a.y
-    return Pose2D(c * dx + s * dy, -s * dx + c * dy, wrap(b.theta - a.theta))
-
-
-def wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
+    return Pose2D(c * dx + s * dy, -s * dx + c * dy, wrap_angle(b.theta - a.theta))
 
 
 class LikelihoodField:
@@ -118,19 +114,18 @@ def _search(field: LikelihoodField, pts: np.ndarray, centre: Pose2D, prior: Pose
     best = (-1.0, 0.0, centre)
     poses, scores = [], []
     gx, gy = centre.x + dx.ravel(), centre.y + dy.ravel()
+    shifts = np.stack([gx, gy], axis=1)[:, None, :]
     near = np.exp(-0.5 * ((gx - prior.x) ** 2 + (gy - prior.y) ** 2) / cfg.prior_sigma_m ** 2)
+    exact = step_xy < cfg.resolution_m
     for t in thetas:
         c, s = math.cos(t), math.sin(t)
-        rot = pts @ np.array([[c, s], [-s, c]])
-        cand = rot[None, :, :] + np.stack([centre.x + dx.ravel(), centre.y + dy.ravel()],
-                                          axis=1)[:, None, :]
-        sc = field.score(cand, exact=step_xy < cfg.resolution_m)
-        weighted = sc * near * math.exp(-0.5 * (wrap(t - prior.theta) / cfg.prior_sigma_rad) ** 2)
+        sc = field.score(pts @ np.array([[c, s], [-s, c]]) + shifts, exact=exact)
+        turn = wrap_angle(t - prior.theta) / cfg.prior_sigma_rad
+        weighted = sc * near * math.exp(-0.5 * turn ** 2)
         k = int(np.argmax(weighted))
         if weighted[k] > best[0]:
-            best = (float(weighted[k]), float(sc[k]), Pose2D(gx[k], gy[k], wrap(float(t))))
-        poses.append(np.stack([centre.x + dx.ravel(), centre.y + dy.ravel(),
-                               np.full(dx.size, t)], axis=1))
+            best = (float(weighted[k]), float(sc[k]), Pose2D(gx[k], gy[k], wrap_angle(float(t))))
+        poses.append(np.stack([gx, gy, np.full(gx.size, t)], axis=1))
         scores.append(sc)
     return best, np.concatenate(poses), np.concatenate(scores)
 
@@ -140,7 +135,7 @@ def _covariance(poses: np.ndarray, scores: np.ndarray, best: Pose2D,
     """The score-weighted spread of the candidates near the best score (Olson's estimate)."""
     w = np.exp((scores - scores.max()) / 0.02)
     d = poses - (best.x, best.y, best.theta)
-    d[:, 2] = (d[:, 2] + math.pi) % (2 * math.pi) - math.pi
+    d[:, 2] = wrap_angle(d[:, 2])
     cov = (d * w[:, None]).T @ d / w.sum()
     floor = np.diag([cfg.fine_step_m ** 2, cfg.fine_step_m ** 2, cfg.fine_theta_rad ** 2])
     return cov + floor

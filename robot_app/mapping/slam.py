@@ -5,7 +5,7 @@ cannot bend the map), optimised incrementally with iSAM2 as the scans arrive."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import gtsam
 import numpy as np
@@ -78,6 +78,12 @@ class Slam:
         self._isam = gtsam.ISAM2()
         self._estimate = gtsam.Values()
         self._scan_refs: list[tuple[int, Pose2D, float]] = []   # keyframe, offset, t_s
+        # a closure searches wide and trusts no prior: the estimate may have drifted far
+        self._closure_cfg = replace(self.match_cfg, window_xy_m=self.cfg.closure_window_m,
+                                    window_theta_rad=self.cfg.closure_window_rad,
+                                    coarse_theta_rad=math.radians(1.5),
+                                    min_score=self.cfg.closure_min_score,
+                                    prior_sigma_m=10.0, prior_sigma_rad=10.0)
 
     # -- building
     def add(self, scan: LogScan) -> None:
@@ -131,12 +137,7 @@ class Slam:
         lo, hi = max(0, j - self.cfg.closure_neighbours), j + self.cfg.closure_neighbours + 1
         ref = np.concatenate([transform(self.keyframes[i].points, self.pose(i))
                               for i in range(lo, min(hi, k - self.cfg.closure_min_gap))])
-        mc = MatchConfig(**{**self.match_cfg.__dict__,
-                            "window_xy_m": self.cfg.closure_window_m,
-                            "window_theta_rad": self.cfg.closure_window_rad,
-                            "coarse_theta_rad": math.radians(1.5),
-                            "min_score": self.cfg.closure_min_score,
-                            "prior_sigma_m": 10.0, "prior_sigma_rad": 10.0})
+        mc = self._closure_cfg
         m = match_scan(LikelihoodField(ref, mc), self.keyframes[k].points, here, mc)
         ok = m.score >= self.cfg.closure_min_score
         self.closures.append(Closure(j, k, m.score, ok))
@@ -152,7 +153,7 @@ class Slam:
             gtsam.noiseModel.Diagonal.Sigmas(sig))
         graph = gtsam.NonlinearFactorGraph()
         graph.add(gtsam.BetweenFactorPose2(old, new, _p2(rel), noise))
-        self._update(graph, gtsam.Values())
+        self._isam.update(graph, gtsam.Values())
         for _ in range(2):                      # let a big correction settle
             self._isam.update()
         self._estimate = self._isam.calculateEstimate()
