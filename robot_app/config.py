@@ -105,6 +105,10 @@ class LaserSection:
     first_step: int = key("first scan step (URG-04LX: 44)", minval=0, maxval=1080)
     last_step: int = key("last scan step (URG-04LX: 725)", minval=0, maxval=1080)
     stall_s: float = key("a stream silent this long is reset (s)", above=0, maxval=10)
+    mount_x_m: float = key("the laser's centre ahead of the base's centre, for mapping (m)",
+                           minval=-1, maxval=1)
+    max_range_m: float = key("farthest range the laser reports (URG-04LX: 5.6 m); beams "
+                             "without a return clear the map up to it", above=0, maxval=100)
 
     def check(self, where: str) -> None:
         if self.last_step < self.first_step:

@@ -4,11 +4,15 @@ from dataclasses import replace
 
 import pytest
 
+from drivers.fakes import FakeBase, FakeLaser
 from drivers.interfaces import Pose2D
+from robot_app.mapping.live import LiveMapper
 from robot_app.mapping.logs import read_carmen, read_rover
 from robot_app.mapping.occupancy import build_map, hit_cells
-from robot_app.mapping.slam import Slam
+from robot_app.mapping.scan_match import between, compose
+from robot_app.mapping.slam import Closure, Slam
 from tests.conftest import shared_path
+from tests.test_live_mapping import Clock, drive_room, lap
 from tests.test_scan_match import add_drift, ate
 
 
@@ -54,3 +58,46 @@ def test_rover_loop_closed_and_sharper_than_dead_reckoning():
     dead = [s.odometry for s in scans]
     grid = build_map(scans, dead, free_range_m=5.0)
     assert hit_cells(grid, scans, est) < 0.6 * hit_cells(grid, scans, dead)
+
+
+def room_run(laps):
+    """Live mapping of the simulated room with true odometry: (mapper, base, laser, clock)."""
+    clock = Clock()
+    base, laser = FakeBase(clock), FakeLaser(clock)
+    mapper = LiveMapper(laser, base, mount_x_m=0.1, max_range_m=5.6)
+    truth = drive_room(mapper, base, laser, clock, laps)
+    return mapper, base, laser, clock, truth
+
+
+def shifted(slam, j, k, by: Pose2D) -> Pose2D:
+    """What a closure would measure if keyframe ``k`` really sat at ``by`` ∘ its estimate."""
+    return between(slam.pose(j), compose(by, slam.pose(k)))
+
+
+def test_a_closure_that_disagrees_with_the_estimate_waits_and_is_dropped():
+    mapper, base, laser, clock, _ = room_run(lap())
+    slam = mapper.slam
+    k = len(slam.keyframes) - 1
+    before = [slam.pose(i) for i in range(k + 1)]
+    wrong = Closure(2, k, 0.95, shifted(slam, 2, k, Pose2D(1.0, 0.3, 0.2)))
+    slam.consider_closure(wrong)
+    assert wrong.status == "pending"
+    assert [slam.pose(i) for i in range(k + 1)] == before        # not in the graph
+    drive_room(mapper, base, laser, clock, lap()[:3])              # more keyframes, more loops
+    assert wrong.status == "inconsistent"
+    assert any(c.accepted for c in slam.closures)                 # the true ones were taken
+
+
+def test_two_closures_telling_the_same_story_are_both_taken():
+    mapper, *_ = room_run(lap())
+    slam = mapper.slam
+    k = len(slam.keyframes) - 1
+    moved = Pose2D(0.6, -0.2, 0.15)          # beyond the drift bound of one lap
+    before = slam.pose(k)
+    a = Closure(1, k - 1, 0.9, shifted(slam, 1, k - 1, moved))
+    slam.consider_closure(a)
+    assert a.status == "pending"
+    b = Closure(3, k, 0.9, shifted(slam, 3, k, moved))
+    slam.consider_closure(b)
+    assert a.accepted and b.accepted
+    assert slam.pose(k) != before             # and they went into the graph

@@ -95,10 +95,12 @@ ROVER_HALF_AXLE_M = 0.165
 ROVER_TICKS_PER_REV = 2000
 ROVER_LASER_OFFSET_M = 0.145
 ROVER_BEAMS = 682
+ROVER_BAD_END_BEAMS = 70       # at each end of the scan: unreliable on this rover
 
 
 def read_rover(path: str | os.PathLike[str]) -> list[LogScan]:
-    """The MINES rover log: one scan a line, wheel ticks integrated to dead reckoning."""
+    """The MINES rover log: one scan a line, wheel ticks integrated to dead reckoning; the
+    70 beams at each end of the scan, unreliable on that rover, read as no return."""
     p = Path(path)
     scans = []
     pose = Pose2D()
@@ -123,6 +125,7 @@ def read_rover(path: str | os.PathLike[str]) -> list[LogScan]:
         last = (left, right)
         r = np.array(vals[24:24 + ROVER_BEAMS]) / 1000.0
         ranges = np.where(r > 0, r, np.nan)
+        ranges[:ROVER_BAD_END_BEAMS] = ranges[-ROVER_BAD_END_BEAMS:] = np.nan
         scans.append(LogScan(t, ranges, angles, pose, ROVER_LASER_OFFSET_M, None, 5.6))
     if not scans:
         raise LogError(f"{p}: no scan lines")

@@ -8,7 +8,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from skimage.draw import line
 
 from drivers.interfaces import Pose2D
 from robot_app.mapping.logs import LogScan
@@ -55,6 +54,22 @@ def hit_cells(grid: OccupancyGrid, scans: list[LogScan], poses: list[Pose2D]) ->
     return int(len(np.unique(np.concatenate(cells)))) if cells else 0
 
 
+def _beam_cells(r0: int, c0: int, rr: np.ndarray, cc: np.ndarray,
+                hit: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cells every beam from (r0, c0) to (rr, cc) crosses, all beams at once (a DDA
+    line, one cell per step along the longer axis); a beam that hit stops short of its end
+    cell, one without a return includes it."""
+    dr, dc = rr - r0, cc - c0
+    steps = np.maximum(np.abs(dr), np.abs(dc))
+    n = steps + (~hit)                       # cells per beam: 0..steps-1, or 0..steps
+    beam = np.repeat(np.arange(len(n)), n)
+    start = np.cumsum(n) - n
+    i = np.arange(int(n.sum())) - np.repeat(start, n)
+    t = i / np.maximum(steps[beam], 1)
+    return (np.rint(r0 + t * dr[beam]).astype(np.intp),
+            np.rint(c0 + t * dc[beam]).astype(np.intp))
+
+
 def build_map(scans: list[LogScan], poses: list[Pose2D], resolution: float = 0.05,
               free_range_m: float = 4.0, margin_m: float = 1.0,
               lo: LogOdds | None = None) -> OccupancyGrid:
@@ -89,21 +104,12 @@ def build_log_odds(scans: list[LogScan], poses: list[Pose2D], resolution: float 
                                                    oy + reach * np.sin(a)], axis=1))
         r0, c0 = (int(v) for v in grid.world_to_cell(ox, oy))
         rr, cc = grid.world_to_cell(tips[:, 0], tips[:, 1])
-        free_cells, hit_cells = [], []
-        for k in range(len(tips)):
-            lr, lc = line(r0, c0, int(rr[k]), int(cc[k]))
-            if hit[k]:
-                lr, lc = lr[:-1], lc[:-1]
-                hit_cells.append(int(rr[k]) * w + int(cc[k]))
-            ok = (lr >= 0) & (lr < h) & (lc >= 0) & (lc < w)
-            free_cells.append(lr[ok] * w + lc[ok])
-        if free_cells:
-            f = np.unique(np.concatenate(free_cells))
-            L[f] += lo.free
-        if hit_cells:
-            hc = np.array(hit_cells)
-            hc = hc[(hc >= 0) & (hc < h * w)]
-            L[np.unique(hc)] += lo.occupied
+        lr, lc = _beam_cells(r0, c0, np.asarray(rr), np.asarray(cc), hit)
+        ok = (lr >= 0) & (lr < h) & (lc >= 0) & (lc < w)
+        L[np.unique(lr[ok] * w + lc[ok])] += lo.free
+        hr, hcl = np.asarray(rr)[hit], np.asarray(cc)[hit]
+        ok = (hr >= 0) & (hr < h) & (hcl >= 0) & (hcl < w)
+        L[np.unique(hr[ok] * w + hcl[ok])] += lo.occupied
         np.clip(L, lo.lo, lo.hi, out=L)
     L = L.reshape(h, w)
     state = np.full((h, w), CellState.UNKNOWN, np.uint8)

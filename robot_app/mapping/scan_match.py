@@ -1,7 +1,8 @@
 """Correlative scan matching (in the spirit of Olson's and Karto's matchers): a scan is scored
 against a likelihood field of recent scans over a window of poses around the odometry prior,
-coarse first, then finer. The best pose comes with a covariance from the score surface and is
-taken only when it explains the scan better than the odometry prior does."""
+coarse first (nearest cell, whole-cell shifts), then finer (bilinear) close to the coarse best.
+The best pose comes with a covariance from the coarse score surface over the whole window and
+is taken only when it explains the scan better than the odometry prior does."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 from scipy.ndimage import distance_transform_edt, map_coordinates
 
 from drivers.interfaces import Pose2D, wrap_angle
+from robot_app.mapping.icp import LineReference, refine
 from robot_app.mapping.logs import LogScan
 
 
@@ -25,14 +27,20 @@ class MatchConfig:
     window_xy_m: float = 0.25
     window_theta_rad: float = math.radians(12.0)
     coarse_theta_rad: float = math.radians(1.0)
-    fine_step_m: float = 0.01
-    fine_theta_rad: float = math.radians(0.2)
+    fine_step_m: float = 0.015
+    fine_theta_rad: float = math.radians(0.3)
+    fine_xy_m: float = 0.03           # fine window each way around the coarse best
+    fine_window_rad: float = math.radians(0.6)
     max_range_m: float = 15.0
     points: int = 180                 # beams kept per scan (evenly)
     min_score: float = 0.35           # mean likelihood a match needs
     prior_sigma_m: float = 0.5        # odometry prior: a far peak must score much better
     prior_sigma_rad: float = 1.0
     local_scans: int = 8              # scans in the local map
+    icp_max_dist_m: float = 0.1       # ICP refinement: correspondences within this
+    icp_min_inliers: float = 0.5      # and taken when this share of points has one
+    local_step_m: float = 0.1         # a scan joins the local map this far from the last
+    local_step_rad: float = math.radians(5.0)
 
 
 @dataclass(frozen=True)
@@ -89,50 +97,80 @@ class LikelihoodField:
         occ[r, c] = False
         d = distance_transform_edt(occ) * self.res
         self.field = np.exp(-(d ** 2) / (2 * cfg.sigma_m ** 2))
+        # the coarse search steps by whole cells: a zero border wider than twice the window
+        # lets a point clipped into it be shifted by any window offset and still read zero
+        self._pad = 2 * int(math.ceil(cfg.window_xy_m / self.res)) + 2
+        self._flat = np.pad(self.field, self._pad).ravel()
+        self._stride = w + 2 * self._pad
 
-    def score(self, world_points: np.ndarray, exact: bool = True) -> np.ndarray:
-        """Mean likelihood of each point set in (..., N, 2), 0 outside the field; bilinear
-        when ``exact``, else the nearest cell (the coarse search, about 5x cheaper)."""
+    def score(self, world_points: np.ndarray) -> np.ndarray:
+        """Bilinear mean likelihood of each point set in (..., N, 2); 0 outside the field."""
         cols = (world_points[..., 0] - self.x0) / self.res
         rows = (world_points[..., 1] - self.y0) / self.res
-        if exact:
-            v = map_coordinates(self.field, [rows.ravel(), cols.ravel()], order=1, cval=0.0)
-            return v.reshape(rows.shape).mean(axis=-1)
-        r, c = np.rint(rows).astype(np.intp), np.rint(cols).astype(np.intp)
+        v = map_coordinates(self.field, [rows.ravel(), cols.ravel()], order=1, cval=0.0)
+        return v.reshape(rows.shape).mean(axis=-1)
+
+    def cell_index(self, world_points: np.ndarray, reach_cells: int) -> np.ndarray:
+        """Flat indices into the padded field of the points' nearest cells, clipped so that
+        shifting them by up to ``reach_cells`` each way stays inside the padding."""
         h, w = self.field.shape
-        inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
-        v = np.where(inside, self.field[np.clip(r, 0, h - 1), np.clip(c, 0, w - 1)], 0.0)
-        return v.mean(axis=-1)
+        lim = self._pad - reach_cells - 1
+        c = np.clip(np.rint((world_points[:, 0] - self.x0) / self.res), -lim, w - 1 + lim)
+        r = np.clip(np.rint((world_points[:, 1] - self.y0) / self.res), -lim, h - 1 + lim)
+        return ((r.astype(np.intp) + self._pad) * self._stride + c.astype(np.intp)
+                + self._pad)
+
+    def shifted_scores(self, index: np.ndarray, shifts: np.ndarray) -> np.ndarray:
+        """Nearest-cell mean likelihood of the points at ``index`` moved by each whole-cell
+        shift (rows, cols) in ``shifts`` (M, 2): (M,)."""
+        off = shifts[:, 0] * self._stride + shifts[:, 1]
+        return np.take(self._flat, index[None, :] + off[:, None]).sum(axis=1) / len(index)
 
 
 def _search(field: LikelihoodField, pts: np.ndarray, centre: Pose2D, prior: Pose2D,
-            cfg: MatchConfig, half_xy: float, step_xy: float, half_t: float, step_t: float):
-    """Best (weighted score, raw score, pose) over the window; all candidates and scores."""
-    offs = np.arange(-half_xy, half_xy + 1e-9, step_xy)
+            cfg: MatchConfig, half_xy: float, step_xy: float, half_t: float, step_t: float,
+            keep: bool = False):
+    """Best (weighted score, raw score, pose) over the window; with ``keep``, all candidates
+    (M, 3) and their scores (M,) too.
+    A window stepping by whole cells is scored at the nearest cell by shifting indices
+    (the coarse search); a finer one bilinearly."""
+    n = int(round(half_xy / step_xy))
+    k = np.arange(-n, n + 1)
+    ki, kj = np.meshgrid(k, k, indexing="ij")          # x steps, y steps
+    gx, gy = centre.x + ki.ravel() * step_xy, centre.y + kj.ravel() * step_xy
     thetas = centre.theta + np.arange(-half_t, half_t + 1e-9, step_t)
-    dx, dy = np.meshgrid(offs, offs, indexing="ij")
+    near = np.exp(-0.5 * ((gx - prior.x) ** 2 + (gy - prior.y) ** 2) / cfg.prior_sigma_m ** 2)
+    whole_cells = abs(step_xy - field.res) < 1e-9
+    if whole_cells:
+        cell_shifts = np.stack([kj.ravel(), ki.ravel()], axis=1)       # (rows, cols)
+    else:
+        shifts = np.stack([gx - centre.x, gy - centre.y], axis=1)[:, None, :]
     best = (-1.0, 0.0, centre)
     poses, scores = [], []
-    gx, gy = centre.x + dx.ravel(), centre.y + dy.ravel()
-    shifts = np.stack([gx, gy], axis=1)[:, None, :]
-    near = np.exp(-0.5 * ((gx - prior.x) ** 2 + (gy - prior.y) ** 2) / cfg.prior_sigma_m ** 2)
-    exact = step_xy < cfg.resolution_m
     for t in thetas:
         c, s = math.cos(t), math.sin(t)
-        sc = field.score(pts @ np.array([[c, s], [-s, c]]) + shifts, exact=exact)
+        placed = pts @ np.array([[c, s], [-s, c]]) + (centre.x, centre.y)
+        if whole_cells:
+            sc = field.shifted_scores(field.cell_index(placed, n), cell_shifts)
+        else:
+            sc = field.score(placed[None] + shifts)
         turn = wrap_angle(t - prior.theta) / cfg.prior_sigma_rad
         weighted = sc * near * math.exp(-0.5 * turn ** 2)
-        k = int(np.argmax(weighted))
-        if weighted[k] > best[0]:
-            best = (float(weighted[k]), float(sc[k]), Pose2D(gx[k], gy[k], wrap_angle(float(t))))
-        poses.append(np.stack([gx, gy, np.full(gx.size, t)], axis=1))
-        scores.append(sc)
+        i = int(np.argmax(weighted))
+        if weighted[i] > best[0]:
+            best = (float(weighted[i]), float(sc[i]), Pose2D(gx[i], gy[i], wrap_angle(float(t))))
+        if keep:
+            poses.append(np.stack([gx, gy, np.full(gx.size, t)], axis=1))
+            scores.append(sc)
+    if not keep:
+        return best, None, None
     return best, np.concatenate(poses), np.concatenate(scores)
 
 
 def _covariance(poses: np.ndarray, scores: np.ndarray, best: Pose2D,
                 cfg: MatchConfig) -> np.ndarray:
-    """The score-weighted spread of the candidates near the best score (Olson's estimate)."""
+    """The score-weighted spread of the candidates near the best score (Olson's estimate),
+    over the coarse window so that a corridor's long doubt is seen whole: m², rad²."""
     w = np.exp((scores - scores.max()) / 0.02)
     d = poses - (best.x, best.y, best.theta)
     d[:, 2] = wrap_angle(d[:, 2])
@@ -142,16 +180,27 @@ def _covariance(poses: np.ndarray, scores: np.ndarray, best: Pose2D,
 
 
 def match_scan(field: LikelihoodField, pts: np.ndarray, prior: Pose2D,
-               cfg: MatchConfig) -> Match:
-    """Register robot-frame points ``pts`` in ``field`` near ``prior`` (world pose)."""
+               cfg: MatchConfig, ref: LineReference | None = None) -> Match:
+    """Register robot-frame points ``pts`` in ``field`` near ``prior`` (world pose); with
+    ``ref`` (the field's points), refine by point-to-line ICP within a cell."""
     prior_score = float(field.score(transform(pts, prior)[None])[0])
-    (w1, s1, p1), _, _ = _search(field, pts, prior, prior, cfg, cfg.window_xy_m,
-                                 cfg.resolution_m, cfg.window_theta_rad, cfg.coarse_theta_rad)
-    (w2, s2, p2), poses, scores = _search(field, pts, p1, prior, cfg, cfg.resolution_m,
-                                          cfg.fine_step_m, cfg.coarse_theta_rad,
-                                          cfg.fine_theta_rad)
-    best, score = (p2, s2) if w2 >= w1 else (p1, s1)
+    (_, _, p1), poses, scores = _search(field, pts, prior, prior, cfg, cfg.window_xy_m,
+                                          cfg.resolution_m, cfg.window_theta_rad,
+                                          cfg.coarse_theta_rad, keep=True)
+    # the coarse best lies within about half a cell and half a coarse step of the true
+    # peak; the fine window contains it, and its bilinear scores are the ones compared
+    # (a nearest-cell score is not: a lucky cell can read above the true peak)
+    _, score, best = _search(field, pts, p1, prior, cfg, cfg.fine_xy_m, cfg.fine_step_m,
+                             cfg.fine_window_rad, cfg.fine_theta_rad)[0]
+    # taken or not on the correlative score: ICP's pose may read a little lower on the
+    # cell-built field, though it is the truer one
     accepted = score >= cfg.min_score and score >= prior_score
+    if ref is not None and accepted:
+        fit = refine(ref, pts, best, cfg.icp_max_dist_m)
+        if (fit.inliers >= cfg.icp_min_inliers
+                and math.hypot(fit.pose.x - best.x, fit.pose.y - best.y) < cfg.resolution_m
+                and abs(wrap_angle(fit.pose.theta - best.theta)) < cfg.coarse_theta_rad):
+            best = fit.pose
     cov = _covariance(poses, scores, best, cfg)
     return Match(best if accepted else prior, score, prior_score, cov, accepted)
 
@@ -162,6 +211,9 @@ class ScanMatcher:
     def __init__(self, cfg: MatchConfig | None = None) -> None:
         self.cfg = cfg or MatchConfig()
         self._local: deque[np.ndarray] = deque(maxlen=self.cfg.local_scans)
+        self._field: LikelihoodField | None = None
+        self._ref: LineReference | None = None
+        self._joined: Pose2D | None = None
         self._pose: Pose2D | None = None
         self._odom: Pose2D | None = None
 
@@ -172,12 +224,24 @@ class ScanMatcher:
             m = Match(scan.odometry, 1.0, 1.0, np.zeros((3, 3)), True)
         else:
             prior = compose(self._pose, between(self._odom, scan.odometry))
-            if len(pts) < 10:
+            if len(pts) < 10 or self._field is None:
                 m = Match(prior, 0.0, 0.0, np.diag([1.0, 1.0, 1.0]), False)
             else:
-                field = LikelihoodField(np.concatenate(self._local), self.cfg)
-                m = match_scan(field, pts, prior, self.cfg)
+                m = match_scan(self._field, pts, prior, self.cfg, self._ref)
         self._pose, self._odom = m.pose, scan.odometry
-        if len(pts):
+        if len(pts) and self._should_join(m.pose):
+            # scans join only after some motion: a map rebuilt from every scan would follow
+            # each small error, and errors below the search step would add up unseen
             self._local.append(transform(pts, m.pose))
+            self._joined = m.pose
+            local = np.concatenate(self._local)
+            self._field = LikelihoodField(local, self.cfg)
+            self._ref = LineReference(local)
         return m
+
+    def _should_join(self, pose: Pose2D) -> bool:
+        if self._joined is None:
+            return True
+        d = between(self._joined, pose)
+        return (math.hypot(d.x, d.y) >= self.cfg.local_step_m
+                or abs(d.theta) >= self.cfg.local_step_rad)

@@ -32,7 +32,7 @@ class SlamConfig:
     keyframe_angle_rad: float = math.radians(20)
     closure_radius_m: float = 3.0        # old keyframes this near the estimate are tried
     closure_min_gap: int = 25            # keyframes between the two ends of a loop
-    closure_every: int = 2               # try closures at every n-th keyframe
+    closure_every: int = 1               # try closures at every n-th keyframe
     closure_neighbours: int = 6          # keyframes each side forming the old local map
     closure_window_m: float = 0.6
     closure_window_rad: float = math.radians(15)
@@ -40,14 +40,34 @@ class SlamConfig:
     closure_sigma_m: float = 0.05        # closure noise, before the robust kernel
     closure_sigma_rad: float = math.radians(1.5)
     robust_k: float = 1.0                # Cauchy kernel width (in sigmas)
+    # consistency: a closure that moves the estimate no more than the front end can have
+    # drifted over the path between its two keyframes is taken at once; one that moves it
+    # more waits for a second closure that implies the same correction (Olson's pairwise
+    # test: the loop through both closures and the two stretches of graph is nearly null)
+    agree_m: float = 0.1
+    agree_per_m: float = 0.02            # of the path driven between the two keyframes
+    agree_rad: float = math.radians(3)
+    agree_rad_per_m: float = math.radians(0.2)
+    pair_m: float = 0.1
+    pair_rad: float = math.radians(3)
+    pending_keyframes: int = 10          # a closure unconfirmed this long is dropped
 
 
 @dataclass
 class Closure:
+    """A loop-closure candidate: keyframe ``new`` matched at ``rel`` in ``old``'s frame.
+    ``status``: accepted, pending (waiting for a confirming closure), inconsistent (never
+    confirmed) or low score (the match itself was too poor)."""
+
     old: int
     new: int
     score: float
-    accepted: bool
+    rel: Pose2D
+    status: str = "pending"
+
+    @property
+    def accepted(self) -> bool:
+        return self.status == "accepted"
 
 
 @dataclass
@@ -55,6 +75,7 @@ class _Keyframe:
     scan_index: int
     points: np.ndarray          # robot frame (m)
     fe_pose: Pose2D             # the front end's pose
+    path_m: float               # distance driven from the first keyframe
 
 
 def _p2(p: Pose2D) -> gtsam.Pose2:
@@ -117,8 +138,14 @@ class Slam:
                                                gtsam.noiseModel.Diagonal.Variances(c)))
             values.insert(k, _p2(compose(self.pose(k - 1), rel)))
             self.edges.append((k - 1, k))
-        self.keyframes.append(_Keyframe(len(self._scan_refs), pts, fe_pose))
+        path = 0.0
+        if self.keyframes:
+            prev = self.keyframes[-1]
+            path = prev.path_m + math.hypot(fe_pose.x - prev.fe_pose.x,
+                                            fe_pose.y - prev.fe_pose.y)
+        self.keyframes.append(_Keyframe(len(self._scan_refs), pts, fe_pose, path))
         self._update(graph, values)
+        self._expire(k)
         if k and k % self.cfg.closure_every == 0:
             self._try_closures(k)
 
@@ -139,10 +166,49 @@ class Slam:
                               for i in range(lo, min(hi, k - self.cfg.closure_min_gap))])
         mc = self._closure_cfg
         m = match_scan(LikelihoodField(ref, mc), self.keyframes[k].points, here, mc)
-        ok = m.score >= self.cfg.closure_min_score
-        self.closures.append(Closure(j, k, m.score, ok))
-        if ok:
-            self.add_closure(j, k, between(self.pose(j), m.pose))
+        self.consider_closure(Closure(j, k, m.score, between(self.pose(j), m.pose)))
+
+    def consider_closure(self, c: Closure) -> None:
+        """Record a closure candidate and take it into the graph when its score is high
+        enough and it is consistent: at once if it agrees with the estimate within the
+        drift bound, else when a later candidate confirms it pairwise (or never)."""
+        self.closures.append(c)
+        if c.score < self.cfg.closure_min_score:
+            c.status = "low score"
+            return
+        if self._agrees(c):
+            self._accept(c)
+            return
+        for p in self.closures[:-1]:
+            if p.status == "pending" and self._pairwise(p, c):
+                self._accept(p)
+                self._accept(c)
+                return
+
+    def _expire(self, k: int) -> None:
+        for p in self.closures:
+            if p.status == "pending" and k - p.new > self.cfg.pending_keyframes:
+                p.status = "inconsistent"
+
+    def _agrees(self, c: Closure) -> bool:
+        """The closure moves keyframe ``c.new`` from its estimate within the drift bound."""
+        e = between(c.rel, between(self.pose(c.old), self.pose(c.new)))
+        path = self.keyframes[c.new].path_m - self.keyframes[c.old].path_m
+        return (math.hypot(e.x, e.y) <= self.cfg.agree_m + self.cfg.agree_per_m * path
+                and abs(e.theta) <= self.cfg.agree_rad + self.cfg.agree_rad_per_m * path)
+
+    def _pairwise(self, a: Closure, b: Closure) -> bool:
+        """old_a -> new_a (closure a) -> new_b (graph) -> old_b (closure b, backwards) ->
+        old_a (graph) composes to nearly nothing: the two closures tell the same story."""
+        loop = compose(compose(compose(a.rel, between(self.pose(a.new), self.pose(b.new))),
+                               between(b.rel, Pose2D())), between(self.pose(b.old),
+                                                                  self.pose(a.old)))
+        return (math.hypot(loop.x, loop.y) <= self.cfg.pair_m
+                and abs(loop.theta) <= self.cfg.pair_rad)
+
+    def _accept(self, c: Closure) -> None:
+        c.status = "accepted"
+        self.add_closure(c.old, c.new, c.rel)
 
     def add_closure(self, old: int, new: int, rel: Pose2D) -> None:
         """A loop-closure constraint: keyframe ``new`` seen at ``rel`` in ``old``'s frame."""
@@ -162,6 +228,13 @@ class Slam:
     def pose(self, k: int) -> Pose2D:
         """Keyframe ``k``'s optimised pose (m, rad)."""
         return _pose(self._estimate.atPose2(k))
+
+    def last_pose(self) -> Pose2D | None:
+        """The optimised pose of the newest scan (m, rad), None before the first."""
+        if not self._scan_refs:
+            return None
+        k, off, _ = self._scan_refs[-1]
+        return compose(self.pose(k), off)
 
     def trajectory(self) -> list[tuple[float, Pose2D]]:
         """(t_s, optimised pose) of every scan added, in order."""
