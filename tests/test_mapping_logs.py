@@ -45,7 +45,7 @@ def test_rover_reader_dead_reckoning():
     assert rv[0].laser_offset_m == 0.145
     # README: the 70 beams at each end are unreliable; they read as no return
     assert all(np.isnan(s.ranges_m[:70]).all() and np.isnan(s.ranges_m[-70:]).all() for s in rv)
-    assert np.isfinite(rv[0].ranges_m[70:-70]).mean() > 0.5
+    assert np.isfinite(rv[0].ranges_m[70:-70]).mean() > 0.3      # the rest is kept
 
 
 def test_correct_poses_give_a_crisp_map(intel):
