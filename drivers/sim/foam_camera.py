@@ -48,6 +48,11 @@ class SceneObject:
     colour: tuple[int, int, int] = (60, 160, 60)
     texture: str = "noise"             # none | noise | stripes | checker
     texture_scale_m: float = 0.01
+    # the body frame the texture is fixed to (x, y m, angle rad in the foam frame): a
+    # rotating object turns its texture; None is the footprint's centre, unrotated
+    texture_pose: tuple[float, float, float] | None = None
+    opacity: float = 1.0               # a falling object vanishes: 1 .. 0
+    blur_px: float = 0.0               # motion blur of a falling object (Gaussian sigma)
 
     def to_json(self) -> dict:
         shape = ({"circle": {"x": self.shape.x, "y": self.shape.y, "r": self.shape.r}}
@@ -55,12 +60,20 @@ class SceneObject:
                  else {"polygon": np.asarray(self.shape.vertices).round(6).tolist()})
         return {"id": self.id, **shape, "height_m": self.height_m}
 
-    def moved(self, dx: float, dy: float) -> SceneObject:
+    def moved(self, dx: float, dy: float, dtheta: float = 0.0) -> SceneObject:
+        """Shifted by (dx, dy) m and turned by ``dtheta`` rad about its body origin (the
+        texture pose, or the footprint's centre), texture and all."""
+        ox, oy, oa = self.texture_pose or (*_centre(self.shape), 0.0)
+        c, s = np.cos(dtheta), np.sin(dtheta)
+        rot = np.array([[c, -s], [s, c]])
         if isinstance(self.shape, Circle):
-            sh = Circle(self.shape.x + dx, self.shape.y + dy, self.shape.r)
+            cx, cy = rot @ [self.shape.x - ox, self.shape.y - oy] + [ox + dx, oy + dy]
+            sh = Circle(float(cx), float(cy), self.shape.r)
         else:
-            sh = Polygon(np.asarray(self.shape.vertices) + [dx, dy])
-        return replace(self, shape=sh)
+            v = np.asarray(self.shape.vertices, float) - [ox, oy]
+            sh = Polygon(v @ rot.T + [ox + dx, oy + dy])
+        pose = (ox + dx, oy + dy, oa + dtheta) if (dtheta or self.texture_pose) else None
+        return replace(self, shape=sh, texture_pose=pose)
 
 
 @dataclass(frozen=True)
@@ -78,6 +91,9 @@ class Scene:
     seed: int = 0
     tension_n: float = DEFAULT_TENSION_N
     edge_jitter_m: float = 0.0         # the foam's fuzzy free edge: per-frame contour noise
+    # where the robot is on the floor (x, y m, heading rad; the foam frame in the world):
+    # the floor's texture is fixed to the world, so it streams past as the robot drives
+    floor_pose: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass
@@ -170,6 +186,17 @@ def _floor_image(cam_key: tuple, colour: tuple, texture: str, scale: float) -> n
     return np.asarray(colour, np.float32)[None, None] * (1.0 + 0.25 * tex[..., None])
 
 
+def _floor_in_world(cam: Camera, scene: Scene) -> np.ndarray:
+    """The floor seen from ``scene.floor_pose``: its texture at world coordinates."""
+    xy = _plane_maps(_cam_key(cam), -FLOOR_DROP_M)
+    x0, y0, a = scene.floor_pose
+    c, s = np.float32(np.cos(a)), np.float32(np.sin(a))
+    wx = x0 + c * xy[..., 0] - s * xy[..., 1]
+    wy = y0 + s * xy[..., 0] + c * xy[..., 1]
+    tex = _texture(scene.floor_texture, wx, wy, scene.floor_texture_scale_m, 11)
+    return np.asarray(scene.floor_colour, np.float32)[None, None] * (1.0 + 0.25 * tex[..., None])
+
+
 @functools.lru_cache(maxsize=8)
 def _plane_maps(cam_key: tuple, z_m: float) -> np.ndarray:
     cam = _CAMERAS[cam_key]
@@ -220,8 +247,11 @@ def render(cam: Camera, foam: Foam, scene: Scene, truth: Truth | None = None
     h, w = cam.height, cam.width
     px_m = float(np.median(np.abs(np.diff(plane_coords(cam, 0.0)[h // 2, ::max(1, w // 64), 1]
                                           )))) / max(1, w // 64)
-    img = _floor_image(_cam_key(cam), tuple(scene.floor_colour), scene.floor_texture,
-                       scene.floor_texture_scale_m).copy()
+    if any(scene.floor_pose):
+        img = _floor_in_world(cam, scene)
+    else:
+        img = _floor_image(_cam_key(cam), tuple(scene.floor_colour), scene.floor_texture,
+                           scene.floor_texture_scale_m).copy()
 
     top_xy = plane_coords(cam, 0.0)
     for k, obj in enumerate(scene.objects):
@@ -229,11 +259,23 @@ def render(cam: Camera, foam: Foam, scene: Scene, truth: Truth | None = None
         if not mask.any():
             continue
         pts = top_xy[mask]
-        cx, cy = _centre(obj.shape)
-        t = _texture(obj.texture, pts[:, 0] - cx, pts[:, 1] - cy, obj.texture_scale_m,
-                     100 + k)
+        cx, cy, ca = obj.texture_pose or (*_centre(obj.shape), 0.0)
+        c, s_ = np.cos(ca), np.sin(ca)
+        u = c * (pts[:, 0] - cx) + s_ * (pts[:, 1] - cy)       # body frame
+        v = -s_ * (pts[:, 0] - cx) + c * (pts[:, 1] - cy)
+        t = _texture(obj.texture, u, v, obj.texture_scale_m, 100 + k)
         shade = 1.0 + 0.3 * t[:, None]
-        img[mask] = np.asarray(obj.colour, np.float32)[None] * shade.astype(np.float32)
+        painted = np.asarray(obj.colour, np.float32)[None] * shade.astype(np.float32)
+        if obj.opacity >= 1.0 and obj.blur_px <= 0:
+            img[mask] = painted
+            continue
+        layer = img.copy()
+        layer[mask] = painted
+        cover = mask.astype(np.float32) * float(np.clip(obj.opacity, 0.0, 1.0))
+        if obj.blur_px > 0:
+            layer = cv2.GaussianBlur(layer, (0, 0), obj.blur_px)
+            cover = cv2.GaussianBlur(cover, (0, 0), obj.blur_px)
+        img = img * (1 - cover[..., None]) + layer * cover[..., None]
 
     # mounting plate: behind the rod's inner edge, as wide as the rod
     plate, plate_px = _plate(_cam_key(cam), foam.length_m)

@@ -35,6 +35,15 @@ class Camera:
     R: np.ndarray
     source: str = field(default="<memory>", compare=False)
 
+    def scaled(self, factor: float) -> Camera:
+        """The same camera read out at ``factor`` times the resolution (binning): K
+        scales, distortion and the foam frame stay."""
+        k = self.K.copy()
+        k[:2] *= factor
+        k[:2, 2] = (self.K[:2, 2] + 0.5) * factor - 0.5
+        return Camera(int(round(self.width * factor)), int(round(self.height * factor)), k,
+                      self.dist.copy(), self.P0.copy(), self.R.copy(), self.source)
+
     @property
     def normal(self) -> np.ndarray:
         """The foam plane's normal n = R[:, 2] (towards the camera)."""

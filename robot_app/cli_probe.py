@@ -1,0 +1,71 @@
+"""``robot-app tag PROBE_DIR``: replay a probe recording into a haptic tag, printed as one
+JSON object (the tag keys, undefined ones null, and the events), and draw timeline.png:
+force, deformation, platform and object travel against time, phases shaded, events
+marked."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from robot_app.haptic_tag import EVENTS, NUMERIC
+from robot_app.perception.probe import Acquired, acquire_probe, read_probe
+from robot_app.plot import Chart
+from robot_app.render import write_png
+
+PHASES = (("contact", "motion", (225, 240, 255)), ("motion", "stopped", (225, 255, 225)),
+          ("stopped", None, (245, 230, 230)))
+EVENT_BGR = {"contact": (0, 0, 200), "motion": (0, 150, 0), "stopped": (150, 0, 0),
+             "fall": (0, 120, 255), "textureless": (120, 120, 120)}
+
+
+def tag_json(acq: Acquired) -> dict:
+    """The tag keys (undefined ones null) and the events, as the CLI prints them."""
+    t = acq.tag
+    out = {k: getattr(t, k) for k in NUMERIC + ("primitive",) + EVENTS}
+    out["events"] = [{"name": e.name, "t_s": e.t_s} for e in acq.events]
+    return out
+
+
+def timeline_picture(acq: Acquired) -> np.ndarray:
+    """Four stacked charts over time (s); phases shaded, events as vertical lines."""
+    tl = acq.timeline
+    t = np.asarray(tl.t_s)
+    span = (float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)
+    at = {e.name: e.t_s for e in acq.events}
+    rows = [("force (N)", np.asarray(tl.force_n)),
+            ("foam deformation (mm)", 1000 * np.asarray(tl.delta_m)),
+            ("platform travel (mm)", 1000 * np.asarray(tl.platform_m)),
+            ("object travel (mm)", 1000 * np.asarray(tl.object_m))]
+    panels = []
+    for label, y in rows:
+        top = float(y.max()) if len(y) and y.max() > 0 else 1.0
+        c = Chart(span, (0.0, 1.1 * top), "t (s)", label, size=(900, 200))
+        for a, b, colour in PHASES:
+            if a in at:
+                c.band(at[a], at.get(b, span[1]) if b else span[1], colour)
+        c.line(t, y, (40, 40, 40), 2)
+        for name, ts in at.items():
+            c.vline(ts, EVENT_BGR.get(name, (0, 0, 255)), 2)
+        panels.append(c.render())
+    return np.vstack(panels)
+
+
+def cmd_tag(args: argparse.Namespace, cfg) -> int:
+    probe = read_probe(args.probe)
+    acq = acquire_probe(probe)
+    print(json.dumps(tag_json(acq)))
+    out = Path(args.out) if args.out else Path(args.probe)
+    out.mkdir(parents=True, exist_ok=True)
+    write_png(out / "timeline.png", timeline_picture(acq))
+    return 0
+
+
+def add_commands(sub) -> None:
+    t = sub.add_parser("tag", help="replay a probe recording into a haptic tag")
+    t.add_argument("probe", metavar="PROBE_DIR", help="probe recording folder")
+    t.add_argument("--out", help="where timeline.png goes (default: the probe folder)")
+    t.set_defaults(func=cmd_tag)

@@ -1,0 +1,236 @@
+"""Probe recordings and their replay into a haptic tag.
+
+A probe recording is a folder that the robot writes for every probe and that other tools
+can write too::
+
+    PROBE_DIR/
+      camera.toml  foam.toml   the sensor's two calibration files
+      probe.toml               push_capability_n (N), speed_m_s (m/s)
+      frames/*.png             camera frames in name order; the first shows the idle rod
+      frames.csv               header frame,t_s: one row per frame
+      odometry.csv             header t_s,x_m,y_m,theta_rad: at least once per frame
+
+:func:`acquire` replays one through the foam tracker, the scene tracking and the tag
+segmenter; a malformed folder is a :class:`ProbeError` naming the file and the row.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from robot_app.calibfile import Fields, read_table, toml_value
+from robot_app.errors import RobotAppError
+from robot_app.haptic_tag import HapticTag
+from robot_app.perception.camera import Camera, load_camera, save_camera
+from robot_app.perception.foam import Foam, load_foam, save_foam
+from robot_app.perception.primitives import best_primitive
+from robot_app.perception.scene_tracking import ObjectMotion, SceneParams
+from robot_app.perception.snake import FoamTracker
+from robot_app.perception.tag_acquisition import Event, ProbeParams, TagSegmenter
+
+
+class ProbeError(RobotAppError):
+    """A probe recording is malformed."""
+
+
+@dataclass
+class Probe:
+    camera: Camera
+    foam: Foam
+    push_capability_n: float
+    speed_m_s: float
+    frames: list[Path]
+    t_s: np.ndarray
+    odometry: np.ndarray            # (n, 4): t_s, x_m, y_m, theta_rad
+
+    def pose_at(self, t: float) -> tuple[float, float]:
+        """Odometry position (m) at time ``t`` (s), interpolated."""
+        o = self.odometry
+        return float(np.interp(t, o[:, 0], o[:, 1])), float(np.interp(t, o[:, 0], o[:, 2]))
+
+
+def _csv(path: Path, header: list[str]) -> np.ndarray:
+    if not path.is_file():
+        raise ProbeError(f"{path}: missing (a probe recording needs it)")
+    rows = []
+    with open(path, newline="", encoding="utf-8") as fh:
+        reader = csv.reader(fh)
+        first = next(reader, None)
+        if first is None or [c.strip() for c in first] != header:
+            raise ProbeError(f"{path}: line 1: header must be {','.join(header)}, got "
+                             f"{','.join(first or [])!r}")
+        for n, row in enumerate(reader, 2):
+            if not row:
+                continue
+            if len(row) != len(header):
+                raise ProbeError(f"{path}: line {n}: {len(header)} fields expected, got "
+                                 f"{len(row)}")
+            rows.append(row)
+    if not rows:
+        raise ProbeError(f"{path}: no rows")
+    return rows
+
+
+def _num(path: Path, n: int, v: str, what: str) -> float:
+    try:
+        x = float(v)
+    except ValueError:
+        raise ProbeError(f"{path}: line {n}: {what} = {v!r} is not a number") from None
+    if not math.isfinite(x):
+        raise ProbeError(f"{path}: line {n}: {what} = {v!r} must be finite")
+    return x
+
+
+def read_probe(folder: str | os.PathLike[str]) -> Probe:
+    """Read and check a probe folder."""
+    d = Path(folder)
+    if not d.is_dir():
+        raise ProbeError(f"{d}: no such probe folder")
+    cam = load_camera(d / "camera.toml")
+    foam = load_foam(d / "foam.toml")
+    f = Fields(read_table(d / "probe.toml"), str(d / "probe.toml"))
+    cap = f.number("push_capability_n", above=0)
+    speed = f.number("speed_m_s", above=0)
+    f.reject_unknown()
+    rows = _csv(d / "frames.csv", ["frame", "t_s"])
+    frames, ts = [], []
+    for n, (name, t) in enumerate(rows, 2):
+        p = d / "frames" / name.strip()
+        if not p.is_file():
+            raise ProbeError(f"{d / 'frames.csv'}: line {n}: frame {name!r} not in "
+                             f"{d / 'frames'}")
+        tv = _num(d / "frames.csv", n, t, "t_s")
+        if ts and tv <= ts[-1]:
+            raise ProbeError(f"{d / 'frames.csv'}: line {n}: t_s = {tv} must be after "
+                             f"{ts[-1]}")
+        frames.append(p)
+        ts.append(tv)
+    order = sorted(range(len(frames)), key=lambda i: frames[i].name)
+    if order != list(range(len(frames))):
+        raise ProbeError(f"{d / 'frames.csv'}: frames must be listed in name order")
+    odo = []
+    for n, row in enumerate(_csv(d / "odometry.csv", ["t_s", "x_m", "y_m", "theta_rad"]), 2):
+        odo.append([_num(d / "odometry.csv", n, v, k)
+                    for v, k in zip(row, ("t_s", "x_m", "y_m", "theta_rad"), strict=True)])
+        if len(odo) > 1 and odo[-1][0] <= odo[-2][0]:
+            raise ProbeError(f"{d / 'odometry.csv'}: line {n}: t_s must increase")
+    odo_a = np.array(odo)
+    if len(odo_a) < len(frames) or odo_a[0, 0] > ts[0] + 1e-6 or odo_a[-1, 0] < ts[-1] - 1e-6:
+        raise ProbeError(f"{d / 'odometry.csv'}: must cover the frames' times "
+                         f"({ts[0]} to {ts[-1]} s) at least once per frame")
+    return Probe(cam, foam, cap, speed, frames, np.array(ts), odo_a)
+
+
+def write_probe(folder: str | os.PathLike[str], cam: Camera, foam: Foam,
+                push_capability_n: float, speed_m_s: float, frames: list[np.ndarray],
+                t_s: list[float], odometry: list[tuple[float, float, float, float]]) -> Path:
+    """Write a probe folder (frames as PNG, frame000000.png ...)."""
+    d = Path(folder)
+    (d / "frames").mkdir(parents=True, exist_ok=True)
+    save_camera(cam, d / "camera.toml")
+    save_foam(foam, d / "foam.toml")
+    (d / "probe.toml").write_text(f"push_capability_n = {toml_value(push_capability_n)}\n"
+                                  f"speed_m_s = {toml_value(speed_m_s)}\n", encoding="utf-8")
+    with open(d / "frames.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["frame", "t_s"])
+        for k, (img, t) in enumerate(zip(frames, t_s, strict=True)):
+            name = f"frame{k:06d}.png"
+            if not cv2.imwrite(str(d / "frames" / name), img):
+                raise ProbeError(f"{d / 'frames' / name}: cannot write")
+            w.writerow([name, f"{t:.6f}"])
+    with open(d / "odometry.csv", "w", newline="", encoding="utf-8") as fh:
+        w = csv.writer(fh)
+        w.writerow(["t_s", "x_m", "y_m", "theta_rad"])
+        for row in odometry:
+            w.writerow([f"{row[0]:.6f}", f"{row[1]:.6f}", f"{row[2]:.6f}", f"{row[3]:.6f}"])
+    return d
+
+
+@dataclass
+class Timeline:
+    """What the timeline picture shows, per frame: time (s), force (N), peak deformation
+    (m), platform travel (m) and the object's travel (m)."""
+
+    t_s: list[float] = field(default_factory=list)
+    force_n: list[float] = field(default_factory=list)
+    delta_m: list[float] = field(default_factory=list)
+    platform_m: list[float] = field(default_factory=list)
+    object_m: list[float] = field(default_factory=list)
+
+
+@dataclass
+class Acquired:
+    tag: HapticTag
+    events: list[Event]
+    timeline: Timeline
+    textureless: bool
+
+
+def acquire(cam: Camera, foam: Foam, frames, params: ProbeParams | None = None,
+            scene: SceneParams | None = None) -> Acquired:
+    """Replay ``frames``, an iterable of (t_s, BGR image, (x_m, y_m) odometry), the first
+    showing the idle rod, into a tag."""
+    params = params or ProbeParams(width_m=foam.width_m)
+    tracker = FoamTracker(cam, foam)
+    obj = ObjectMotion(cam, scene)
+    seg = TagSegmenter(params)
+    tl = Timeline()
+    start = None
+    obj_travel = 0.0
+    tracking = False
+    for t, img, xy in frames:
+        if tracker.t_idle is None:
+            tracker.initialise(img)
+            start = xy
+        m = tracker.track(img)
+        centres, prim, step = [], None, None
+        for c in m.contacts:
+            sl = slice(c.i0, c.i1 + 1)
+            w = np.maximum(m.delta_m[sl], 0)
+            centres.append(float(np.sum(m.s_m[sl] * w) / max(w.sum(), 1e-12)))
+        if m.contacts:
+            main = max(m.contacts, key=lambda c: c.force_n)
+            sl = slice(main.i0, main.i1 + 1)
+            p = best_primitive(m.contour_m[sl], m.delta_m[sl], tracker.normals[sl])
+            prim = p.kind if p is not None else None
+            if not tracking and p is not None:
+                circle = ((*p.params["centre"], p.params["radius_m"])
+                          if p.kind == "circle" else None)
+                obj.start(foam.width_m - main.peak_delta_m, main.s1_m, main.s2_m, circle)
+                tracking = True
+        if tracking:
+            step = obj.update(img)
+            if step.motion is not None:
+                obj_travel += math.hypot(step.motion.dx_m, step.motion.dy_m)
+        seg.update(t, xy, m.contacts, centres, any(c.saturated for c in m.contacts), prim,
+                   step)
+        tl.t_s.append(t)
+        tl.force_n.append(sum(c.force_n for c in m.contacts))
+        tl.delta_m.append(max((c.peak_delta_m for c in m.contacts), default=0.0))
+        tl.platform_m.append(math.dist(start, xy))
+        tl.object_m.append(obj_travel)
+    return Acquired(seg.tag(), seg.events, tl, seg.textureless)
+
+
+def acquire_probe(probe: Probe) -> Acquired:
+    """:func:`acquire` on a recording read by :func:`read_probe`; unreadable or wrong-size
+    frames are errors naming the frame."""
+    def frames():
+        for path, t in zip(probe.frames, probe.t_s, strict=True):
+            img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            if img is None:
+                raise ProbeError(f"{path}: unreadable frame")
+            if (img.shape[1], img.shape[0]) != (probe.camera.width, probe.camera.height):
+                raise ProbeError(f"{path}: frame is {img.shape[1]}x{img.shape[0]}, the camera "
+                                 f"file says {probe.camera.width}x{probe.camera.height}")
+            yield float(t), img, probe.pose_at(float(t))
+    params = ProbeParams(push_capability_n=probe.push_capability_n, width_m=probe.foam.width_m)
+    return acquire(probe.camera, probe.foam, frames(), params)

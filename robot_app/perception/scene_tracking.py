@@ -1,0 +1,328 @@
+"""Scene tracking (SPEC section 6): an obstacle ahead before contact, the platform's own
+motion from the floor beside the rod, and the pushed object's motion from its surface.
+
+All three work on the camera frames the foam tracker sees, through the same camera model
+(Eqn. 3): image features are taken to the floor plane (ego-motion) or to the plane of the
+rod's top (the object), where a motion is a rigid one in metres and radians.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from robot_app.perception.camera import Camera
+
+
+@dataclass(frozen=True)
+class SceneParams:
+    """Lengths in m, image fractions in [0, 1]."""
+
+    approach_rows: tuple[float, float] = (0.0, 0.3)   # the band ahead, of the image height
+    approach_scale: float = 0.125     # the band is downscaled (area) by this
+    approach_min_share: float = 0.02  # foreground share of the band that is an obstacle
+    approach_history: int = 60        # MOG2 frames of memory
+    approach_var_threshold: float = 25.0
+    floor_change_share: float = 0.6   # more than this is a new floor, not an obstacle
+    retrain_frames: int = 3           # frames learnt fast after a floor change
+    floor_drop_m: float = 0.012       # the floor below the rod's top surface
+    floor_x_m: tuple[float, float] = (0.005, 0.1)   # floor patches beside the rod: ahead of
+    floor_margin_m: float = 0.008     # its inner edge, this far past the rod's ends
+    max_features: int = 80
+    min_features: int = 8             # fewer on a surface: textureless
+    min_corner_eig: float = 3e-4      # a weaker corner (Shi-Tomasi, 7 px) is image noise
+    ransac_m: float = 0.0015          # inlier distance on the plane
+    object_depth_m: float = 0.05      # the object's surface this far beyond the contact
+    lost_share: float = 0.3           # tracked share below this in one frame: track lost
+
+
+@dataclass(frozen=True)
+class Approach:
+    """An obstacle ahead: its share of the band, and how far up the image its nearest
+    part is (0 top .. 1 bottom), None when there is none."""
+
+    obstacle: bool
+    share: float
+    nearest_row: float | None
+    floor_changed: bool = False
+
+
+class ApproachDetector:
+    """Zivkovic's adaptive Gaussian mixture (OpenCV MOG2) of the floor in the band of the
+    image ahead of the rod, trained online; a new floor (most of the band changes at
+    once) restarts the model and learns it fast for a few frames."""
+
+    def __init__(self, height: int, params: SceneParams | None = None) -> None:
+        self.p = params or SceneParams()
+        r0, r1 = self.p.approach_rows
+        self.rows = (int(r0 * height), max(int(r0 * height) + 1, int(r1 * height)))
+        self._new_model()
+
+    def _new_model(self) -> None:
+        self.mog = cv2.createBackgroundSubtractorMOG2(
+            self.p.approach_history, self.p.approach_var_threshold, detectShadows=False)
+        self.fast = self.p.retrain_frames
+        self.frames = 0
+
+    def update(self, frame: np.ndarray) -> Approach:
+        band = frame[self.rows[0]:self.rows[1]]
+        small = cv2.resize(band, None, fx=self.p.approach_scale, fy=self.p.approach_scale,
+                           interpolation=cv2.INTER_AREA)
+        rate = 1.0 / (self.frames + 1) if self.fast > 0 else -1.0
+        fg = self.mog.apply(small, learningRate=rate)
+        self.frames += 1
+        if self.fast > 0:
+            self.fast -= 1
+            return Approach(False, 0.0, None)
+        on = fg > 0
+        on = cv2.morphologyEx(on.astype(np.uint8), cv2.MORPH_OPEN, np.ones((2, 2), np.uint8)) > 0
+        share = float(on.mean())
+        if share > self.p.floor_change_share:
+            self._new_model()
+            self.mog.apply(small, learningRate=1.0)
+            self.frames, self.fast = 1, self.p.retrain_frames - 1
+            return Approach(False, share, None, floor_changed=True)
+        if share < self.p.approach_min_share:
+            return Approach(False, share, None)
+        rows = np.flatnonzero(on.any(axis=1))
+        nearest = (self.rows[0] + (rows.max() + 1) / self.p.approach_scale) / frame.shape[0]
+        return Approach(True, share, float(nearest))
+
+
+@dataclass(frozen=True)
+class PlaneMotion:
+    """A rigid motion on a plane between two frames: translation (m) and rotation (rad)
+    of the thing tracked, in the foam frame of the earlier frame; ``inliers`` features
+    agree with it (its confidence), ``features`` were tracked."""
+
+    dx_m: float
+    dy_m: float
+    dtheta_rad: float
+    inliers: int
+    features: int
+
+
+def _rigid(a: np.ndarray, b: np.ndarray, thresh: float) -> tuple[np.ndarray, np.ndarray] | None:
+    """RANSAC rotation + translation (no scale) taking points ``a`` to ``b`` (n, 2):
+    (2x3 matrix, inlier mask), refined on the inliers by Kabsch."""
+    if len(a) < 3:
+        return None
+    m, inl = cv2.estimateAffinePartial2D(a.astype(np.float32), b.astype(np.float32),
+                                         method=cv2.RANSAC, ransacReprojThreshold=thresh,
+                                         maxIters=500, confidence=0.995)
+    if m is None:
+        return None
+    ok = inl.ravel().astype(bool)
+    if ok.sum() < 3:
+        return None
+    pa, pb = a[ok], b[ok]
+    ca, cb = pa.mean(axis=0), pb.mean(axis=0)
+    u, _, vt = np.linalg.svd((pa - ca).T @ (pb - cb))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    rot = vt.T @ np.diag([1.0, d]) @ u.T
+    return np.c_[rot, cb - rot @ ca], ok
+
+
+class _FeatureTrack:
+    """Shi-Tomasi corners in a mask, followed by pyramidal Lucas-Kanade."""
+
+    def __init__(self, params: SceneParams, stay_in_mask: bool = True) -> None:
+        self.p = params
+        self.stay_in_mask = stay_in_mask    # or follow a feature wherever it goes
+        self.prev: np.ndarray | None = None
+        self.pts: np.ndarray | None = None
+        self.anchors: np.ndarray | None = None   # where each point was first seen
+        self.generation = 0                      # counts fresh sets of corners
+
+    def reset(self) -> None:
+        self.prev, self.pts, self.anchors = None, None, None
+
+    def step(self, gray: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """(previous points, current points) of the features followed into ``gray``, and
+        how many there were to follow; new corners are found in ``mask`` when few are left."""
+        a = b = np.zeros((0, 2), np.float32)
+        had = 0
+        if self.prev is not None and self.pts is not None and len(self.pts):
+            had = len(self.pts)
+            nxt, st, _ = cv2.calcOpticalFlowPyrLK(
+                self.prev, gray, self.pts, None, winSize=(21, 21), maxLevel=3,
+                criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
+            ok = st.ravel() == 1
+            h, w = gray.shape
+            inside = (nxt[:, 0, 0] >= 0) & (nxt[:, 0, 0] < w) & (nxt[:, 0, 1] >= 0) \
+                & (nxt[:, 0, 1] < h)
+            ok &= inside
+            a, b = self.pts[ok, 0], nxt[ok, 0]
+            iy, ix = b[:, 1].astype(int), b[:, 0].astype(int)
+            keep = mask[iy, ix] > 0 if self.stay_in_mask else np.ones(len(b), bool)
+            self.pts = nxt[ok][keep]
+            self.anchors = self.anchors[ok][keep]
+        if self.pts is None or len(self.pts) < self.p.max_features // 2:
+            self.pts = self._corners(gray, mask)
+            self.anchors = self.pts.copy()
+            self.generation += 1
+        self.prev = gray
+        return a, b, had
+
+
+    def _corners(self, gray: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """Shi-Tomasi corners (n, 1, 2) inside ``mask``, searched in its bounding box only;
+        corners whose smaller eigenvalue is below ``min_corner_eig`` are image noise."""
+        ys, xs = np.nonzero(mask)
+        if len(ys) == 0:
+            return np.zeros((0, 1, 2), np.float32)
+        y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+        roi = np.ascontiguousarray(gray[y0:y1, x0:x1])
+        found = cv2.goodFeaturesToTrack(roi, self.p.max_features, 0.01, 7,
+                                        mask=np.ascontiguousarray(mask[y0:y1, x0:x1]),
+                                        blockSize=7)
+        if found is None:
+            return np.zeros((0, 1, 2), np.float32)
+        eig = cv2.cornerMinEigenVal(roi, 7)
+        r = found[:, 0, 1].astype(int).clip(0, roi.shape[0] - 1)
+        c = found[:, 0, 0].astype(int).clip(0, roi.shape[1] - 1)
+        found = found[eig[r, c] >= self.p.min_corner_eig]
+        return (found + np.float32([x0, y0])).astype(np.float32)
+
+
+def _gray(frame: np.ndarray) -> np.ndarray:
+    return cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) if frame.ndim == 3 else frame
+
+
+def plane_mask(cam: Camera, z_m: float, inside) -> np.ndarray:
+    """uint8 mask (H, W) of the pixels whose ray meets the plane z = ``z_m`` at a point
+    (x, y) for which ``inside(x, y)`` holds (arrays in, bool array out)."""
+    vv, uu = np.mgrid[0:cam.height:4, 0:cam.width:4]
+    uv = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(float)
+    xy = cam.pixel_to_plane(uv, z_m)
+    small = inside(xy[:, 0], xy[:, 1]).reshape(uu.shape).astype(np.uint8)
+    return cv2.resize(small, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST)
+
+
+class EgoMotion:
+    """The platform's motion from floor patches left and right of the rod: the floor's
+    apparent rigid motion on the floor plane, inverted."""
+
+    def __init__(self, cam: Camera, rod_length_m: float, params: SceneParams | None = None
+                 ) -> None:
+        self.cam = cam
+        self.p = params or SceneParams()
+        half = rod_length_m / 2 + self.p.floor_margin_m
+        x0, x1 = self.p.floor_x_m
+        self.mask = plane_mask(cam, -self.p.floor_drop_m,
+                               lambda x, y: (x > x0) & (x < x1) & (np.abs(y) > half))
+        self._track = _FeatureTrack(self.p)
+
+    def update(self, frame: np.ndarray, exclude: np.ndarray | None = None) -> PlaneMotion | None:
+        """The platform's motion since the previous frame (None on the first, or when the
+        floor gave too few features); ``exclude`` masks pixels (an object) out."""
+        mask = self.mask if exclude is None else self.mask & ~exclude
+        a, b, had = self._track.step(_gray(frame), mask)
+        if len(a) < self.p.min_features:
+            return None
+        z = -self.p.floor_drop_m
+        fit = _rigid(self.cam.pixel_to_plane(a, z), self.cam.pixel_to_plane(b, z),
+                     self.p.ransac_m)
+        if fit is None:
+            return None
+        m, ok = fit
+        # the floor moved by (R(-dth), -R(-dth) d): the platform by the inverse
+        dth = -math.atan2(m[1, 0], m[0, 0])
+        c, s = math.cos(dth), math.sin(dth)
+        d = -np.array([[c, -s], [s, c]]) @ m[:, 2]
+        return PlaneMotion(float(d[0]), float(d[1]), dth, int(ok.sum()), had)
+
+
+@dataclass(frozen=True)
+class ObjectStep:
+    """The pushed object between two frames: its motion on the plane (None when it could
+    not be measured), whether its surface shows too few features to track (textureless),
+    whether the track was lost at once (a fall), and its turn since tracking began (rad;
+    from where the features were first seen, so frame-to-frame noise does not add up)."""
+
+    motion: PlaneMotion | None
+    textureless: bool
+    lost: bool
+    turned_rad: float = 0.0
+
+
+class ObjectMotion:
+    """Features on the object's surface beyond the contact, taken to the plane of the
+    rod's top; a homography between frames on that plane, decomposed to the rotation
+    and translation on the floor. A track that suddenly loses most of its features while
+    it had many means the object fell (fast motion, blur)."""
+
+    def __init__(self, cam: Camera, params: SceneParams | None = None) -> None:
+        self.cam = cam
+        self.p = params or SceneParams()
+        self._track = _FeatureTrack(self.p, stay_in_mask=False)    # the object moves off
+        self.region: tuple[float, float, float] | None = None
+        self._turn_base = 0.0          # turns of earlier feature sets
+        self._turn_gen = 0.0           # of the current one, from its anchors
+        self._gen = 0
+
+    def start(self, front_x_m: float, y1_m: float, y2_m: float,
+              circle: tuple[float, float, float] | None = None) -> None:
+        """Begin on a new contact: the object's surface lies beyond ``front_x_m`` (the
+        contact's contour, m) between ``y1_m`` and ``y2_m`` along the rod; a fitted
+        circle (centre x, y, radius, m) narrows it to the disc (less the rim)."""
+        y1, y2 = min(y1_m, y2_m), max(y1_m, y2_m)
+        x0, depth = front_x_m + 0.003, self.p.object_depth_m
+        if circle is not None:
+            cx, cy, r = circle
+            inner = max(r - 0.004, 0.5 * r)
+            self.mask = plane_mask(self.cam, 0.0, lambda x, y: (np.hypot(x - cx, y - cy)
+                                                                < inner) & (x > x0))
+        else:
+            # a contact region reaches past the object's sides (the rod's smoothing):
+            # keep to its middle, where the object surely is
+            trim = min(0.015, 0.25 * (y2 - y1))
+            self.mask = plane_mask(self.cam, 0.0, lambda x, y: (x > x0) & (x < x0 + depth)
+                                   & (y > y1 + trim) & (y < y2 - trim))
+        self.region = (front_x_m, y1, y2)
+        self._track.reset()
+        self._turn_base = self._turn_gen = 0.0
+        self._gen = 0
+
+    def _turned(self) -> float:
+        """The turn (rad) since tracking began, from the anchors of the current set."""
+        tr = self._track
+        if tr.generation != self._gen:           # a fresh set: bank the old one's turn
+            self._turn_base += self._turn_gen
+            self._turn_gen, self._gen = 0.0, tr.generation
+        pts = tr.pts.reshape(-1, 2) if tr.pts is not None else np.zeros((0, 2))
+        if len(pts) >= 4:
+            pa = self.cam.pixel_to_plane(tr.anchors.reshape(-1, 2), 0.0)
+            pb = self.cam.pixel_to_plane(pts, 0.0)
+            h, _ = cv2.findHomography(pa, pb, cv2.RANSAC, self.p.ransac_m)
+            if h is not None:
+                h = h / h[2, 2]
+                self._turn_gen = math.atan2(h[1, 0] - h[0, 1], h[0, 0] + h[1, 1])
+        return self._turn_base + self._turn_gen
+
+    def update(self, frame: np.ndarray) -> ObjectStep:
+        if self.region is None:
+            raise RuntimeError("ObjectMotion.update before start")
+        a, b, had = self._track.step(_gray(frame), self.mask)
+        if len(a) < self.p.min_features and len(self._track.pts) < self.p.min_features:
+            # nothing to follow, and a fresh look finds nothing either
+            return ObjectStep(None, True, False)
+        lost = had >= 2 * self.p.min_features and len(a) < self.p.lost_share * had
+        if len(a) < max(4, self.p.min_features // 2):
+            return ObjectStep(None, False, lost)
+        pa, pb = self.cam.pixel_to_plane(a, 0.0), self.cam.pixel_to_plane(b, 0.0)
+        h, inl = cv2.findHomography(pa, pb, cv2.RANSAC, self.p.ransac_m)
+        if h is None:
+            return ObjectStep(None, False, lost)
+        h = h / h[2, 2]
+        dth = math.atan2(h[1, 0] - h[0, 1], h[0, 0] + h[1, 1])
+        # the translation of the features' centre (the homography's own is at the
+        # frame's origin, where a turn of the object shows as a shift)
+        ok = inl.ravel().astype(bool)
+        c = pa[ok].mean(axis=0)
+        moved = cv2.perspectiveTransform(c.reshape(1, 1, 2), h).reshape(2) - c
+        return ObjectStep(PlaneMotion(float(moved[0]), float(moved[1]), dth,
+                                      int(ok.sum()), had), False, lost, self._turned())

@@ -1,0 +1,230 @@
+"""Haptic-tag acquisition (SPEC section 7): an online segmenter of a probe.
+
+Fed frame by frame with the foam's contacts and forces, the platform's odometry and the
+scene tracking, it cuts the probe into phases by events and measures each phase:
+
+- ``contact``: the rod starts to deform. Phase (a): static friction HF = the largest
+  force; deformability HD = 1 - (foam compression) / (platform travel), both taken when
+  the compression is largest (linear compression: a rigid object gives 0).
+- ``motion``: the deformation stays or falls while the platform keeps moving (the object
+  gave way). Phase (b): dynamic friction HF' = mean force; drift HS = sideways shift of
+  the contact's centre per metre pushed; rotation HR = the object's turn per metre pushed.
+- ``stopped``: the platform stands still. Phase (c): deceleration HI = how long the object
+  goes on moving by itself.
+- stop conditions, for the behaviour to stop the platform: ``densification`` (strain past
+  the calibration), ``force_limit`` (the platform's push capability), ``moved_past_width``
+  (farther than the rod's width past contact: the object is movable).
+- ``fall`` (the object's track was lost at once, or the force vanished while pushing) and
+  ``textureless`` (the object shows no features: the tag rests on forces alone).
+
+A phase that never happened leaves its properties undefined (None).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from robot_app.haptic_tag import HapticTag
+from robot_app.perception.foam import Contact
+from robot_app.perception.scene_tracking import ObjectStep
+
+
+@dataclass(frozen=True)
+class ProbeParams:
+    """Thresholds: forces N, lengths m, times s."""
+
+    push_capability_n: float = 20.0
+    width_m: float = 0.02              # the rod's width: the probe's travel budget
+    contact_force_n: float = 0.05
+    motion_window_s: float = 0.25      # deformation steady this long while driving: motion
+    motion_min_travel_m: float = 0.002
+    steady_delta_m: float = 2e-4       # the deformation "does not grow" within this
+    still_speed_m_s: float = 0.002     # the platform is stopped below this
+    object_still_m: float = 2e-4       # the object's step per frame below this: at rest
+    fall_force_drop: float = 0.2       # the force falls below this share in one frame
+
+
+@dataclass(frozen=True)
+class Event:
+    name: str
+    t_s: float
+
+
+@dataclass
+class _Sample:
+    t: float
+    travel: float           # platform travel since the start (m)
+    force: float
+    delta: float            # the main contact's peak deformation (m)
+    centre: float | None    # the main contact's centre along the rod (m)
+    turn: float = 0.0       # the object's rotation since the previous frame (rad)
+    turned: float | None = None   # the object's turn since its tracking began (rad)
+
+
+@dataclass
+class TagSegmenter:
+    """Feed :meth:`update` every frame; :meth:`tag` at the end."""
+
+    params: ProbeParams = field(default_factory=ProbeParams)
+
+    def __post_init__(self) -> None:
+        self.events: list[Event] = []
+        self.samples: list[_Sample] = []
+        self._last_pose: tuple[float, float] | None = None
+        self._travel = 0.0
+        self._t_contact: float | None = None
+        self._t_motion: float | None = None
+        self._t_stopped: float | None = None
+        self._t_object_rest: float | None = None
+        self._contact_travel = 0.0
+        self._object_moved_in_c = False
+        self._primitives: list[str] = []
+        self._textureless_frames = 0
+        self._object_frames = 0
+        self._prev_force = 0.0
+        self._drop_at: float | None = None
+        self._drop_from = 0.0
+        self._speed = 0.0
+
+    # -- feeding
+    def _emit(self, name: str, t: float) -> None:
+        if not any(e.name == name for e in self.events):
+            self.events.append(Event(name, round(t, 4)))
+
+    def has(self, name: str) -> bool:
+        return any(e.name == name for e in self.events)
+
+    def update(self, t_s: float, odometry_xy: tuple[float, float], contacts: list[Contact],
+               contact_centres: list[float] | None = None, saturated: bool = False,
+               primitive: str | None = None, object_step: ObjectStep | None = None) -> None:
+        """One frame: its time (s), the platform's odometry position (m), the foam's
+        contacts (forces N) with their centres along the rod (m), whether any strain is
+        past the calibration, the main contact's primitive kind and the object's step."""
+        p = self.params
+        if self._last_pose is not None:
+            step = math.dist(self._last_pose, odometry_xy)
+            dt = t_s - self.samples[-1].t if self.samples else 0.0
+            self._speed = step / dt if dt > 0 else 0.0
+            self._travel += step
+        self._last_pose = odometry_xy
+        force = float(sum(c.force_n for c in contacts))
+        main = max(range(len(contacts)), key=lambda i: contacts[i].force_n) if contacts else None
+        delta = contacts[main].peak_delta_m if main is not None else 0.0
+        centre = (contact_centres[main] if main is not None and contact_centres else None)
+        om = object_step.motion if object_step is not None else None
+        self.samples.append(_Sample(t_s, self._travel, force, delta, centre,
+                                    om.dtheta_rad if om else 0.0,
+                                    object_step.turned_rad if om else None))
+
+        if self._t_contact is None:
+            if force > p.contact_force_n:
+                self._t_contact = t_s
+                self._contact_travel = self._travel
+                self._emit("contact", t_s)
+            self._prev_force = force
+            return
+        if object_step is not None:
+            self._object_frames += 1
+            self._textureless_frames += object_step.textureless
+            if self._textureless_frames >= 3:
+                self._emit("textureless", t_s)
+            if object_step.lost and self._t_stopped is None:
+                self._emit("fall", t_s)
+        moving = self._speed > p.still_speed_m_s
+        # the force vanished while the platform drove on, and stays gone on the next
+        # frame with the platform still driving (a platform stopping frees a door too)
+        if self._drop_at is not None:
+            if moving and force < p.fall_force_drop * self._drop_from and \
+                    not self.has("stopped"):
+                self._emit("fall", self._drop_at)
+            self._drop_at = None
+        elif (self._prev_force > 0.5 and force < p.fall_force_drop * self._prev_force
+              and moving and not self.has("stopped")):
+            self._drop_at, self._drop_from = t_s, self._prev_force
+        self._prev_force = force
+        if primitive and self._t_motion is None:
+            self._primitives.append(primitive)
+
+        if self._t_motion is None and self._t_stopped is None:
+            self._detect_motion(t_s)
+        # stop conditions
+        if saturated:
+            self._emit("densification", t_s)
+        if force >= p.push_capability_n:
+            self._emit("force_limit", t_s)
+        if self._travel - self._contact_travel > p.width_m:
+            self._emit("moved_past_width", t_s)
+        # the platform stopped
+        if self._t_stopped is None and not moving and self._travel > self._contact_travel:
+            self._t_stopped = t_s
+            self._emit("stopped", t_s)
+        elif self._t_stopped is not None and object_step is not None \
+                and object_step.motion is not None:
+            m = object_step.motion
+            if math.hypot(m.dx_m, m.dy_m) > p.object_still_m:
+                self._object_moved_in_c = True
+                self._t_object_rest = None
+            elif self._t_object_rest is None:
+                self._t_object_rest = t_s
+
+    def _detect_motion(self, t: float) -> None:
+        """Over the last window the platform drove on and the rod did not give more: the
+        object moves since the window's start."""
+        p = self.params
+        recent = [s for s in self.samples if s.t >= t - p.motion_window_s]
+        if len(recent) >= 3 and recent[0].t >= self._t_contact:
+            travel = recent[-1].travel - recent[0].travel
+            grew = max(s.delta for s in recent) - recent[0].delta
+            if travel >= p.motion_min_travel_m and grew <= p.steady_delta_m:
+                self._t_motion = recent[0].t
+                self._emit("motion", recent[0].t)
+
+    # -- the result
+    def tag(self, primitive: str | None = None) -> HapticTag:
+        """The tag of this probe (one exploration; a probe without contact is a failure),
+        measured phase by phase between the events."""
+        if self._t_contact is None:
+            return HapticTag(explorations=1, failures=1)
+        fell = self.has("fall")
+        moved = self._t_motion is not None and not fell
+        end_a = self._t_motion if self._t_motion is not None else math.inf
+        a = [s for s in self.samples if self._t_contact <= s.t <= end_a]
+        hf = max(s.force for s in a)
+        # deformability where the rod was compressed most, on increments from the first
+        # touch (linear compression): of the platform's travel, how much the rod took
+        # (up to the motion, not into it: the object may have moved within that frame)
+        a = [s for s in a if s.t < end_a] or a[:1]
+        k = max(range(len(a)), key=lambda i: a[i].delta)
+        platform = a[k].travel - a[0].travel
+        hd = (float(np.clip(1.0 - (a[k].delta - a[0].delta) / platform, 0.0, 1.0))
+              if platform > 1e-3 else (0.0 if a[k].delta > 0 else None))
+        hf2 = hs = hr = hi = None
+        stop = self._t_stopped if self._t_stopped is not None else math.inf
+        b = [s for s in self.samples if end_a <= s.t <= stop]
+        if moved and len(b) >= 2:
+            # the first and the last frame of (b) hold the break-away and the stop
+            core = b[1:-1] if len(b) >= 4 else b
+            hf2 = float(np.mean([s.force for s in core]))
+            pushed = b[-1].travel - b[0].travel
+            cs = [s.centre for s in b if s.centre is not None]
+            if len(cs) >= 2 and pushed > 1e-3:
+                hs = abs(cs[-1] - cs[0]) / pushed
+            turns = [s.turned for s in b if s.turned is not None]
+            if not self.textureless and pushed > 1e-3 and len(turns) >= 2:
+                hr = (turns[-1] - turns[0]) / pushed
+        if moved and self._t_stopped is not None:
+            rest = self._t_object_rest if self._object_moved_in_c else self._t_stopped
+            hi = max(0.0, (rest if rest is not None else self.samples[-1].t) - self._t_stopped)
+        kinds = self._primitives
+        prim = primitive or (max(set(kinds), key=kinds.count) if kinds else None)
+        return HapticTag(static_friction_n=hf, dynamic_friction_n=hf2, deceleration_s=hi,
+                         drift=hs, deformability=hd, rotation_rad_per_m=hr, primitive=prim,
+                         fixed=not moved and not fell, fall=fell, explorations=1,
+                         failures=0)
+
+    @property
+    def textureless(self) -> bool:
+        return self._object_frames > 0 and self._textureless_frames >= 0.5 * self._object_frames

@@ -1,0 +1,164 @@
+"""Tag acquisition on rendered probes of objects like the paper's Table I (scene-tracking
+issue, section 5): the robot drives at each object, pushes, stops; the frames and the
+odometry go through the foam tracker, the scene tracking and the segmenter. The camera is
+the shipped one read out at half resolution (the renderer's cost; the tracker is the same)."""
+
+import csv
+import functools
+import json
+
+import numpy as np
+import pytest
+
+from drivers.sim.foam_camera import Scene
+from drivers.sim.probe_sequence import ProbeBody, box, disc, simulate_probe, start_gap
+from robot_app.cli import main
+from robot_app.perception.probe import ProbeError, acquire, read_probe, write_probe
+from tests.sensor_helpers import NOISE, camera, foam
+
+CAM = camera().scaled(0.5)
+GAP = start_gap(foam())
+LOOK = {"height_m": 0.12}
+BODIES = {
+    "pc_tower": ProbeBody(box("pc", GAP, 0.0, 0.2, 0.12, colour=(40, 40, 45), **LOOK),
+                          fixed=True),
+    "stool": ProbeBody(box("stool", GAP, 0.0, 0.1, 0.12, colour=(30, 90, 150), **LOOK),
+                       8.1, 7.5, drift=0.03),
+    "paper_bin": ProbeBody(disc("bin", GAP, 0.0, 0.06, colour=(70, 70, 160), **LOOK), 1.5, 1.4,
+                           drift=0.03),
+    "cushion": ProbeBody(box("cushion", GAP, 0.0, 0.1, 0.12, colour=(150, 80, 160), **LOOK),
+                         fixed=True, stiffness_n_m=13000.0),
+    "door": ProbeBody(box("door", GAP, 0.0, 0.04, 0.2, colour=(120, 160, 190), **LOOK), 2.8,
+                      2.6, coast_s=0.6),
+    "cleaner": ProbeBody(disc("cleaner", GAP, 0.0, 0.04, colour=(50, 50, 200), **LOOK), 5.0,
+                         4.0, tip_force_n=1.3),
+    "vase": ProbeBody(disc("vase", GAP, 0.06, 0.04, colour=(160, 120, 60), **LOOK), 0.6, 0.6,
+                      rotation_rad_per_m=-3.0),
+    "plain_box": ProbeBody(box("plain", GAP, 0.0, 0.1, 0.12, colour=(90, 160, 90),
+                               texture="none", **LOOK), 4.0, 3.6),
+}
+
+
+@functools.cache
+def probe(name: str):
+    run = simulate_probe(CAM, foam(), BODIES[name], scene=Scene(**NOISE))
+    frames = [(t, img, (p[0], p[1])) for t, img, p in zip(run.t_s, run.frames, run.platform,
+                                                          strict=True)]
+    return run, acquire(CAM, foam(), frames)
+
+
+def names(acq):
+    return [e.name for e in acq.events]
+
+
+def test_a_fixed_heavy_object_is_fixed_and_never_moves():
+    run, acq = probe("pc_tower")
+    assert acq.tag.fixed is True and acq.tag.fall is False
+    assert "motion" not in names(acq) and "force_limit" in names(acq)
+    assert acq.tag.dynamic_friction_n is None and acq.tag.deceleration_s is None
+    assert acq.tag.static_friction_n >= 20.0
+    assert acq.tag.deformability == pytest.approx(0.0, abs=0.05)
+
+
+@pytest.mark.parametrize("name", ["stool", "paper_bin"])
+def test_movable_objects_dynamic_friction_within_15_percent(name):
+    run, acq = probe(name)
+    assert acq.tag.fixed is False and "motion" in names(acq) and "stopped" in names(acq)
+    truth = run.true_tag["dynamic_friction_n"]
+    assert acq.tag.dynamic_friction_n == pytest.approx(truth, rel=0.15)
+    assert acq.tag.deformability == pytest.approx(0.0, abs=0.05)
+    assert acq.tag.deceleration_s == pytest.approx(0.0, abs=0.1)   # friction stops it
+
+
+def test_cushion_deformability_within_0_05():
+    run, acq = probe("cushion")
+    assert 0.1 < run.true_tag["deformability"] < 0.35          # a cushion: about 0.2
+    assert acq.tag.deformability == pytest.approx(run.true_tag["deformability"], abs=0.05)
+    assert acq.tag.fixed is True
+
+
+def test_door_swings_on_after_the_stop():
+    run, acq = probe("door")
+    assert acq.tag.deceleration_s > 0
+    assert acq.tag.deceleration_s == pytest.approx(run.true_tag["deceleration_s"], abs=0.2)
+    assert acq.tag.fall is False
+
+
+def test_cleaner_falls():
+    run, acq = probe("cleaner")
+    assert run.true_tag["fall"] and acq.tag.fall is True and "fall" in names(acq)
+    assert acq.tag.fixed is False and acq.tag.dynamic_friction_n is None
+
+
+def test_vase_touched_off_centre_turns_the_right_way():
+    run, acq = probe("vase")
+    truth = run.true_tag["rotation_rad_per_m"]
+    assert np.sign(acq.tag.rotation_rad_per_m) == np.sign(truth)
+    assert acq.tag.rotation_rad_per_m == pytest.approx(truth, rel=0.2)
+
+
+def test_an_untextured_object_is_tagged_from_forces_and_flagged():
+    run, acq = probe("plain_box")
+    assert acq.textureless and "textureless" in names(acq)
+    assert acq.tag.rotation_rad_per_m is None                  # needs the surface
+    assert acq.tag.dynamic_friction_n == pytest.approx(run.true_tag["dynamic_friction_n"],
+                                                       rel=0.15)
+
+
+def test_a_probe_without_contact_is_a_failure():
+    from robot_app.perception.tag_acquisition import TagSegmenter
+    seg = TagSegmenter()
+    for k in range(5):
+        seg.update(0.1 * k, (0.01 * k, 0.0), [])
+    tag = seg.tag()
+    assert tag.failures == 1 and tag.static_friction_n is None and not seg.events
+
+
+def test_probe_folder_through_the_cli(tmp_path, capsys):
+    run, acq = probe("stool")
+    d = write_probe(tmp_path / "stool", CAM, foam(), 20.0, 0.04, run.frames, run.t_s,
+                    [(t, *p) for t, p in zip(run.t_s, run.platform, strict=True)])
+    assert main(["tag", str(d)]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    keys = {"static_friction_n", "dynamic_friction_n", "deceleration_s", "drift",
+            "deformability", "rotation_rad_per_m", "primitive", "fixed", "fall", "events"}
+    assert set(doc) == keys
+    assert doc["dynamic_friction_n"] == pytest.approx(acq.tag.dynamic_friction_n, rel=1e-6)
+    assert [e["name"] for e in doc["events"]][:2] == ["contact", "motion"]
+    assert (d / "timeline.png").stat().st_size > 1000
+
+
+def _copy_probe(tmp_path):
+    run, _ = probe("pc_tower")
+    k = 4
+    return write_probe(tmp_path / "p", CAM, foam(), 20.0, 0.04, run.frames[:k], run.t_s[:k],
+                       [(t, *p) for t, p in zip(run.t_s[:k], run.platform[:k], strict=True)])
+
+
+def _rewrite(path, rows):
+    with open(path, "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+
+
+@pytest.mark.parametrize("damage, message", [
+    (lambda d: (d / "frames.csv").unlink(), r"frames.csv: missing"),
+    (lambda d: _rewrite(d / "frames.csv", [["name", "t"]]), r"frames.csv: line 1: header"),
+    (lambda d: _rewrite(d / "frames.csv", [["frame", "t_s"], ["frame000000.png", "x"]]),
+     r"frames.csv: line 2: t_s = 'x' is not a number"),
+    (lambda d: _rewrite(d / "frames.csv", [["frame", "t_s"], ["nope.png", "0"]]),
+     r"frames.csv: line 2: frame 'nope.png' not in"),
+    (lambda d: _rewrite(d / "odometry.csv", [["t_s", "x_m", "y_m", "theta_rad"],
+                                             ["0", "0", "0", "0"]]),
+     r"odometry.csv: must cover the frames' times"),
+    (lambda d: (d / "probe.toml").write_text("speed_m_s = 0.04\n"),
+     r"probe.toml: .*push_capability_n"),
+])
+def test_a_malformed_probe_folder_names_the_file_and_row(tmp_path, damage, message, capsys):
+    d = _copy_probe(tmp_path)
+    read_probe(d)
+    damage(d)
+    with pytest.raises(Exception, match=message) as exc:
+        read_probe(d)
+    assert isinstance(exc.value, ProbeError) or "probe.toml" in str(exc.value)
+    assert main(["tag", str(d)]) == 2
+    assert message.split(":")[0].split("\\")[0][:6] in capsys.readouterr().err
