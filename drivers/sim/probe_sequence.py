@@ -244,3 +244,29 @@ def start_gap(foam: Foam) -> float:
     """Where an object's near face starts (m from the platform): just out of view ahead."""
     return foam.width_m + 0.11
 
+
+
+def drive_frames(cam: Camera, foam: Foam, *, speed_m_s: float = 0.05, turn_rad_s: float = 0.0,
+                 seconds: float = 2.0, fps: float = 20.0, scene: Scene | None = None,
+                 floor_change_at_s: float | None = None,
+                 new_floor: dict | None = None) -> tuple[list[np.ndarray], list[tuple]]:
+    """Frames of the robot driving over the floor along an arc (no object), the floor
+    changing (another colour and texture) at ``floor_change_at_s``; and the true
+    platform poses (x, y, theta) per frame."""
+    base = scene or Scene()
+    changed = replace(base, **(new_floor or {"floor_colour": (90, 120, 150),
+                                             "floor_texture": "checker",
+                                             "floor_texture_scale_m": 0.02}))
+    frames, poses = [], []
+    x = y = th = 0.0
+    for k in range(int(round(seconds * fps)) + 1):
+        if k:
+            ds, dth = speed_m_s / fps, turn_rad_s / fps
+            x += ds * np.cos(th + dth / 2)
+            y += ds * np.sin(th + dth / 2)
+            th += dth
+        sc = changed if floor_change_at_s is not None and k / fps >= floor_change_at_s else base
+        frames.append(render(cam, foam, replace(sc, floor_pose=(x, y, th),
+                                                seed=base.seed + k))[0])
+        poses.append((x, y, th))
+    return frames, poses

@@ -9,7 +9,7 @@ rod's top (the object), where a motion is a rigid one in metres and radians.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -147,10 +147,14 @@ class _FeatureTrack:
         had = 0
         if self.prev is not None and self.pts is not None and len(self.pts):
             had = len(self.pts)
-            nxt, st, _ = cv2.calcOpticalFlowPyrLK(
-                self.prev, gray, self.pts, None, winSize=(21, 21), maxLevel=3,
-                criteria=(cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01))
-            ok = st.ravel() == 1
+            crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+            nxt, st, _ = cv2.calcOpticalFlowPyrLK(self.prev, gray, self.pts, None,
+                                                  winSize=(21, 21), maxLevel=3, criteria=crit)
+            # forward-backward check: a track that does not lead back is a false match
+            back, st2, _ = cv2.calcOpticalFlowPyrLK(gray, self.prev, nxt, None,
+                                                    winSize=(21, 21), maxLevel=3, criteria=crit)
+            fb = np.linalg.norm((back - self.pts).reshape(-1, 2), axis=1)
+            ok = (st.ravel() == 1) & (st2.ravel() == 1) & (fb < 0.5)
             h, w = gray.shape
             inside = (nxt[:, 0, 0] >= 0) & (nxt[:, 0, 0] < w) & (nxt[:, 0, 1] >= 0) \
                 & (nxt[:, 0, 1] < h)
@@ -212,15 +216,25 @@ class EgoMotion:
         self.p = params or SceneParams()
         half = rod_length_m / 2 + self.p.floor_margin_m
         x0, x1 = self.p.floor_x_m
-        self.mask = plane_mask(cam, -self.p.floor_drop_m,
-                               lambda x, y: (x > x0) & (x < x1) & (np.abs(y) > half))
-        self._track = _FeatureTrack(self.p)
+        # one track per side: a turn moves features out of one patch faster than out of
+        # the other, and a rotation seen on one patch alone is badly conditioned
+        self.masks = [plane_mask(cam, -self.p.floor_drop_m,
+                                 lambda x, y, sgn=sgn: (x > x0) & (x < x1) & (sgn * y > half))
+                      for sgn in (1, -1)]
+        self.mask = self.masks[0] | self.masks[1]
+        self._tracks = [_FeatureTrack(replace(self.p, max_features=self.p.max_features // 2))
+                        for _ in self.masks]
 
     def update(self, frame: np.ndarray, exclude: np.ndarray | None = None) -> PlaneMotion | None:
         """The platform's motion since the previous frame (None on the first, or when the
         floor gave too few features); ``exclude`` masks pixels (an object) out."""
-        mask = self.mask if exclude is None else self.mask & ~exclude
-        a, b, had = self._track.step(_gray(frame), mask)
+        gray = _gray(frame)
+        pairs = []
+        for tr, m in zip(self._tracks, self.masks, strict=True):
+            pairs.append(tr.step(gray, m if exclude is None else m & ~exclude))
+        a = np.concatenate([p[0] for p in pairs])
+        b = np.concatenate([p[1] for p in pairs])
+        had = sum(p[2] for p in pairs)
         if len(a) < self.p.min_features:
             return None
         z = -self.p.floor_drop_m

@@ -1,0 +1,103 @@
+"""Scene tracking on rendered sequences (scene-tracking issue, sections 1 and 5): the
+approach detector before contact and on a bare floor, its retraining after a floor change,
+and the platform's ego-motion from the floor beside the rod."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.interfaces import Pose2D
+from drivers.sim.foam_camera import Scene, SceneObject
+from drivers.sim.foam_rod import Circle
+from drivers.sim.probe_sequence import drive_frames
+from robot_app.mapping.scan_match import compose
+from robot_app.perception.scene_tracking import ApproachDetector, EgoMotion, ObjectMotion
+from tests.sensor_helpers import NOISE, camera, foam
+from tests.test_tag_acquisition import CAM, probe
+
+
+def integrate(ego, frames):
+    est = Pose2D()
+    steps = 0
+    for img in frames:
+        m = ego.update(img)
+        if m is not None:
+            est = compose(est, Pose2D(m.dx_m, m.dy_m, m.dtheta_rad))
+            steps += 1
+    return est, steps
+
+
+def test_ego_motion_within_5_percent_over_a_push():
+    run, _ = probe("stool")                  # the floor streams past; the stool is pushed
+    est, steps = integrate(EgoMotion(CAM, foam().length_m), run.frames)
+    true = run.platform[-1][0] - run.platform[0][0]
+    assert steps >= len(run.frames) - 2
+    assert math.hypot(est.x, est.y) == pytest.approx(true, rel=0.05)
+    assert abs(est.y) < 0.05 * true and abs(est.theta) < 0.01
+
+
+@pytest.mark.parametrize("full", [False, True])
+def test_ego_motion_follows_an_arc(full):
+    cam = camera() if full else CAM
+    frames, poses = drive_frames(cam, foam(), speed_m_s=0.08, turn_rad_s=0.3, seconds=1.5,
+                                 scene=Scene(**NOISE))
+    est, _ = integrate(EgoMotion(cam, foam().length_m), frames)
+    truth = Pose2D(*poses[-1])
+    travelled = sum(math.dist(a[:2], b[:2]) for a, b in zip(poses, poses[1:], strict=False))
+    assert math.hypot(est.x - truth.x, est.y - truth.y) < 0.05 * travelled
+    assert est.theta == pytest.approx(truth.theta, abs=0.02)
+
+
+def test_approach_detector_fires_before_contact_and_sees_it_coming():
+    run, _ = probe("stool")
+    det = ApproachDetector(CAM.height)
+    contact = next(k for k, tr in enumerate(run.truth) if tr is not None
+                   and tr.delta_m.max() > 1e-4)
+    seen = [det.update(img) for img in run.frames[:contact]]
+    first = next(k for k, a in enumerate(seen) if a.obstacle)
+    assert first < contact
+    rows = [a.nearest_row for a in seen if a.obstacle]
+    assert rows[-1] > rows[0]                   # it comes down the image as it nears
+
+
+def test_approach_detector_is_quiet_on_a_bare_moving_floor_and_retrains_after_a_change():
+    # from a grey carpet onto brown tiles (another colour and grain)
+    frames, _ = drive_frames(CAM, foam(), seconds=3.0, scene=Scene(**NOISE),
+                             floor_change_at_s=1.5,
+                             new_floor={"floor_colour": (60, 100, 150),
+                                        "floor_texture_scale_m": 0.008})
+    det = ApproachDetector(CAM.height)
+    seen = [det.update(img) for img in frames]
+    change = 30                                  # 1.5 s at 20 frames/s
+    assert not any(a.obstacle for a in seen[:change])
+    assert any(a.floor_changed for a in seen[change:change + 2])
+    assert not any(a.obstacle for a in seen[change + det.p.retrain_frames + 2:])
+
+
+def test_object_motion_sees_a_turn_and_a_fall():
+    cam = CAM
+    body = SceneObject("vase", Circle(0.07, 0.0, 0.04), height_m=0.12, colour=(160, 120, 60))
+    om = ObjectMotion(cam)
+    om.start(0.03, -0.04, 0.04, circle=(0.07, 0.0, 0.04))
+    from drivers.sim.foam_camera import render
+    steps = []
+    for k in range(8):
+        obj = body.moved(0.0, 0.0, -0.02 * k)
+        steps.append(om.update(render(cam, foam(), Scene(objects=(obj,), seed=k,
+                                                         **NOISE))[0]))
+    assert steps[-1].turned_rad == pytest.approx(-0.14, abs=0.02)
+    from dataclasses import replace
+    gone = replace(body.moved(0.0, 0.0, -0.16), opacity=0.2, blur_px=6.0)
+    fall = om.update(render(cam, foam(), Scene(objects=(gone,), seed=9, **NOISE))[0])
+    assert fall.lost and not any(s.lost for s in steps)
+    assert not any(s.textureless for s in steps)
+
+
+def test_floor_texture_is_fixed_to_the_world():
+    from drivers.sim.foam_camera import render
+    a = render(CAM, foam(), Scene(floor_pose=(0.0, 0.0, 0.0), noise_sigma=0))[0]
+    b = render(CAM, foam(), Scene(floor_pose=(0.01, 0.0, 0.0), noise_sigma=0))[0]
+    same = render(CAM, foam(), Scene(floor_pose=(0.01, 0.0, 0.0), noise_sigma=0))[0]
+    assert np.array_equal(b, same)                   # deterministic
+    assert np.abs(a.astype(int) - b.astype(int)).mean() > 1.0   # the floor moved
