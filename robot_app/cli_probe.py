@@ -13,6 +13,7 @@ import numpy as np
 
 from robot_app.haptic_tag import EVENTS, NUMERIC
 from robot_app.perception.probe import Acquired, acquire_probe, read_probe
+from robot_app.perception.scene_tracking import scene_params
 from robot_app.plot import Chart
 from robot_app.render import write_png
 
@@ -56,7 +57,7 @@ def timeline_picture(acq: Acquired) -> np.ndarray:
 
 def cmd_tag(args: argparse.Namespace, cfg) -> int:
     probe = read_probe(args.probe)
-    acq = acquire_probe(probe)
+    acq = acquire_probe(probe, scene_params(cfg.scene))
     print(json.dumps(tag_json(acq)))
     out = Path(args.out) if args.out else Path(args.probe)
     out.mkdir(parents=True, exist_ok=True)

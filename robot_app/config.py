@@ -134,6 +134,25 @@ class CameraSection:
 
 
 @dataclass(frozen=True)
+class SceneSection:
+    """Scene tracking around the rod (SPEC section 6)."""
+
+    approach_top: float = key("top of the band ahead watched for obstacles, as a fraction of "
+                              "the image height (0 is the top row)", minval=0, maxval=1)
+    approach_bottom: float = key("bottom of that band (fraction of the image height)",
+                                 minval=0, maxval=1)
+    approach_scale: float = key("the band is downscaled by this before the floor's "
+                                "background model", above=0, maxval=1)
+    floor_drop_m: float = key("the floor below the rod's top surface (m), for ego-motion",
+                              minval=0, maxval=0.5)
+
+    def check(self, where: str) -> None:
+        if self.approach_bottom <= self.approach_top:
+            raise ConfigError(f"{where} [scene] approach_bottom = {self.approach_bottom}: "
+                              f"must be below approach_top = {self.approach_top}")
+
+
+@dataclass(frozen=True)
 class Config:
     """The whole robot configuration; one attribute per TOML section."""
 
@@ -144,12 +163,14 @@ class Config:
     base: BaseSection
     laser: LaserSection
     camera: CameraSection
+    scene: SceneSection
     source: str = "<defaults>"
 
 
 _SECTIONS: dict[str, type] = {"robot": RobotConfig, "map": MapConfig, "graph": GraphConfig,
                               "candidates": CandidatesSection, "base": BaseSection,
-                              "laser": LaserSection, "camera": CameraSection}
+                              "laser": LaserSection, "camera": CameraSection,
+                              "scene": SceneSection}
 
 
 def _fmt(value: Any) -> str:

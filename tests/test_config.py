@@ -132,3 +132,13 @@ def test_driver_choice_and_steps_are_checked(tmp_path):
     p = write(tmp_path, GOOD.replace("last_step = 725", "last_step = 10"))
     with pytest.raises(ConfigError, match=r"\[laser\] last_step = 10: must not be below"):
         load_config(p)
+
+
+def test_scene_band_is_checked_and_reaches_the_scene_tracking(tmp_path):
+    from robot_app.perception.scene_tracking import scene_params
+    cfg = load_config(write(tmp_path, GOOD))
+    sp = scene_params(cfg.scene)
+    assert sp.approach_rows == (0.0, 0.3) and sp.floor_drop_m == 0.012
+    p = write(tmp_path, GOOD.replace("approach_bottom = 0.3", "approach_bottom = 0.0"))
+    with pytest.raises(ConfigError, match=r"\[scene\] approach_bottom = 0.0: must be below"):
+        load_config(p)

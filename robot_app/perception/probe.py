@@ -220,7 +220,7 @@ def acquire(cam: Camera, foam: Foam, frames, params: ProbeParams | None = None,
     return Acquired(seg.tag(), seg.events, tl, seg.textureless)
 
 
-def acquire_probe(probe: Probe) -> Acquired:
+def acquire_probe(probe: Probe, scene: SceneParams | None = None) -> Acquired:
     """:func:`acquire` on a recording read by :func:`read_probe`; unreadable or wrong-size
     frames are errors naming the frame."""
     def frames():
@@ -233,4 +233,4 @@ def acquire_probe(probe: Probe) -> Acquired:
                                  f"file says {probe.camera.width}x{probe.camera.height}")
             yield float(t), img, probe.pose_at(float(t))
     params = ProbeParams(push_capability_n=probe.push_capability_n, width_m=probe.foam.width_m)
-    return acquire(probe.camera, probe.foam, frames(), params)
+    return acquire(probe.camera, probe.foam, frames(), params, scene)

@@ -39,6 +39,13 @@ class SceneParams:
     lost_share: float = 0.3           # tracked share below this in one frame: track lost
 
 
+def scene_params(section) -> SceneParams:
+    """SceneParams with the configured band, scale and floor (a config [scene] section)."""
+    return SceneParams(approach_rows=(section.approach_top, section.approach_bottom),
+                       approach_scale=section.approach_scale,
+                       floor_drop_m=section.floor_drop_m)
+
+
 @dataclass(frozen=True)
 class Approach:
     """An obstacle ahead: its share of the band, and how far up the image its nearest
