@@ -204,7 +204,7 @@ def acquire(cam: Camera, foam: Foam, frames, params: ProbeParams | None = None,
             if not tracking and p is not None:
                 circle = ((*p.params["centre"], p.params["radius_m"])
                           if p.kind == "circle" else None)
-                obj.start(foam.width_m - main.peak_delta_m, main.s1_m, main.s2_m, circle)
+                obj.start(foam.width_m, main.s1_m, main.s2_m, circle)
                 tracking = True
         if tracking:
             step = obj.update(img)

@@ -33,7 +33,8 @@ class SceneParams:
     floor_margin_m: float = 0.008     # its inner edge, this far past the rod's ends
     max_features: int = 80
     min_features: int = 8             # fewer on a surface: textureless
-    min_corner_eig: float = 3e-4      # a weaker corner (Shi-Tomasi, 7 px) is image noise
+    object_min_corner_eig: float = 3e-4   # weaker corners on an object (Shi-Tomasi, 7 px)
+    #                                       are image noise: the surface is textureless
     ransac_m: float = 0.0015          # inlier distance on the plane
     object_depth_m: float = 0.05      # the object's surface this far beyond the contact
     lost_share: float = 0.3           # tracked share below this in one frame: track lost
@@ -112,6 +113,42 @@ class PlaneMotion:
     features: int
 
 
+def _rigid_two_sided(a: np.ndarray, b: np.ndarray, side: np.ndarray, thresh: float,
+                     trials: int = 200, seed: int = 0
+                     ) -> tuple[np.ndarray, np.ndarray] | None:
+    """RANSAC rotation + translation taking ``a`` to ``b`` (n, 2) whose minimal samples take
+    one point from each side (``side`` 0 or 1): a rotation seen over the whole baseline,
+    never over one patch alone, where a turn and a shift look alike. Refined by Kabsch on
+    the inliers; None when a side has too few."""
+    left, right = np.flatnonzero(side == 0), np.flatnonzero(side == 1)
+    if len(left) < 2 or len(right) < 2:
+        return None
+    rng = np.random.default_rng(seed)
+    i, j = rng.choice(left, trials), rng.choice(right, trials)
+    da, db = a[j] - a[i], b[j] - b[i]
+    ang = np.arctan2(db[:, 1], db[:, 0]) - np.arctan2(da[:, 1], da[:, 0])
+    c, s = np.cos(ang), np.sin(ang)
+    tx = b[i, 0] - (c * a[i, 0] - s * a[i, 1])
+    ty = b[i, 1] - (s * a[i, 0] + c * a[i, 1])
+    px = c[:, None] * a[None, :, 0] - s[:, None] * a[None, :, 1] + tx[:, None]
+    py = s[:, None] * a[None, :, 0] + c[:, None] * a[None, :, 1] + ty[:, None]
+    err = np.hypot(px - b[None, :, 0], py - b[None, :, 1])
+    best = int(np.argmax((err < thresh).sum(axis=1)))
+    ok = err[best] < thresh
+    if ok[left].sum() < 2 or ok[right].sum() < 2:
+        return None
+    return _kabsch(a[ok], b[ok]), ok
+
+
+def _kabsch(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    """The rotation + translation (2x3) best taking ``pa`` to ``pb`` in least squares."""
+    ca, cb = pa.mean(axis=0), pb.mean(axis=0)
+    u, _, vt = np.linalg.svd((pa - ca).T @ (pb - cb))
+    d = np.sign(np.linalg.det(vt.T @ u.T))
+    rot = vt.T @ np.diag([1.0, d]) @ u.T
+    return np.c_[rot, cb - rot @ ca]
+
+
 def _rigid(a: np.ndarray, b: np.ndarray, thresh: float) -> tuple[np.ndarray, np.ndarray] | None:
     """RANSAC rotation + translation (no scale) taking points ``a`` to ``b`` (n, 2):
     (2x3 matrix, inlier mask), refined on the inliers by Kabsch."""
@@ -125,41 +162,66 @@ def _rigid(a: np.ndarray, b: np.ndarray, thresh: float) -> tuple[np.ndarray, np.
     ok = inl.ravel().astype(bool)
     if ok.sum() < 3:
         return None
-    pa, pb = a[ok], b[ok]
-    ca, cb = pa.mean(axis=0), pb.mean(axis=0)
-    u, _, vt = np.linalg.svd((pa - ca).T @ (pb - cb))
-    d = np.sign(np.linalg.det(vt.T @ u.T))
-    rot = vt.T @ np.diag([1.0, d]) @ u.T
-    return np.c_[rot, cb - rot @ ca], ok
+    return _kabsch(a[ok], b[ok]), ok
 
 
 class _FeatureTrack:
-    """Shi-Tomasi corners in a mask, followed by pyramidal Lucas-Kanade."""
+    """Shi-Tomasi corners in a mask, followed by pyramidal Lucas-Kanade, all inside the
+    mask's bounding box plus a margin (the image's other pixels are never touched)."""
 
-    def __init__(self, params: SceneParams, stay_in_mask: bool = True) -> None:
+    MARGIN_PX = 64
+
+    def __init__(self, params: SceneParams, region: np.ndarray,
+                 stay_in_mask: bool = True, min_eig: float = 0.0) -> None:
         self.p = params
         self.stay_in_mask = stay_in_mask    # or follow a feature wherever it goes
+        self.min_eig = min_eig              # weaker corners are not taken
+        ys, xs = np.nonzero(region)
+        h, w = region.shape
+        if len(ys) == 0:
+            ys, xs = np.array([0, h - 1]), np.array([0, w - 1])
+        m = self.MARGIN_PX
+        self.roi = (max(0, ys.min() - m), min(h, ys.max() + 1 + m),
+                    max(0, xs.min() - m), min(w, xs.max() + 1 + m))
+        self.off = np.float32([self.roi[2], self.roi[0]])
         self.prev: np.ndarray | None = None
-        self.pts: np.ndarray | None = None
+        self.pts: np.ndarray | None = None       # (n, 1, 2) in the region's pixels
         self.anchors: np.ndarray | None = None   # where each point was first seen
         self.generation = 0                      # counts fresh sets of corners
+        self.flow = np.zeros(2, np.float32)      # the last frame's median flow (px)
 
     def reset(self) -> None:
         self.prev, self.pts, self.anchors = None, None, None
+        self.flow = np.zeros(2, np.float32)
 
-    def step(self, gray: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-        """(previous points, current points) of the features followed into ``gray``, and
-        how many there were to follow; new corners are found in ``mask`` when few are left."""
+    def points(self) -> tuple[np.ndarray, np.ndarray]:
+        """(anchors, current points), (n, 2) image pixels."""
+        if self.pts is None:
+            return np.zeros((0, 2)), np.zeros((0, 2))
+        return (self.anchors.reshape(-1, 2) + self.off, self.pts.reshape(-1, 2) + self.off)
+
+    def step(self, frame: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """(previous points, current points), image pixels, of the features followed into
+        ``frame``, and how many there were to follow; new corners are found in ``mask``
+        when few are left."""
+        y0, y1, x0, x1 = self.roi
+        gray = _gray(frame[y0:y1, x0:x1])
+        mask = mask[y0:y1, x0:x1]
         a = b = np.zeros((0, 2), np.float32)
         had = 0
         if self.prev is not None and self.pts is not None and len(self.pts):
             had = len(self.pts)
             crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
-            nxt, st, _ = cv2.calcOpticalFlowPyrLK(self.prev, gray, self.pts, None,
-                                                  winSize=(21, 21), maxLevel=3, criteria=crit)
+            # start from the last frame's flow: a fine texture moving farther than its
+            # grain per frame is lost to the pyramid's blur otherwise
+            guess = (self.pts + self.flow).astype(np.float32)
+            nxt, st, _ = cv2.calcOpticalFlowPyrLK(self.prev, gray, self.pts, guess,
+                                                  winSize=(15, 15), maxLevel=3, criteria=crit,
+                                                  flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
             # forward-backward check: a track that does not lead back is a false match
-            back, st2, _ = cv2.calcOpticalFlowPyrLK(gray, self.prev, nxt, None,
-                                                    winSize=(21, 21), maxLevel=3, criteria=crit)
+            back, st2, _ = cv2.calcOpticalFlowPyrLK(gray, self.prev, nxt, self.pts.copy(),
+                                                    winSize=(15, 15), maxLevel=3, criteria=crit,
+                                                    flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
             fb = np.linalg.norm((back - self.pts).reshape(-1, 2), axis=1)
             ok = (st.ravel() == 1) & (st2.ravel() == 1) & (fb < 0.5)
             h, w = gray.shape
@@ -167,10 +229,13 @@ class _FeatureTrack:
                 & (nxt[:, 0, 1] < h)
             ok &= inside
             a, b = self.pts[ok, 0], nxt[ok, 0]
+            if len(a) >= 3:
+                self.flow = np.median(b - a, axis=0).astype(np.float32)
             iy, ix = b[:, 1].astype(int), b[:, 0].astype(int)
             keep = mask[iy, ix] > 0 if self.stay_in_mask else np.ones(len(b), bool)
             self.pts = nxt[ok][keep]
             self.anchors = self.anchors[ok][keep]
+            a, b = a + self.off, b + self.off
         if self.pts is None or len(self.pts) < self.p.max_features // 2:
             self.pts = self._corners(gray, mask)
             self.anchors = self.pts.copy()
@@ -178,25 +243,21 @@ class _FeatureTrack:
         self.prev = gray
         return a, b, had
 
-
     def _corners(self, gray: np.ndarray, mask: np.ndarray) -> np.ndarray:
-        """Shi-Tomasi corners (n, 1, 2) inside ``mask``, searched in its bounding box only;
-        corners whose smaller eigenvalue is below ``min_corner_eig`` are image noise."""
-        ys, xs = np.nonzero(mask)
-        if len(ys) == 0:
+        """Shi-Tomasi corners (n, 1, 2) inside ``mask`` (the region's pixels), without those
+        whose smaller eigenvalue is below ``min_eig``."""
+        if not mask.any():
             return np.zeros((0, 1, 2), np.float32)
-        y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
-        roi = np.ascontiguousarray(gray[y0:y1, x0:x1])
-        found = cv2.goodFeaturesToTrack(roi, self.p.max_features, 0.01, 7,
-                                        mask=np.ascontiguousarray(mask[y0:y1, x0:x1]),
-                                        blockSize=7)
+        found = cv2.goodFeaturesToTrack(gray, self.p.max_features, 0.01, 7,
+                                        mask=np.ascontiguousarray(mask), blockSize=7)
         if found is None:
             return np.zeros((0, 1, 2), np.float32)
-        eig = cv2.cornerMinEigenVal(roi, 7)
-        r = found[:, 0, 1].astype(int).clip(0, roi.shape[0] - 1)
-        c = found[:, 0, 0].astype(int).clip(0, roi.shape[1] - 1)
-        found = found[eig[r, c] >= self.p.min_corner_eig]
-        return (found + np.float32([x0, y0])).astype(np.float32)
+        if self.min_eig <= 0:
+            return found.astype(np.float32)
+        eig = cv2.cornerMinEigenVal(gray, 7)
+        r = found[:, 0, 1].astype(int).clip(0, gray.shape[0] - 1)
+        c = found[:, 0, 0].astype(int).clip(0, gray.shape[1] - 1)
+        return found[eig[r, c] >= self.min_eig].astype(np.float32)
 
 
 def _gray(frame: np.ndarray) -> np.ndarray:
@@ -229,24 +290,24 @@ class EgoMotion:
                                  lambda x, y, sgn=sgn: (x > x0) & (x < x1) & (sgn * y > half))
                       for sgn in (1, -1)]
         self.mask = self.masks[0] | self.masks[1]
-        self._tracks = [_FeatureTrack(replace(self.p, max_features=self.p.max_features // 2))
-                        for _ in self.masks]
+        self._tracks = [_FeatureTrack(replace(self.p, max_features=self.p.max_features // 2),
+                                      m) for m in self.masks]
 
     def update(self, frame: np.ndarray, exclude: np.ndarray | None = None) -> PlaneMotion | None:
         """The platform's motion since the previous frame (None on the first, or when the
         floor gave too few features); ``exclude`` masks pixels (an object) out."""
-        gray = _gray(frame)
         pairs = []
         for tr, m in zip(self._tracks, self.masks, strict=True):
-            pairs.append(tr.step(gray, m if exclude is None else m & ~exclude))
+            pairs.append(tr.step(frame, m if exclude is None else m & ~exclude))
         a = np.concatenate([p[0] for p in pairs])
         b = np.concatenate([p[1] for p in pairs])
+        side = np.concatenate([np.full(len(p[0]), k) for k, p in enumerate(pairs)])
         had = sum(p[2] for p in pairs)
         if len(a) < self.p.min_features:
             return None
         z = -self.p.floor_drop_m
-        fit = _rigid(self.cam.pixel_to_plane(a, z), self.cam.pixel_to_plane(b, z),
-                     self.p.ransac_m)
+        fit = _rigid_two_sided(self.cam.pixel_to_plane(a, z), self.cam.pixel_to_plane(b, z),
+                               side, self.p.ransac_m)
         if fit is None:
             return None
         m, ok = fit
@@ -279,7 +340,7 @@ class ObjectMotion:
     def __init__(self, cam: Camera, params: SceneParams | None = None) -> None:
         self.cam = cam
         self.p = params or SceneParams()
-        self._track = _FeatureTrack(self.p, stay_in_mask=False)    # the object moves off
+        self._track: _FeatureTrack | None = None
         self.region: tuple[float, float, float] | None = None
         self._turn_base = 0.0          # turns of earlier feature sets
         self._turn_gen = 0.0           # of the current one, from its anchors
@@ -304,7 +365,9 @@ class ObjectMotion:
             self.mask = plane_mask(self.cam, 0.0, lambda x, y: (x > x0) & (x < x0 + depth)
                                    & (y > y1 + trim) & (y < y2 - trim))
         self.region = (front_x_m, y1, y2)
-        self._track.reset()
+        # features follow the object wherever it goes (it moves off its first place)
+        self._track = _FeatureTrack(self.p, self.mask, stay_in_mask=False,
+                                    min_eig=self.p.object_min_corner_eig)
         self._turn_base = self._turn_gen = 0.0
         self._gen = 0
 
@@ -314,9 +377,9 @@ class ObjectMotion:
         if tr.generation != self._gen:           # a fresh set: bank the old one's turn
             self._turn_base += self._turn_gen
             self._turn_gen, self._gen = 0.0, tr.generation
-        pts = tr.pts.reshape(-1, 2) if tr.pts is not None else np.zeros((0, 2))
+        anchors, pts = tr.points()
         if len(pts) >= 4:
-            pa = self.cam.pixel_to_plane(tr.anchors.reshape(-1, 2), 0.0)
+            pa = self.cam.pixel_to_plane(anchors, 0.0)
             pb = self.cam.pixel_to_plane(pts, 0.0)
             h, _ = cv2.findHomography(pa, pb, cv2.RANSAC, self.p.ransac_m)
             if h is not None:
@@ -327,7 +390,7 @@ class ObjectMotion:
     def update(self, frame: np.ndarray) -> ObjectStep:
         if self.region is None:
             raise RuntimeError("ObjectMotion.update before start")
-        a, b, had = self._track.step(_gray(frame), self.mask)
+        a, b, had = self._track.step(frame, self.mask)
         if len(a) < self.p.min_features and len(self._track.pts) < self.p.min_features:
             # nothing to follow, and a fresh look finds nothing either
             return ObjectStep(None, True, False)

@@ -212,9 +212,13 @@ class TagSegmenter:
             cs = [s.centre for s in b if s.centre is not None]
             if len(cs) >= 2 and pushed > 1e-3:
                 hs = abs(cs[-1] - cs[0]) / pushed
-            turns = [s.turned for s in b if s.turned is not None]
-            if not self.textureless and pushed > 1e-3 and len(turns) >= 2:
-                hr = (turns[-1] - turns[0]) / pushed
+            # the turn per metre: the slope of the object's turn over the platform's
+            # travel through (b), fitted to every frame (two ends alone carry their noise)
+            tv = [(s.travel, s.turned) for s in b if s.turned is not None]
+            if not self.textureless and pushed > 1e-3 and len(tv) >= 3:
+                x, y = np.array(tv).T
+                if np.ptp(x) > 1e-3:
+                    hr = float(np.polyfit(x, y, 1)[0])
         if moved and self._t_stopped is not None:
             rest = self._t_object_rest if self._object_moved_in_c else self._t_stopped
             hi = max(0.0, (rest if rest is not None else self.samples[-1].t) - self._t_stopped)

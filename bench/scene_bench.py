@@ -1,0 +1,117 @@
+"""Benchmark of the scene tracking and of the whole perception (scene-tracking issue,
+section 6). Run: make bench.
+
+Per-frame time at 1600x896 on one core, over a rendered probe (the robot drives at a
+stool and pushes it): the scene tracking alone (approach band with MOG2, floor features,
+flow, RANSAC, the object's features and homography) and the whole perception (that plus
+the foam tracker, forces, the primitive and the tag segmenter), median and p95. In the same
+run, a baseline: the same Shi-Tomasi + LK + RANSAC over the whole lower image instead of
+the floor patches; and the paper's budget (33 ms at 30 Hz). Prints figures only.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_v, "1")
+
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from drivers.sim.foam_camera import Scene  # noqa: E402
+from drivers.sim.probe_sequence import ProbeBody, box, simulate_probe, start_gap  # noqa: E402
+from robot_app.cli_sensor import DEFAULT_CAMERA, DEFAULT_FOAM  # noqa: E402
+from robot_app.perception.camera import load_camera  # noqa: E402
+from robot_app.perception.foam import load_foam  # noqa: E402
+from robot_app.perception.primitives import best_primitive  # noqa: E402
+from robot_app.perception.scene_tracking import (  # noqa: E402
+    ApproachDetector,
+    EgoMotion,
+    ObjectMotion,
+    SceneParams,
+    _FeatureTrack,
+    _rigid,
+)
+from robot_app.perception.snake import FoamTracker  # noqa: E402
+from robot_app.perception.tag_acquisition import TagSegmenter  # noqa: E402
+
+BUDGET_MS = 1000.0 / 30.0
+TARGET_MS = 7.0
+
+
+def stats(ms: list[float]) -> str:
+    a = np.array(ms)
+    return f"median {np.median(a):.2f} ms, p95 {np.percentile(a, 95):.2f} ms"
+
+
+def main() -> int:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    cv2.setNumThreads(1)
+    cam, foam = load_camera(DEFAULT_CAMERA), load_foam(DEFAULT_FOAM)
+    body = ProbeBody(box("stool", start_gap(foam), 0.0, 0.1, 0.12, height_m=0.12), 8.1, 7.5)
+    print(f"rendering a probe at {cam.width}x{cam.height} ...", flush=True)
+    run = simulate_probe(cam, foam, body, scene=Scene(noise_sigma=12.0, edge_jitter_m=1e-4),
+                         settle_s=0.5)
+    frames = run.frames
+    tracker = FoamTracker(cam, foam)
+    tracker.initialise(frames[0])
+    approach, ego, obj = ApproachDetector(cam.height), EgoMotion(cam, foam.length_m), \
+        ObjectMotion(cam)
+    seg = TagSegmenter()
+    scene_ms, whole_ms = [], []
+    started = False
+    for t, img, p in zip(run.t_s, frames, run.platform, strict=True):
+        t0 = time.perf_counter()
+        m = tracker.track(img)
+        prim = None
+        if m.contacts:
+            c = max(m.contacts, key=lambda c: c.force_n)
+            sl = slice(c.i0, c.i1 + 1)
+            prim = best_primitive(m.contour_m[sl], m.delta_m[sl], tracker.normals[sl])
+            if not started:
+                obj.start(foam.width_m, c.s1_m, c.s2_m)
+                started = True
+        t1 = time.perf_counter()
+        approach.update(img)
+        ego.update(img)
+        step = obj.update(img) if started else None
+        t2 = time.perf_counter()
+        seg.update(t, (p[0], p[1]), m.contacts, None, False, prim.kind if prim else None, step)
+        t3 = time.perf_counter()
+        scene_ms.append((t2 - t1) * 1000)
+        whole_ms.append((t3 - t0) * 1000)
+    print(f"scene tracking per frame: {stats(scene_ms)} ({len(frames)} frames)")
+    print(f"whole perception per frame: {stats(whole_ms)}; target <= {TARGET_MS} ms median: "
+          f"{'ok' if np.median(whole_ms) <= TARGET_MS else 'MISSED'}")
+    # baseline: features and flow over the whole image below the band, not the patches
+    p = SceneParams()
+    full = np.zeros((cam.height, cam.width), np.uint8)
+    full[int(0.3 * cam.height):] = 1
+    track = _FeatureTrack(p, full)
+    base_ms = []
+    for img in frames:
+        t0 = time.perf_counter()
+        a, b, _ = track.step(img, full)
+        if len(a) >= 3:
+            _rigid(cam.pixel_to_plane(a, -p.floor_drop_m), cam.pixel_to_plane(b, -p.floor_drop_m),
+                   p.ransac_m)
+        base_ms.append((time.perf_counter() - t0) * 1000)
+    med = float(np.median(whole_ms))
+    print(f"baseline, features + flow + RANSAC over the whole lower image: {stats(base_ms)}")
+    print(f"ratios: baseline / our scene tracking {np.median(base_ms) / np.median(scene_ms):.1f}x;"
+          f" paper's budget {BUDGET_MS:.1f} ms (30 Hz) / our whole perception "
+          f"{BUDGET_MS / med:.1f}x")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
