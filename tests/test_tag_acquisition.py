@@ -162,3 +162,18 @@ def test_a_malformed_probe_folder_names_the_file_and_row(tmp_path, damage, messa
     assert isinstance(exc.value, ProbeError) or "probe.toml" in str(exc.value)
     assert main(["tag", str(d)]) == 2
     assert message.split(":")[0].split("\\")[0][:6] in capsys.readouterr().err
+
+
+def test_a_slow_probe_at_another_frame_rate():
+    """The phases are judged over stretches of driving, not of time: a probe at a quarter
+    of the speed and half the frame rate gives the same tag."""
+    body = ProbeBody(disc("bin", foam().width_m + 0.01, 0.0, 0.06, colour=(70, 70, 160),
+                          **LOOK), 1.5, 1.4)
+    run = simulate_probe(CAM, foam(), body, speed_m_s=0.01, fps=10.0, scene=Scene(**NOISE))
+    frames = [(t, img, (p[0], p[1])) for t, img, p in zip(run.t_s, run.frames, run.platform,
+                                                          strict=True)]
+    acq = acquire(CAM, foam(), frames)
+    assert ["contact", "motion"] == names(acq)[:2] and "stopped" in names(acq)
+    assert acq.tag.dynamic_friction_n == pytest.approx(run.true_tag["dynamic_friction_n"],
+                                                       rel=0.15)
+    assert acq.tag.fixed is False

@@ -7,7 +7,7 @@ scene tracking, it cuts the probe into phases by events and measures each phase:
   force; deformability HD = 1 - (foam compression) / (platform travel), both taken when
   the compression is largest (linear compression: a rigid object gives 0).
 - ``motion``: the deformation stays or falls while the platform keeps moving (the object
-  gave way). Phase (b): dynamic friction HF' = mean force; drift HS = sideways shift of
+  gave way), judged over a stretch of driving rather than of time, so any probe speed. Phase (b): dynamic friction HF' = mean force; drift HS = sideways shift of
   the contact's centre per metre pushed; rotation HR = the object's turn per metre pushed.
 - ``stopped``: the platform stands still. Phase (c): deceleration HI = how long the object
   goes on moving by itself.
@@ -39,8 +39,7 @@ class ProbeParams:
     push_capability_n: float = 20.0
     width_m: float = 0.02              # the rod's width: the probe's travel budget
     contact_force_n: float = 0.05
-    motion_window_s: float = 0.25      # deformation steady this long while driving: motion
-    motion_min_travel_m: float = 0.002
+    motion_travel_m: float = 0.0025    # the rod steady over this much driving: motion
     steady_delta_m: float = 2e-4       # the deformation "does not grow" within this
     still_speed_m_s: float = 0.002     # the platform is stopped below this
     object_still_m: float = 2e-4       # the object's step per frame below this: at rest
@@ -171,16 +170,18 @@ class TagSegmenter:
                 self._t_object_rest = t_s
 
     def _detect_motion(self, t: float) -> None:
-        """Over the last window the platform drove on and the rod did not give more: the
-        object moves since the window's start."""
+        """Over the last ``motion_travel_m`` of driving (whatever the speed) the rod did not
+        give more: the object moves since that stretch began."""
         p = self.params
-        recent = [s for s in self.samples if s.t >= t - p.motion_window_s]
-        if len(recent) >= 3 and recent[0].t >= self._t_contact:
-            travel = recent[-1].travel - recent[0].travel
-            grew = max(s.delta for s in recent) - recent[0].delta
-            if travel >= p.motion_min_travel_m and grew <= p.steady_delta_m:
-                self._t_motion = recent[0].t
-                self._emit("motion", recent[0].t)
+        now = self.samples[-1].travel
+        j = next((k for k in range(len(self.samples) - 1, -1, -1)
+                  if now - self.samples[k].travel >= p.motion_travel_m), None)
+        if j is None or len(self.samples) - j < 3 or self.samples[j].t < self._t_contact:
+            return
+        window = self.samples[j:]
+        if max(s.delta for s in window) - window[0].delta <= p.steady_delta_m:
+            self._t_motion = window[0].t
+            self._emit("motion", window[0].t)
 
     # -- the result
     def tag(self, primitive: str | None = None) -> HapticTag:
