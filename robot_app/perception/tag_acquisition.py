@@ -7,8 +7,9 @@ scene tracking, it cuts the probe into phases by events and measures each phase:
   force; deformability HD = 1 - (foam compression) / (platform travel), both taken when
   the compression is largest (linear compression: a rigid object gives 0).
 - ``motion``: the deformation stays or falls while the platform keeps moving (the object
-  gave way), judged over a stretch of driving rather than of time, so any probe speed. Phase (b): dynamic friction HF' = mean force; drift HS = sideways shift of
-  the contact's centre per metre pushed; rotation HR = the object's turn per metre pushed.
+  gave way), judged over a stretch of driving rather than of time, so at any probe speed.
+  Phase (b): dynamic friction HF' = mean force; drift HS = sideways shift of the
+  contact's centre per metre pushed; rotation HR = the object's turn per metre pushed.
 - ``stopped``: the platform stands still. Phase (c): deceleration HI = how long the object
   goes on moving by itself.
 - stop conditions, for the behaviour to stop the platform: ``densification`` (strain past
