@@ -1,0 +1,291 @@
+"""The simulator's world (the simulator issue, section 1): top-down 2-D rigid-body physics
+with pymunk (Chipmunk2D).
+
+- Static walls: segments, or the occupied cells of an occupancy map (map_server files).
+- Objects: boxes, circles and polygons with mass and floor friction. A top-down world has
+  no gravity in its plane, so floor friction is a pivot and a gear joint to a static body
+  whose largest force is mu m g (and mu m g times the radius of gyration for turning);
+  mu is the static coefficient while the object rests, the dynamic one once it slides.
+  Fixed objects are static bodies; a door wing turns on a hinge with little damping; a
+  tippable object falls over (leaves the floor) when the push passes its tipping force.
+- The robot: a disc of radius r_rob driven by (v, omega) under acceleration limits, through
+  a kinematic control body and joints of the wheels' traction (pymunk's usual top-down
+  drive). Its foam rod is a compliant bumper on its front: each sample along the rod is
+  the foam model's nonlinear spring (pressure f(delta / w) times h ds), pushing the objects
+  it touches and the robot back; the base's own ring (the disc) lies behind it.
+
+Units: m, kg, s, N, rad; the world frame's x, y on the floor.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pymunk
+
+from drivers.interfaces import Pose2D
+from drivers.sim.foam_rod import Circle, FoamLaw, Polygon, intrusion
+from robot_app.perception.foam import Foam
+
+G = 9.81
+FOAM_SPACING_M = 0.002          # the rod's physics samples along it
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """An object on the floor: a circle (``radius_m``) or a polygon (``vertices`` in its
+    own frame, m), at ``pose`` in the world. Friction coefficients against the floor;
+    ``hinge`` (world point) makes a door wing; ``tip_height_m`` (its centre of mass above
+    the floor) and ``base_half_m`` (half its footprint in the push direction) make it
+    tippable: it falls when a push at the rod's height passes m g base / height."""
+
+    id: str
+    pose: Pose2D
+    mass_kg: float = 2.0
+    radius_m: float | None = None
+    vertices: tuple[tuple[float, float], ...] | None = None
+    mu_static: float = 0.5
+    mu_dynamic: float = 0.4
+    fixed: bool = False
+    hinge: tuple[float, float] | None = None
+    hinge_damping_nm_s: float = 0.02
+    tip_height_m: float | None = None
+    base_half_m: float | None = None
+
+    def tip_force_n(self) -> float | None:
+        if self.tip_height_m is None or self.base_half_m is None:
+            return None
+        return self.mass_kg * G * self.base_half_m / self.tip_height_m
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The platform: radius (m), mass (kg), limits (m/s, rad/s, m/s^2, rad/s^2), traction
+    (N) and where the foam rod sits (its inner edge this far ahead of the centre, m)."""
+
+    radius_m: float = 0.18
+    mass_kg: float = 6.0
+    v_max: float = 0.7
+    omega_max: float = 3.0
+    accel: float = 1.0
+    alpha: float = 3.0
+    traction_n: float = 40.0
+    rod_offset_m: float = 0.18
+
+
+@dataclass
+class SimObject:
+    spec: ObjectSpec
+    body: pymunk.Body
+    shape: pymunk.Shape
+    friction: tuple[pymunk.Constraint, pymunk.Constraint] | None = None
+    fallen: bool = False
+    fell_at_s: float | None = None
+    foam_force_n: float = 0.0
+
+
+@dataclass
+class FoamReading:
+    """The rod's state after a step: deformation per sample (m) and the force each object
+    takes (N)."""
+
+    s_m: np.ndarray
+    delta_m: np.ndarray
+    force_n: dict[str, float] = field(default_factory=dict)
+
+
+class World:
+    """Build with walls, objects and a robot; :meth:`drive` sets (v, omega), :meth:`step`
+    advances the physics by ``dt_s``."""
+
+    def __init__(self, foam: Foam, objects: list[ObjectSpec],
+                 walls: list[tuple[float, float, float, float]] = (),
+                 robot: RobotSpec | None = None, start: Pose2D = Pose2D(),
+                 dt_s: float = 1 / 240, foam_relaxation_s: float = 0.01) -> None:
+        self.foam = foam
+        # a foam is viscoelastic (Kelvin-Voigt: force + relaxation time x its rate);
+        # without it a pushed object would rattle on the springs instead of sliding
+        self.foam_tau = foam_relaxation_s
+        self._last_spring: dict[str, float] = {}
+        self.law = FoamLaw(foam)
+        self.dt = dt_s
+        self.t = 0.0
+        self.space = pymunk.Space()
+        self.space.gravity = (0.0, 0.0)
+        self.space.iterations = 20
+        self.ground = self.space.static_body
+        for x0, y0, x1, y1 in walls:
+            seg = pymunk.Segment(self.ground, (x0, y0), (x1, y1), 0.01)
+            seg.friction = 0.6
+            self.space.add(seg)
+        self.objects = {o.id: self._add_object(o) for o in objects}
+        self.rspec = robot or RobotSpec()
+        self._add_robot(start)
+        self.cmd = (0.0, 0.0)
+        self.vel = (0.0, 0.0)
+        self.s = np.arange(-foam.length_m / 2, foam.length_m / 2 + 1e-9, FOAM_SPACING_M)
+        self.reading = FoamReading(self.s, np.zeros(len(self.s)))
+
+    # -- building
+    def _add_object(self, o: ObjectSpec) -> SimObject:
+        if (o.radius_m is None) == (o.vertices is None):
+            raise ValueError(f"object {o.id}: needs exactly one of radius_m and vertices")
+        if o.fixed:
+            body = pymunk.Body(body_type=pymunk.Body.STATIC)
+        else:
+            moment = (pymunk.moment_for_circle(o.mass_kg, 0, o.radius_m) if o.radius_m
+                      else pymunk.moment_for_poly(o.mass_kg, o.vertices))
+            body = pymunk.Body(o.mass_kg, moment)
+        body.position = (o.pose.x, o.pose.y)
+        body.angle = o.pose.theta
+        shape = (pymunk.Circle(body, o.radius_m) if o.radius_m
+                 else pymunk.Poly(body, o.vertices))
+        shape.friction = 0.5
+        self.space.add(body, shape)
+        obj = SimObject(o, body, shape)
+        if not o.fixed:
+            pivot = pymunk.PivotJoint(self.ground, body, (0, 0), (0, 0))
+            gear = pymunk.GearJoint(self.ground, body, 0.0, 1.0)
+            for j in (pivot, gear):
+                j.max_bias = 0.0            # friction: resists motion, never restores
+            self.space.add(pivot, gear)
+            obj.friction = (pivot, gear)
+            if o.hinge is not None:
+                hinge = pymunk.PivotJoint(self.ground, body, o.hinge)
+                self.space.add(hinge)
+            self._set_friction(obj, moving=False)
+        return obj
+
+    def _add_robot(self, start: Pose2D) -> None:
+        r = self.rspec
+        self.robot = pymunk.Body(r.mass_kg, pymunk.moment_for_circle(r.mass_kg, 0, r.radius_m))
+        self.robot.position = (start.x, start.y)
+        self.robot.angle = start.theta
+        ring = pymunk.Circle(self.robot, r.radius_m)
+        ring.friction = 0.3
+        self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        self.control.position = self.robot.position
+        pivot = pymunk.PivotJoint(self.control, self.robot, (0, 0), (0, 0))
+        pivot.max_bias, pivot.max_force = 0.0, r.traction_n
+        gear = pymunk.GearJoint(self.control, self.robot, 0.0, 1.0)
+        gear.error_bias, gear.max_bias = 0.0, 4.0
+        gear.max_force = r.traction_n * r.radius_m
+        self.space.add(self.robot, ring, self.control, pivot, gear)
+
+    def _set_friction(self, obj: SimObject, moving: bool) -> None:
+        o = obj.spec
+        mu = o.mu_dynamic if moving else o.mu_static
+        pivot, gear = obj.friction
+        if o.hinge is not None:
+            # a hinged wing: the hinge carries it; only a little damping in the turn
+            pivot.max_force = 0.0
+            gear.max_force = o.hinge_damping_nm_s * max(abs(obj.body.angular_velocity), 0.1)
+            return
+        gyration = math.sqrt(obj.body.moment / obj.body.mass)
+        full = mu * o.mass_kg * G
+        v = obj.body.velocity.length
+        spin = abs(obj.body.angular_velocity) * gyration
+        # one friction budget shared by sliding and turning (an ellipse-like limit
+        # surface): a sliding object turns easily, a resting one resists both fully
+        share = 0.5 if v + spin < 1e-4 else spin / (v + spin)
+        pivot.max_force = full * max(0.1, 1.0 - share) if moving else full
+        gear.max_force = full * gyration * (max(0.1, share) if moving else 1.0)
+
+    # -- driving
+    def drive(self, v_m_s: float, omega_rad_s: float) -> None:
+        """The wheels' command, clipped to the platform's limits."""
+        r = self.rspec
+        self.cmd = (float(np.clip(v_m_s, -r.v_max, r.v_max)),
+                    float(np.clip(omega_rad_s, -r.omega_max, r.omega_max)))
+
+    @property
+    def robot_pose(self) -> Pose2D:
+        p = self.robot.position
+        return Pose2D(p.x, p.y, self.robot.angle)
+
+    def foam_pose(self) -> Pose2D:
+        """The foam frame in the world: the rod's inner edge ahead of the robot's centre."""
+        r = self.robot_pose
+        off = self.rspec.rod_offset_m
+        return Pose2D(r.x + off * math.cos(r.theta), r.y + off * math.sin(r.theta), r.theta)
+
+    # -- stepping
+    def step(self, dt_s: float | None = None) -> None:
+        dt = dt_s or self.dt
+        r = self.rspec
+        v, w = self.vel
+        tv, tw = self.cmd
+        v += float(np.clip(tv - v, -r.accel * dt, r.accel * dt))
+        w += float(np.clip(tw - w, -r.alpha * dt, r.alpha * dt))
+        self.vel = (v, w)
+        th = self.robot.angle
+        self.control.velocity = (v * math.cos(th), v * math.sin(th))
+        self.control.angular_velocity = w
+        self._foam_forces()
+        for obj in self.objects.values():
+            if obj.friction is not None and not obj.fallen:
+                moving = obj.body.velocity.length > 1e-3 or abs(obj.body.angular_velocity) > 1e-2
+                self._set_friction(obj, moving)
+        self.space.step(dt)
+        self.t += dt
+
+    def _foam_forces(self) -> None:
+        """Each rod sample's spring on the object it touches, and back on the robot."""
+        fp = self.foam_pose()
+        c, s = math.cos(fp.theta), math.sin(fp.theta)
+        live = [o for o in self.objects.values() if not o.fallen]
+        shapes = [self._in_foam_frame(o, fp, c, s) for o in live]
+        if not shapes:
+            self.reading = FoamReading(self.s, np.zeros(len(self.s)))
+            return
+        depth, which = intrusion(self.foam, self.s, shapes)
+        press = self.law.pressure(depth / self.foam.width_m) * (depth > 0)
+        per = press * self.foam.height_m * FOAM_SPACING_M             # N per sample
+        forces: dict[str, float] = {}
+        for k, obj in enumerate(live):
+            m = which == k
+            f = float(per[m].sum())
+            forces[obj.spec.id] = f
+            obj.foam_force_n = f
+            if f <= 0:
+                self._last_spring[obj.spec.id] = 0.0
+                continue
+            # the push's centre along the rod, on the rod's outer face
+            y = float(np.sum(self.s[m] * per[m]) / f)
+            x = self.foam.width_m - float(np.sum(depth[m] * per[m]) / f)
+            at = (fp.x + c * x - s * y, fp.y + s * x + c * y)
+            rate = (f - self._last_spring.get(obj.spec.id, 0.0)) / self.dt
+            self._last_spring[obj.spec.id] = f
+            f = max(0.0, f + self.foam_tau * rate)
+            push = (c * f, s * f)
+            tip = obj.spec.tip_force_n()
+            if tip is not None and f > tip and obj.fell_at_s is None:
+                self._fall(obj)
+                continue
+            if obj.body.body_type == pymunk.Body.DYNAMIC:
+                obj.body.apply_force_at_world_point(push, at)
+            self.robot.apply_force_at_world_point((-push[0], -push[1]), at)
+        self.reading = FoamReading(self.s, np.minimum(depth, self.foam.width_m), forces)
+
+    @staticmethod
+    def _in_foam_frame(obj: SimObject, fp: Pose2D, c: float, s: float) -> Circle | Polygon:
+        def to_foam(px: float, py: float) -> tuple[float, float]:
+            dx, dy = px - fp.x, py - fp.y
+            return c * dx + s * dy, -s * dx + c * dy
+        if isinstance(obj.shape, pymunk.Circle):
+            x, y = to_foam(*obj.body.position)
+            return Circle(x, y, obj.shape.radius)
+        pts = [to_foam(*obj.body.local_to_world(v)) for v in obj.shape.get_vertices()]
+        return Polygon(np.array(pts))
+
+    def _fall(self, obj: SimObject) -> None:
+        """It tips over: off the floor, out of the physics."""
+        obj.fallen = True
+        obj.fell_at_s = self.t
+        self.space.remove(obj.body, obj.shape, *obj.body.constraints)
+
+    def run(self, seconds: float) -> None:
+        for _ in range(int(round(seconds / self.dt))):
+            self.step()
