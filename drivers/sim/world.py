@@ -102,7 +102,7 @@ class World:
 
     def __init__(self, foam: Foam, objects: list[ObjectSpec],
                  walls: list[tuple[float, float, float, float]] = (),
-                 robot: RobotSpec | None = None, start: Pose2D = Pose2D(),
+                 robot: RobotSpec | None = None, start: Pose2D | None = None,
                  dt_s: float = 1 / 240, foam_relaxation_s: float = 0.01) -> None:
         self.foam = foam
         # a foam is viscoelastic (Kelvin-Voigt: force + relaxation time x its rate);
@@ -122,7 +122,7 @@ class World:
             self.space.add(seg)
         self.objects = {o.id: self._add_object(o) for o in objects}
         self.rspec = robot or RobotSpec()
-        self._add_robot(start)
+        self._add_robot(start or Pose2D())
         self.cmd = (0.0, 0.0)
         self.vel = (0.0, 0.0)
         self.s = np.arange(-foam.length_m / 2, foam.length_m / 2 + 1e-9, FOAM_SPACING_M)
