@@ -1,7 +1,8 @@
 """The simulator's world (the simulator issue, section 1): top-down 2-D rigid-body physics
 with pymunk (Chipmunk2D).
 
-- Static walls: segments, or the occupied cells of an occupancy map (map_server files).
+- Static walls: segments (2 cm thick about the line given), or the occupied cells of an
+  occupancy map (map_server files).
 - Objects: boxes, circles and polygons with mass and floor friction. A top-down world has
   no gravity in its plane, so floor friction is a pivot and a gear joint to a static body
   whose largest force is mu m g (and mu m g times the radius of gyration for turning);
@@ -28,6 +29,7 @@ import pymunk
 from drivers.interfaces import Pose2D
 from drivers.sim.foam_rod import Circle, FoamLaw, Polygon, intrusion
 from robot_app.perception.foam import Foam
+from robot_app.planning.grid import CellState
 
 G = 9.81
 FOAM_SPACING_M = 0.002          # the rod's physics samples along it
@@ -165,6 +167,8 @@ class World:
         self.robot.angle = start.theta
         ring = pymunk.Circle(self.robot, r.radius_m)
         ring.friction = 0.3
+        ring.filter = pymunk.ShapeFilter(group=1)       # the laser does not see the robot
+        self.ring = ring
         self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.control.position = self.robot.position
         pivot = pymunk.PivotJoint(self.control, self.robot, (0, 0), (0, 0))
@@ -285,6 +289,31 @@ class World:
         obj.fallen = True
         obj.fell_at_s = self.t
         self.space.remove(obj.body, obj.shape, *obj.body.constraints)
+
+    def add_map_walls(self, grid) -> int:
+        """The occupied cells of an occupancy grid (map_server map) as static boxes, one
+        per horizontal run of cells (far fewer shapes than cells); returns how many."""
+        occ = grid.state == CellState.OCCUPIED
+        res = grid.resolution
+        n = 0
+        a = grid.origin[2]
+        for row in range(occ.shape[0]):
+            line = np.r_[0, occ[row].astype(np.int8), 0]
+            edges = np.flatnonzero(np.diff(line))
+            for c0, c1 in zip(edges[0::2], edges[1::2], strict=True):
+                x0, y0 = grid.cell_to_world(row, c0)
+                x1, y1 = grid.cell_to_world(row, c1 - 1)
+                cx, cy = (float(x0) + float(x1)) / 2, (float(y0) + float(y1)) / 2
+                half_len, half_w = (c1 - c0) * res / 2, res / 2
+                ca, sa = math.cos(a), math.sin(a)
+                corners = [(cx + ca * u - sa * v, cy + sa * u + ca * v)
+                           for u, v in ((-half_len, -half_w), (half_len, -half_w),
+                                        (half_len, half_w), (-half_len, half_w))]
+                box = pymunk.Poly(self.ground, corners)
+                box.friction = 0.6
+                self.space.add(box)
+                n += 1
+        return n
 
     def run(self, seconds: float) -> None:
         for _ in range(int(round(seconds / self.dt))):

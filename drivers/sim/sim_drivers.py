@@ -1,0 +1,154 @@
+"""Simulated drivers (the simulator issue, section 2) on a :class:`~drivers.sim.world.World`:
+the base and the laser implement the drivers' interfaces, so behaviours cannot tell them
+from the Kobuki and the URG-04LX. Time is a simulated clock stepped deterministically;
+every random number comes from one seeded generator per driver.
+
+- :class:`SimBase`: odometry from the wheels' true motion with a scale error and noise per
+  metre (wheel slip), a gyro with a slow drift, bumpers from the ring's contacts (left,
+  centre, right by where the contact is), buttons injected by tests or the CLI, a slowly
+  falling battery, and the host-side command timeout of the real driver.
+- :class:`SimLaser`: URG-04LX geometry (682 beams over 240 deg, 20 mm to 5.6 m) ray-cast
+  against the walls and objects, with range noise, a scan every 0.1 s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pymunk
+
+from drivers.fakes import URG_ANGLES
+from drivers.interfaces import BaseFeedback, LaserScan, Pose2D, advance, wrap_angle
+from drivers.sim.world import World
+
+
+class SimClock:
+    """Simulated seconds; :meth:`advance` steps the world in fixed physics steps."""
+
+    def __init__(self, world: World) -> None:
+        self.world = world
+
+    def __call__(self) -> float:
+        return self.world.t
+
+    def advance(self, seconds: float) -> None:
+        for _ in range(int(round(seconds / self.world.dt))):
+            self.world.step()
+
+
+@dataclass(frozen=True)
+class BaseNoise:
+    """Odometry and gyro errors: scale error (fraction), noise per metre and per radian
+    driven (m per sqrt(m), rad per sqrt(rad)), gyro drift (rad/s)."""
+
+    scale: float = 0.01
+    per_m: float = 0.005
+    per_rad: float = 0.01
+    gyro_drift_rad_s: float = 0.0005
+
+
+class SimBase:
+    """The Kobuki's interface on the simulated robot."""
+
+    def __init__(self, world: World, noise: BaseNoise | None = None, seed: int = 0,
+                 cmd_timeout_s: float = 0.6) -> None:
+        self.world = world
+        self.noise = noise or BaseNoise()
+        self.rng = np.random.default_rng(seed)
+        self.cmd_timeout_s = cmd_timeout_s
+        self.cmd_t = -1e9
+        self.buttons: set[str] = set()
+        self.battery_v = 16.5
+        self.odometry = Pose2D()
+        self._true_last = world.robot_pose
+        self._gyro_bias = 0.0
+        self._t_last = world.t
+
+    def drive(self, v_m_s: float, omega_rad_s: float) -> None:
+        self.cmd_t = self.world.t
+        self.world.drive(v_m_s, omega_rad_s)
+
+    def stop(self) -> None:
+        self.drive(0.0, 0.0)
+
+    def _bumpers(self) -> frozenset[str]:
+        """Which of the three bumper segments the ring touches (by contact bearing)."""
+        hit: set[str] = set()
+        r = self.world.robot_pose
+        for info in self.world.space.shape_query(self.world.ring):
+            for p in info.contact_point_set.points:
+                b = wrap_angle(math.atan2(p.point_a.y - r.y, p.point_a.x - r.x) - r.theta)
+                if abs(b) <= math.radians(30):
+                    hit.add("centre")
+                elif math.radians(30) < b <= math.radians(100):
+                    hit.add("left")
+                elif -math.radians(100) <= b < -math.radians(30):
+                    hit.add("right")
+        return frozenset(hit)
+
+    def feedback(self) -> BaseFeedback:
+        w = self.world
+        if w.t - self.cmd_t > self.cmd_timeout_s:
+            w.drive(0.0, 0.0)                    # the base stops on a stale command
+        now = w.robot_pose
+        d = Pose2D(*_between(self._true_last, now))
+        self._true_last = now
+        ds = math.hypot(d.x, d.y) * (1 if d.x >= 0 else -1)
+        n = self.noise
+        ds_o = ds * (1 + n.scale) + self.rng.normal(0, n.per_m * math.sqrt(abs(ds)))
+        dth_o = d.theta + self.rng.normal(0, n.per_rad * math.sqrt(abs(d.theta)))
+        self.odometry = advance(self.odometry, ds_o, dth_o)
+        dt = w.t - self._t_last
+        self._t_last = w.t
+        self._gyro_bias += n.gyro_drift_rad_s * dt
+        self.battery_v = max(13.0, self.battery_v - 2e-5 * dt)
+        v, om = w.vel
+        half = 0.115 * om
+        return BaseFeedback(t_s=w.t, stamp_s=w.t % 65.536, odometry=self.odometry,
+                            wheel_speed_m_s=(v - half, v + half),
+                            gyro_heading_rad=wrap_angle(now.theta + self._gyro_bias),
+                            gyro_rate_rad_s=om, bumpers=self._bumpers(),
+                            buttons=frozenset(self.buttons), battery_v=self.battery_v)
+
+
+def _between(a: Pose2D, b: Pose2D) -> tuple[float, float, float]:
+    c, s = math.cos(a.theta), math.sin(a.theta)
+    dx, dy = b.x - a.x, b.y - a.y
+    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(b.theta - a.theta)
+
+
+class SimLaser:
+    """The URG-04LX's interface: a scan of the world from the laser's mount."""
+
+    MIN_M, MAX_M = 0.02, 5.6
+    PERIOD_S = 0.1
+
+    def __init__(self, world: World, mount_x_m: float = 0.1, noise_m: float = 0.01,
+                 seed: int = 0) -> None:
+        self.world = world
+        self.mount_x_m = mount_x_m
+        self.noise_m = noise_m
+        self.rng = np.random.default_rng(seed)
+        self._filter = pymunk.ShapeFilter(group=1)
+
+    def ranges_at(self, pose: Pose2D) -> np.ndarray:
+        """True ranges (m, inf for no return) from a robot pose."""
+        ox = pose.x + self.mount_x_m * math.cos(pose.theta)
+        oy = pose.y + self.mount_x_m * math.sin(pose.theta)
+        out = np.full(len(URG_ANGLES), np.inf)
+        for k, a in enumerate(pose.theta + URG_ANGLES):
+            end = (ox + self.MAX_M * math.cos(a), oy + self.MAX_M * math.sin(a))
+            hit = self.world.space.segment_query_first((ox, oy), end, 0.0, self._filter)
+            if hit is not None:
+                out[k] = hit.alpha * self.MAX_M
+        return out
+
+    def scan(self) -> LaserScan:
+        r = self.ranges_at(self.world.robot_pose)
+        r = r + self.rng.normal(0, self.noise_m, len(r))
+        valid = np.isfinite(r) & (r >= self.MIN_M) & (r <= self.MAX_M)
+        t = self.world.t
+        return LaserScan(ranges_m=np.where(valid, r, np.nan), angles_rad=URG_ANGLES, t_s=t,
+                         stamp_s=t, valid=valid)

@@ -1,0 +1,89 @@
+"""The simulated base and laser (simulator issue, section 2): laser ranges against known
+geometry and a map's walls, odometry with its errors, bumpers, the command timeout, and
+determinism under a seed."""
+
+import math
+
+import numpy as np
+import pytest
+
+from drivers.fakes import URG_ANGLES
+from drivers.interfaces import Pose2D
+from drivers.sim.sim_drivers import BaseNoise, SimBase, SimClock, SimLaser
+from drivers.sim.world import ObjectSpec, World
+from robot_app.planning.grid import CellState, OccupancyGrid
+from tests.sensor_helpers import foam
+
+WALL = [(2.0, -3.0, 2.0, 3.0)]
+
+
+def beam(angle_deg):
+    return int(np.argmin(np.abs(URG_ANGLES - math.radians(angle_deg))))
+
+
+def test_laser_ranges_against_a_wall_and_a_post():
+    post = ObjectSpec("post", Pose2D(1.0, 0.5, 0.0), radius_m=0.1, fixed=True)
+    w = World(foam(), [post], walls=WALL)
+    laser = SimLaser(w, mount_x_m=0.1, noise_m=0.0)
+    r = laser.ranges_at(w.robot_pose)
+    face = 2.0 - 0.01 - 0.1                 # a wall segment is 2 cm thick; the mount 0.1 m
+    assert r[beam(0)] == pytest.approx(face, abs=1e-3)
+    a = URG_ANGLES[beam(-30)]
+    assert r[beam(-30)] == pytest.approx(face / math.cos(a), abs=1e-3)
+    bearing = math.atan2(0.5, 0.9)
+    k = beam(math.degrees(bearing))
+    assert r[k] == pytest.approx(math.hypot(0.9, 0.5) - 0.1, abs=0.01)
+    scan = laser.scan()
+    assert len(scan.ranges_m) == 682 and scan.angles_rad[0] == pytest.approx(math.radians(-119.5), abs=0.01)
+    assert np.isnan(scan.ranges_m[beam(119)])                     # nothing within 5.6 m behind
+
+
+def test_laser_sees_a_maps_walls():
+    state = np.full((60, 60), CellState.FREE, np.uint8)           # 3 m x 3 m at 5 cm
+    state[:, 50] = CellState.OCCUPIED                              # a wall at x = 2.5 m
+    grid = OccupancyGrid.from_state(state, 0.05, (0.0, 0.0, 0.0))
+    w = World(foam(), [], start=Pose2D(0.5, 1.5, 0.0))
+    assert w.add_map_walls(grid) == 60
+    r = SimLaser(w, mount_x_m=0.0, noise_m=0.0).ranges_at(w.robot_pose)
+    assert r[beam(0)] == pytest.approx(2.5 - 0.5, abs=0.03)
+
+
+def test_odometry_follows_the_wheels_with_its_errors():
+    w = World(foam(), [])
+    base = SimBase(w, BaseNoise(scale=0.02, per_m=0.0, per_rad=0.0), seed=1)
+    clock = SimClock(w)
+    for _ in range(40):
+        base.drive(0.25, 0.0)
+        clock.advance(0.1)
+        fb = base.feedback()
+    true = w.robot_pose.x
+    assert true > 0.8
+    assert fb.odometry.x == pytest.approx(1.02 * true, rel=1e-3)   # the scale error
+    assert fb.t_s == pytest.approx(4.0, abs=w.dt)
+
+
+def test_a_wall_presses_the_centre_bumper_and_a_stale_command_stops():
+    w = World(foam(), [], walls=WALL)
+    base, clock = SimBase(w, seed=2), SimClock(w)
+    for _ in range(80):
+        base.drive(0.3, 0.0)
+        clock.advance(0.1)
+    assert "centre" in base.feedback().bumpers
+    w2 = World(foam(), [])
+    b2, c2 = SimBase(w2), SimClock(w2)
+    b2.drive(0.3, 0.0)
+    c2.advance(0.5)
+    b2.feedback()
+    c2.advance(0.5)
+    b2.feedback()                     # 1 s without a command: the base stops
+    c2.advance(1.0)
+    assert abs(w2.vel[0]) < 1e-6
+
+
+def test_same_seed_same_scans_other_seed_other_noise():
+    def scans(seed):
+        w = World(foam(), [], walls=WALL)
+        return SimLaser(w, seed=seed).scan().ranges_m
+    a, b, c = scans(5), scans(5), scans(6)
+    assert np.array_equal(a, b, equal_nan=True)
+    assert not np.array_equal(a, c, equal_nan=True)
