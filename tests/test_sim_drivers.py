@@ -34,7 +34,8 @@ def test_laser_ranges_against_a_wall_and_a_post():
     k = beam(math.degrees(bearing))
     assert r[k] == pytest.approx(math.hypot(0.9, 0.5) - 0.1, abs=0.01)
     scan = laser.scan()
-    assert len(scan.ranges_m) == 682 and scan.angles_rad[0] == pytest.approx(math.radians(-119.5), abs=0.01)
+    assert len(scan.ranges_m) == 682
+    assert scan.angles_rad[0] == pytest.approx(math.radians(-119.5), abs=0.01)
     assert np.isnan(scan.ranges_m[beam(119)])                     # nothing within 5.6 m behind
 
 
