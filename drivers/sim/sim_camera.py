@@ -1,0 +1,71 @@
+"""The simulated camera (the simulator issue, section 2): the sensor issue's renderer fed
+from the world. The floor's texture is fixed in the world, the objects are drawn where the
+physics has them (in the foam frame of the moment), and the rod is drawn deformed by the
+contact the physics computed, not by a separate solve."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pymunk
+
+from drivers.interfaces import CameraFrame
+from drivers.sim.foam_camera import Scene, SceneObject, Truth, render
+from drivers.sim.foam_rod import Circle, Polygon
+from drivers.sim.world import World
+from robot_app.perception.camera import Camera
+
+VIEW_M = 0.6          # objects farther than this from the rod are not drawn
+
+
+class SimCamera:
+    """The Camera interface on the simulated robot: ``read()`` renders the world now."""
+
+    def __init__(self, world: World, camera: Camera, looks: dict[str, dict] | None = None,
+                 scene: Scene | None = None, seed: int = 0) -> None:
+        self.world = world
+        self.camera = camera
+        self.looks = looks or {}
+        self.scene = scene or Scene()
+        self.seed = seed
+        self.index = 0
+
+    def objects_in_view(self) -> tuple[SceneObject, ...]:
+        fp = self.world.foam_pose()
+        c, s = math.cos(fp.theta), math.sin(fp.theta)
+
+        def to(q) -> tuple[float, float]:
+            return (c * (q[0] - fp.x) + s * (q[1] - fp.y),
+                    -s * (q[0] - fp.x) + c * (q[1] - fp.y))
+
+        out = []
+        for oid, obj in self.world.objects.items():
+            if obj.fallen:
+                continue
+            p = obj.body.position
+            dx, dy = p.x - fp.x, p.y - fp.y
+            if math.hypot(dx, dy) > VIEW_M:
+                continue
+            if isinstance(obj.shape, pymunk.Circle):
+                shape = Circle(*to(p), obj.shape.radius)
+            else:
+                shape = Polygon(np.array([to(obj.body.local_to_world(v))
+                                          for v in obj.shape.get_vertices()]))
+            cx, cy = to(p)
+            look = self.looks.get(oid, {})
+            out.append(SceneObject(oid, shape, texture_pose=(cx, cy, obj.body.angle - fp.theta),
+                                   **look))
+        return tuple(out)
+
+    def read(self) -> CameraFrame:
+        fp = self.world.foam_pose()
+        r = self.world.reading
+        truth = Truth(r.s_m, np.asarray(r.delta_m, float))
+        sc = replace(self.scene, objects=self.objects_in_view(),
+                     floor_pose=(fp.x, fp.y, fp.theta), seed=self.seed + self.index)
+        img, _ = render(self.camera, self.world.foam, sc, truth)
+        frame = CameraFrame(img, self.world.t, self.index)
+        self.index += 1
+        return frame
