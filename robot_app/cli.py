@@ -227,6 +227,8 @@ def make_parser() -> argparse.ArgumentParser:
     add_map_commands(sub)
     from robot_app.cli_probe import add_commands as add_probe_commands
     add_probe_commands(sub)
+    from robot_app.cli_sim import add_commands as add_sim_commands
+    add_sim_commands(sub)
 
     pl = sub.add_parser("plan", help="plan on the visuo-haptic graph: push or detour")
     pl.add_argument("map", metavar="MAP", help="map_server YAML, or a bare image (ipa maps)")

@@ -80,6 +80,8 @@ class TagSegmenter:
         self._t_stopped: float | None = None
         self._t_object_rest: float | None = None
         self._contact_travel = 0.0
+        self._contact_xy = (0.0, 0.0)
+        self._c_over = False               # the platform moved again after its stop
         self._object_moved_in_c = False
         self._primitives: list[str] = []
         self._textureless_frames = 0
@@ -123,6 +125,7 @@ class TagSegmenter:
             if force > p.contact_force_n:
                 self._t_contact = t_s
                 self._contact_travel = self._travel
+                self._contact_xy = odometry_xy
                 self._emit("contact", t_s)
             self._prev_force = force
             return
@@ -137,11 +140,16 @@ class TagSegmenter:
         # the force vanished while the platform drove on, and stays gone on the next
         # frame with the platform still driving (a platform stopping frees a door too)
         if self._drop_at is not None:
+            # ... unless the camera still follows the object moving off (a door wing
+            # swinging away): then it did not fall
+            followed = (object_step is not None and object_step.motion is not None
+                        and not object_step.lost and not object_step.textureless)
             if moving and force < p.fall_force_drop * self._drop_from and \
-                    not self.has("stopped"):
+                    not self.has("stopped") and not followed:
                 self._emit("fall", self._drop_at)
             self._drop_at = None
-        elif (self._prev_force > 0.5 and force < p.fall_force_drop * self._prev_force
+        elif (self._prev_force > 4 * p.contact_force_n
+              and force < p.fall_force_drop * self._prev_force
               and moving and not self.has("stopped")):
             self._drop_at, self._drop_from = t_s, self._prev_force
         self._prev_force = force
@@ -155,13 +163,20 @@ class TagSegmenter:
             self._emit("densification", t_s)
         if force >= p.push_capability_n:
             self._emit("force_limit", t_s)
-        if self._travel - self._contact_travel > p.width_m:
+        # how far past the touch the platform is (not the path: backing off comes back)
+        if math.dist(self._contact_xy, odometry_xy) > p.width_m and not self.has("stopped"):
             self._emit("moved_past_width", t_s)
         # the platform stopped
         if self._t_stopped is None and not moving and self._travel > self._contact_travel:
             self._t_stopped = t_s
             self._emit("stopped", t_s)
-        elif self._t_stopped is not None and object_step is not None \
+        elif self._t_stopped is not None and moving and not self._c_over:
+            # the platform drives again (backing off): phase (c) is over, and the object's
+            # apparent motion from now on is the platform's own
+            self._c_over = True
+            if self._t_object_rest is None:
+                self._t_object_rest = t_s
+        elif self._t_stopped is not None and not self._c_over and object_step is not None \
                 and object_step.motion is not None:
             m = object_step.motion
             if math.hypot(m.dx_m, m.dy_m) > p.object_still_m:

@@ -1,0 +1,262 @@
+"""``robot-app sim`` and ``robot-app sim-probe``: the simulator from the command line.
+
+``sim SCENE --drive "V W SECONDS; ..."`` drives the simulated robot by script and writes
+its camera frames (frames/), its laser scans (scans.csv: t_s, the odometry pose, then the
+682 ranges in m, empty for no return) and a top-down picture of the run (topdown.png).
+
+``sim-probe SCENE OBJECT_ID`` drives straight at an object, pushes it until a stop
+condition (densification, the push capability, farther than the rod's width past
+contact), waits, backs off, and writes a probe recording (the scene-tracking issue's
+folder layout) with the physics' own values beside it (true_tag.json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from drivers.interfaces import Pose2D
+from drivers.sim.foam_camera import Scene
+from drivers.sim.sim_camera import SimCamera
+from drivers.sim.sim_drivers import SimBase, SimClock, SimLaser
+from drivers.sim.sim_scene import SimScene, load_sim_scene
+from drivers.sim.world import RobotSpec, World
+from robot_app.errors import RobotAppError
+from robot_app.perception.camera import load_camera
+from robot_app.perception.foam import load_foam
+from robot_app.perception.probe import write_probe
+from robot_app.planning.mapio import load_map
+from robot_app.render import write_png
+
+CONTROL_S = 0.02            # commands and odometry at 50 Hz
+LASER_S = 0.1               # scans at 10 Hz
+
+
+def parse_drive(text: str) -> list[tuple[float, float, float]]:
+    """``"V W SECONDS; ..."`` -> [(v m/s, omega rad/s, seconds)], errors naming the part."""
+    out = []
+    for i, part in enumerate(p for p in text.split(";") if p.strip()):
+        f = part.split()
+        try:
+            v, w, secs = (float(x) for x in f)
+        except ValueError:
+            raise RobotAppError(f"--drive part {i + 1} {part.strip()!r}: must be three "
+                                f"numbers V (m/s) W (rad/s) SECONDS") from None
+        if not all(math.isfinite(x) for x in (v, w, secs)) or secs <= 0:
+            raise RobotAppError(f"--drive part {i + 1} {part.strip()!r}: SECONDS must be "
+                                f"above 0 and all finite")
+        out.append((v, w, secs))
+    if not out:
+        raise RobotAppError("--drive: no segments (\"V W SECONDS; ...\")")
+    return out
+
+
+def build(scene: SimScene, cfg, camera_path: str | None, seed: int, start: Pose2D | None = None):
+    """World, base, laser and camera of a scene (the robot's radius and laser mount from
+    the configuration; the camera and foam files from the command line or the defaults)."""
+    from robot_app.cli_sensor import DEFAULT_CAMERA, DEFAULT_FOAM
+    foam = load_foam(DEFAULT_FOAM)
+    world = World(foam, scene.objects, scene.walls,
+                  RobotSpec(radius_m=cfg.robot.radius_m, rod_offset_m=cfg.robot.radius_m),
+                  start or scene.start)
+    if scene.map_path is not None:
+        world.add_map_walls(load_map(scene.map_path))
+    cam = load_camera(camera_path or DEFAULT_CAMERA)
+    return (world, SimBase(world, seed=seed), SimLaser(world, cfg.laser.mount_x_m, seed=seed),
+            SimCamera(world, cam, scene.looks, Scene(noise_sigma=4.0), seed=seed))
+
+
+def topdown(world: World, path: list[Pose2D], scale_px_m: float = 100.0) -> np.ndarray:
+    """A picture of the walls, the objects where they ended and the robot's path."""
+    pts = [(p.x, p.y) for p in path]
+    for sh in world.space.shapes:
+        bb = sh.bb
+        pts += [(bb.left, bb.bottom), (bb.right, bb.top)]
+    a = np.array(pts)
+    lo, hi = a.min(axis=0) - 0.3, a.max(axis=0) + 0.3
+    w, h = (np.ceil((hi - lo) * scale_px_m).astype(int) + 1).tolist()
+    img = np.full((h, w, 3), 255, np.uint8)
+
+    def px(x, y):
+        return int((x - lo[0]) * scale_px_m), int((hi[1] - y) * scale_px_m)
+
+    for sh in world.space.static_body.shapes:
+        if hasattr(sh, "a"):
+            cv2.line(img, px(*sh.a), px(*sh.b), (0, 0, 0), 3)
+    for obj in world.objects.values():
+        colour = (150, 150, 150) if obj.fallen else (40, 120, 200)
+        if hasattr(obj.shape, "radius") and not hasattr(obj.shape, "a"):
+            c = obj.body.position
+            cv2.circle(img, px(c.x, c.y), int(obj.shape.radius * scale_px_m), colour, -1)
+        else:
+            poly = np.array([px(*obj.body.local_to_world(v)) for v in obj.shape.get_vertices()])
+            cv2.fillPoly(img, [poly.astype(np.int32)], colour)
+        cv2.putText(img, obj.spec.id, px(obj.body.position.x, obj.body.position.y),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
+    line = np.array([px(p.x, p.y) for p in path], np.int32)
+    if len(line) > 1:
+        cv2.polylines(img, [line], False, (0, 160, 0), 2, cv2.LINE_AA)
+    r = world.robot_pose
+    cv2.circle(img, px(r.x, r.y), int(world.rspec.radius_m * scale_px_m), (0, 120, 0), 2)
+    return img
+
+
+def cmd_sim(args: argparse.Namespace, cfg) -> int:
+    segments = parse_drive(args.drive)
+    scene = load_sim_scene(args.scene)
+    world, base, laser, cam = build(scene, cfg, args.camera, args.seed)
+    clock = SimClock(world)
+    out = Path(args.out)
+    (out / "frames").mkdir(parents=True, exist_ok=True)
+    total = sum(s for _, _, s in segments)
+    path, rows, n_frames = [world.robot_pose], [], 0
+    next_scan = next_frame = 0.0
+    with open(out / "scans.csv", "w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(["t_s", "x_m", "y_m", "theta_rad"] + [f"r{k:03d}" for k in range(682)])
+        t_end = 0.0
+        for v, w, secs in segments:
+            t_end += secs
+            while world.t < t_end - 1e-9:
+                base.drive(v, w)
+                clock.advance(CONTROL_S)
+                fb = base.feedback()
+                path.append(world.robot_pose)
+                if world.t >= next_scan - 1e-9:
+                    s = laser.scan()
+                    o = fb.odometry
+                    wr.writerow([f"{s.t_s:.3f}", f"{o.x:.4f}", f"{o.y:.4f}", f"{o.theta:.5f}"]
+                                + ["" if not np.isfinite(r) else f"{r:.3f}"
+                                   for r in s.ranges_m])
+                    rows.append(s.t_s)
+                    next_scan += LASER_S
+                if args.fps > 0 and world.t >= next_frame - 1e-9:
+                    f = cam.read()
+                    cv2.imwrite(str(out / "frames" / f"frame{n_frames:06d}.png"), f.image)
+                    n_frames += 1
+                    next_frame += 1.0 / args.fps
+                    if sys.stderr.isatty():
+                        sys.stderr.write(f"\rsim {world.t:5.1f}/{total:.1f} s")
+    write_png(out / "topdown.png", topdown(world, path))
+    if sys.stderr.isatty():
+        sys.stderr.write("\n")
+    r = world.robot_pose
+    print(f"sim: {world.t:.1f} s simulated, {len(rows)} scans, {n_frames} frames; robot at "
+          f"({r.x:.3f}, {r.y:.3f}, {r.theta:.3f}); wrote {out}/scans.csv, frames/, topdown.png")
+    return 0
+
+
+def probe_start(scene: SimScene, object_id: str, world_radius: float, gap_m: float) -> Pose2D:
+    """A pose facing the object's centre from the robot's start, the rod ``gap_m`` short
+    of the object's near side (its bounding radius)."""
+    obj = next((o for o in scene.objects if o.id == object_id), None)
+    if obj is None:
+        raise RobotAppError(f"{scene.path}: no object {object_id!r} (objects: "
+                            f"{', '.join(o.id for o in scene.objects)})")
+    s, o = scene.start, obj.pose
+    heading = math.atan2(o.y - s.y, o.x - s.x)
+    reach = obj.radius_m if obj.radius_m else max(math.hypot(*v) for v in obj.vertices)
+    back = reach + gap_m + world_radius + 0.02
+    return Pose2D(o.x - back * math.cos(heading), o.y - back * math.sin(heading), heading)
+
+
+def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
+    scene = load_sim_scene(args.scene)
+    start = probe_start(scene, args.object, cfg.robot.radius_m, args.gap)
+    world, base, _, cam = build(scene, cfg, args.camera, args.seed, start)
+    clock = SimClock(world)
+    foam = world.foam
+    capability = args.capability
+    frames, times, odo = [], [], []
+    obj = world.objects[args.object]
+    contact_x = stopped_at = None
+    home = obj.body.position
+    moved_at = None
+    max_before = 0.0
+    sliding = []
+    last_move_t = None
+    next_frame = 0.0
+    phase = "push"
+    t_phase = 0.0
+    while world.t < args.max_s:
+        v = {"push": args.speed, "wait": 0.0, "back": -args.speed}[phase]
+        base.drive(v, 0.0)
+        clock.advance(CONTROL_S)
+        fb = base.feedback()
+        odo.append((fb.t_s, fb.odometry.x, fb.odometry.y, fb.odometry.theta))
+        f = world.reading.force_n.get(args.object, 0.0)
+        pos = obj.body.position
+        moving = (obj.body.velocity.length > 2e-3) and not obj.fallen
+        if contact_x is None and f > 0.05:
+            contact_x = world.robot_pose
+        if moved_at is None and (pos - home).length > 5e-4:
+            moved_at = world.t
+        if moved_at is None:
+            max_before = max(max_before, f)
+        elif phase == "push":
+            sliding.append(f)
+        if moving:
+            last_move_t = world.t
+        if phase == "push" and contact_x is not None:
+            travel = math.dist((contact_x.x, contact_x.y),
+                               (world.robot_pose.x, world.robot_pose.y))
+            dens = np.max(world.reading.delta_m) / foam.width_m >= foam.strain_range[1]
+            # a fall is the perception's to notice: the platform drives on to its budget
+            if dens or f >= capability or travel > foam.width_m:
+                phase, t_phase, stopped_at = "wait", world.t, world.t
+        elif phase == "wait" and world.t - t_phase >= args.wait:
+            phase, t_phase = "back", world.t
+        elif phase == "back" and world.t - t_phase >= 0.1 / args.speed:
+            break
+        if world.t >= next_frame - 1e-9:
+            frames.append(cam.read().image)
+            times.append(world.t)
+            next_frame += 1.0 / args.fps
+    if contact_x is None:
+        raise RobotAppError(f"sim-probe: the robot never touched {args.object!r} within "
+                            f"{args.max_s} s")
+    slid = bool(sliding) and not obj.fallen
+    out = Path(args.out)
+    write_probe(out, cam.camera, foam, capability, args.speed, frames, times, odo)
+    truth = {"static_friction_n": round(max_before, 4),
+             "dynamic_friction_n": round(float(np.mean(sliding)), 4) if slid else None,
+             "deceleration_s": (round(max(0.0, (last_move_t or stopped_at) - stopped_at), 3)
+                                if slid and stopped_at is not None else None),
+             "fixed": moved_at is None and not obj.fallen, "fall": obj.fallen}
+    (out / "true_tag.json").write_text(json.dumps(truth, indent=1) + "\n")
+    print(f"sim-probe: {args.object}: {len(frames)} frames, {world.t:.1f} s; truth "
+          f"{json.dumps(truth)}; wrote {out}")
+    return 0
+
+
+def add_commands(sub) -> None:
+    s = sub.add_parser("sim", help="drive the simulated robot by script")
+    s.add_argument("scene", metavar="SCENE", help="simulator scene file (TOML)")
+    s.add_argument("--drive", required=True, help='"V W SECONDS; ..." (m/s, rad/s, s)')
+    s.add_argument("--out", default="sim-out", help="output folder (default: sim-out)")
+    s.add_argument("--camera", help="camera file (default: config/camera.toml)")
+    s.add_argument("--fps", type=float, default=10.0, help="camera frames per second "
+                   "written (0: none; default 10)")
+    s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(func=cmd_sim)
+    p = sub.add_parser("sim-probe", help="probe an object in the simulator, write a probe "
+                       "recording")
+    p.add_argument("scene", metavar="SCENE")
+    p.add_argument("object", metavar="OBJECT_ID")
+    p.add_argument("--out", default="probe-out", help="probe folder (default: probe-out)")
+    p.add_argument("--camera", help="camera file (default: config/camera.toml)")
+    p.add_argument("--speed", type=float, default=0.03, help="probe speed (m/s)")
+    p.add_argument("--gap", type=float, default=0.03, help="start this far short (m)")
+    p.add_argument("--capability", type=float, default=20.0, help="push capability (N)")
+    p.add_argument("--wait", type=float, default=1.0, help="stand still after the push (s)")
+    p.add_argument("--fps", type=float, default=20.0)
+    p.add_argument("--max-s", type=float, default=20.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=cmd_sim_probe)

@@ -1,0 +1,86 @@
+"""``robot-app sim`` and ``robot-app sim-probe`` on the shipped scenes, and scene-file
+errors (simulator issue, sections 4-6)."""
+
+import csv
+import json
+from pathlib import Path
+
+import pytest
+
+from drivers.sim.sim_scene import SimSceneError, load_sim_scene
+from robot_app.cli import main
+from robot_app.perception.camera import save_camera
+from robot_app.perception.probe import acquire_probe, read_probe
+from tests.sensor_helpers import camera
+
+SCENES = Path(__file__).resolve().parent.parent / "config" / "scenes"
+
+
+@pytest.fixture(scope="module")
+def half_camera(tmp_path_factory):
+    p = tmp_path_factory.mktemp("cam") / "camera.toml"
+    save_camera(camera().scaled(0.5), p)
+    return str(p)
+
+
+def test_shipped_scenes_load():
+    office = load_sim_scene(SCENES / "office.toml")
+    ids = {o.id for o in office.objects}
+    assert {"stool", "pc_tower", "paper_bin", "paper_bin_full", "door", "vase", "cleaner",
+            "cushion_stool"} <= ids
+    assert any(o.hinge for o in office.objects) and any(o.tip_height_m for o in office.objects)
+    two = load_sim_scene(SCENES / "two_rooms.toml")
+    assert [o.id for o in two.objects] == ["bin"]
+
+
+def test_sim_drives_by_script_and_writes_scans_frames_and_a_picture(tmp_path, half_camera,
+                                                                     capsys):
+    out = tmp_path / "run"
+    assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.3 0 2; 0 0.6 1",
+                 "--out", str(out), "--fps", "2", "--camera", half_camera]) == 0
+    assert "31 scans" in capsys.readouterr().out             # 10 Hz, from t = 0
+    with open(out / "scans.csv") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0][:4] == ["t_s", "x_m", "y_m", "theta_rad"] and len(rows[0]) == 4 + 682
+    assert float(rows[-1][1]) == pytest.approx(0.6, abs=0.05)         # odometry: 2 s at 0.3
+    assert len(list((out / "frames").glob("*.png"))) == 7
+    assert (out / "topdown.png").stat().st_size > 1000
+
+
+def test_sim_probe_writes_a_recording_the_tag_replay_reads(tmp_path, half_camera):
+    out = tmp_path / "bin"
+    assert main(["sim-probe", str(SCENES / "two_rooms.toml"), "bin", "--out", str(out),
+                 "--camera", half_camera]) == 0
+    truth = json.loads((out / "true_tag.json").read_text())
+    assert truth["fixed"] is False and truth["fall"] is False
+    acq = acquire_probe(read_probe(out))
+    assert acq.tag.fixed is False
+    assert acq.tag.dynamic_friction_n == pytest.approx(truth["dynamic_friction_n"], rel=0.15)
+    assert truth["dynamic_friction_n"] == pytest.approx(1.4, rel=0.1)   # Table I: paper bin
+
+
+@pytest.mark.parametrize("text, message", [
+    ('[[objects]]\nid = "a"\npose = [0, 0, 0]\n', r"needs exactly one of box, circle"),
+    ('[[objects]]\nid = "a"\ncircle = -1\npose = [0, 0, 0]\n', r"circle = -1: must be above"),
+    ('[[objects]]\nid = "a"\ncircle = 0.1\npose = [0, 0]\n', r"pose = \[0, 0\]: must be a list"),
+    ('[[objects]]\nid = "a"\ncircle = 0.1\npose = [0, 0, 0]\nmu_static = 0.2\n'
+     'mu_dynamic = 0.3\n', r"mu_dynamic = 0.3: must not be above"),
+    ('[[objects]]\nid = "a"\ncircle = 0.1\npose = [0, 0, 0]\nwheels = 3\n',
+     r"unknown key\(s\) wheels"),
+    ('walls = [[0, 0, 1]]\n', r"walls\[0\]"),
+    ('map = "nope.yaml"\n', r"no such file"),
+    ("objects = [\n", r"not valid TOML"),
+])
+def test_scene_file_errors_name_the_file_object_and_key(tmp_path, text, message, capsys):
+    p = tmp_path / "scene.toml"
+    p.write_text(text)
+    with pytest.raises(SimSceneError, match=message):
+        load_sim_scene(p)
+    assert main(["sim", str(p), "--drive", "0.1 0 1", "--out", str(tmp_path / "o")]) == 2
+    assert "scene.toml" in capsys.readouterr().err
+
+
+def test_a_bad_drive_script_is_named(tmp_path, capsys):
+    assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.1 zero 1",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "--drive part 1 '0.1 zero 1'" in capsys.readouterr().err
