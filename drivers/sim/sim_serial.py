@@ -1,0 +1,91 @@
+"""The simulated base and laser served through the protocol emulators over a pty, so the
+real Kobuki and URG-04LX drivers drive the simulated robot (simulator issue, section 2).
+
+The Kobuki emulator's own integration is replaced by the world: each 20 ms period the
+Base Control command (speed, radius) becomes (v, omega) for the physics, the world steps,
+and the encoders, bumpers and gyro report what the simulated robot really did. The laser
+emulator's profile is ray-cast from the world before each scan it sends.
+
+Both pace the simulated clock: the Kobuki emulator's period advances the world (in real
+time or as fast as it can); the laser reads it.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+
+import numpy as np
+
+from drivers.hokuyo.emulator import STEPS, HokuyoEmulator
+from drivers.kobuki.emulator import KobukiEmulator, wheel_speeds
+from drivers.kobuki.odometry import WHEEL_BASE_M
+from drivers.sim.sim_drivers import SimBase, SimLaser
+from drivers.sim.world import World
+
+BUMPER_BITS = {"right": 0x01, "centre": 0x02, "left": 0x04}
+FIRST_STEP = 44                   # URG-04LX: steps 44 .. 725 measure
+
+
+class SimKobukiEmulator(KobukiEmulator):
+    """The Kobuki protocol on a simulated world (one shared lock with the laser)."""
+
+    def __init__(self, path: str, world: World, lock: threading.Lock,
+                 real_time: bool = True) -> None:
+        super().__init__(path, real_time)
+        self.world = world
+        self.world_lock = lock
+        self._sim_base = SimBase(world)
+        self._last = world.robot_pose
+
+    def _integrate(self, dt: float) -> None:
+        st = self.state
+        vl, vr = wheel_speeds(st.speed_mm_s, st.radius_mm)
+        v, w = 0.5 * (vl + vr), (vr - vl) / WHEEL_BASE_M
+        with self.world_lock:
+            self.world.drive(v, w)
+            for _ in range(max(1, int(round(dt / self.world.dt)))):
+                self.world.step()
+            now = self.world.robot_pose
+            bumpers = self._sim_base._bumpers()
+        # the wheels report what the robot really did (a wall stops them)
+        dx, dy = now.x - self._last.x, now.y - self._last.y
+        ds = math.cos(self._last.theta) * dx + math.sin(self._last.theta) * dy
+        dth = math.atan2(math.sin(now.theta - self._last.theta),
+                         math.cos(now.theta - self._last.theta))
+        self._last = now
+        st.left_m += ds - dth * WHEEL_BASE_M / 2
+        st.right_m += ds + dth * WHEEL_BASE_M / 2
+        st.wheel_speeds = ((ds - dth * WHEEL_BASE_M / 2) / dt, (ds + dth * WHEEL_BASE_M / 2) / dt)
+        st.x, st.y, st.theta = now.x, now.y, now.theta
+        st.bumper = sum(BUMPER_BITS[b] for b in bumpers)
+        st.stamp_ms = (st.stamp_ms + int(round(dt * 1000))) & 0xFFFF
+
+
+class SimHokuyoEmulator(HokuyoEmulator):
+    """The SCIP 2.0 protocol with scans of the simulated world."""
+
+    def __init__(self, path: str, world: World, lock: threading.Lock,
+                 mount_x_m: float = 0.1) -> None:
+        super().__init__(path)
+        self.world_lock = lock
+        self.laser = SimLaser(world, mount_x_m, noise_m=0.0)
+
+    def _refresh(self) -> None:
+        with self.world_lock:
+            r = self.laser.ranges_at(self.laser.world.robot_pose)
+        mm = np.where(np.isfinite(r), np.round(r * 1000), 0).astype(np.int64)   # 0: no echo
+        profile = np.zeros(STEPS, np.int64)
+        profile[FIRST_STEP:FIRST_STEP + len(mm)] = mm
+        self.profile = profile
+
+    def _scan_command(self, cmd: str) -> None:
+        self._refresh()
+        super()._scan_command(cmd)
+
+    def _stream_frame(self) -> None:
+        self._refresh()
+        super()._stream_frame()
+
+
+

@@ -1,0 +1,54 @@
+"""The real Kobuki and URG-04LX drivers drive the simulated robot through the protocol
+emulators over pseudo-terminals (simulator issue, section 2)."""
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from drivers.hokuyo.driver import HokuyoConfig, HokuyoLaser
+from drivers.kobuki.driver import KobukiBase, KobukiConfig
+from drivers.sim.sim_serial import SimHokuyoEmulator, SimKobukiEmulator
+from drivers.sim.world import World
+from tests.sensor_helpers import foam
+
+
+def wait_for(cond, timeout=5.0):
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(0.01)
+    return False
+
+
+def test_real_drivers_drive_the_simulated_robot_to_a_wall(tmp_path):
+    world = World(foam(), [], walls=[(0.6, -2.0, 0.6, 2.0)])
+    lock = threading.Lock()
+    kob = SimKobukiEmulator(str(tmp_path / "kobuki"), world, lock).start()
+    urg = SimHokuyoEmulator(str(tmp_path / "hokuyo"), world, lock).start()
+    base = KobukiBase(KobukiConfig(port=kob.path)).start()
+    laser = HokuyoLaser(HokuyoConfig(port=urg.path))
+    laser.connect()
+    try:
+        assert wait_for(lambda: base.connected and base.feedback() is not None)
+        scan = laser.scan()
+        ahead = scan.ranges_m[np.argmin(np.abs(scan.angles_rad))]
+        assert ahead == pytest.approx(0.6 - 0.01 - 0.1, abs=0.01)     # wall face, mount
+        # drive until the bumper: the wheels stop where the wall is
+        assert wait_for(lambda: (base.drive(0.2, 0.0), "centre" in base.feedback().bumpers)[1],
+                        timeout=8.0)
+        base.stop()
+        fb = base.feedback()
+        assert world.robot_pose.x == pytest.approx(0.6 - 0.01 - 0.18, abs=0.02)
+        assert fb.odometry.x == pytest.approx(world.robot_pose.x, abs=0.02)
+        later = laser.scan()
+        near = later.ranges_m[np.argmin(np.abs(later.angles_rad))]
+        assert near < ahead - 0.3 and math.isfinite(near)
+    finally:
+        laser.close()
+        base.close()
+        urg.stop()
+        kob.stop()
