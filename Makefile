@@ -28,6 +28,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/haptic_bench.py
 	$(BIN)/python bench/mapping_bench.py
 	$(BIN)/python bench/scene_bench.py
+	$(BIN)/python bench/sim_bench.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check robot_app drivers behaviors tests bench

@@ -84,3 +84,17 @@ def test_a_bad_drive_script_is_named(tmp_path, capsys):
     assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.1 zero 1",
                  "--out", str(tmp_path / "o")]) == 2
     assert "--drive part 1 '0.1 zero 1'" in capsys.readouterr().err
+
+
+def test_same_scene_seed_and_commands_give_the_same_bytes(tmp_path, half_camera):
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}"
+        assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.4 0.2 1.5",
+                     "--out", str(out), "--fps", "2", "--camera", half_camera,
+                     "--seed", "7"]) == 0
+        outs.append(out)
+    a, b = outs
+    assert (a / "scans.csv").read_bytes() == (b / "scans.csv").read_bytes()
+    for f in sorted((a / "frames").glob("*.png")):
+        assert f.read_bytes() == (b / "frames" / f.name).read_bytes()

@@ -87,6 +87,13 @@ class SimObject:
     fell_at_s: float | None = None
     foam_force_n: float = 0.0
 
+    @property
+    def reach_m(self) -> float:
+        """The radius of a circle about the body's centre that holds the shape (m)."""
+        if isinstance(self.shape, pymunk.Circle):
+            return self.shape.radius
+        return max(math.hypot(v.x, v.y) for v in self.shape.get_vertices())
+
 
 @dataclass
 class FoamReading:
@@ -239,7 +246,10 @@ class World:
         """Each rod sample's spring on the object it touches, and back on the robot."""
         fp = self.foam_pose()
         c, s = math.cos(fp.theta), math.sin(fp.theta)
-        live = [o for o in self.objects.values() if not o.fallen]
+        # only what can reach the rod: a bounding circle within the rod's own
+        reach = math.hypot(self.foam.length_m / 2, self.foam.width_m)
+        live = [o for o in self.objects.values() if not o.fallen and math.hypot(
+            o.body.position.x - fp.x, o.body.position.y - fp.y) < reach + o.reach_m]
         shapes = [self._in_foam_frame(o, fp, c, s) for o in live]
         if not shapes:
             self.reading = FoamReading(self.s, np.zeros(len(self.s)))
