@@ -155,15 +155,20 @@ def cmd_sim(args: argparse.Namespace, cfg) -> int:
 
 def probe_start(scene: SimScene, object_id: str, world_radius: float, gap_m: float) -> Pose2D:
     """A pose facing the object's centre from the robot's start, the rod ``gap_m`` short
-    of the object's near side (its bounding radius)."""
+    of the object's near side."""
     obj = next((o for o in scene.objects if o.id == object_id), None)
     if obj is None:
         raise RobotAppError(f"{scene.path}: no object {object_id!r} (objects: "
                             f"{', '.join(o.id for o in scene.objects)})")
     s, o = scene.start, obj.pose
     heading = math.atan2(o.y - s.y, o.x - s.x)
-    reach = obj.radius_m if obj.radius_m else max(math.hypot(*v) for v in obj.vertices)
-    back = reach + gap_m + world_radius + 0.02
+    if obj.radius_m:
+        near = obj.radius_m
+    else:
+        # how far the shape reaches from its centre towards the robot (its support)
+        a = heading - o.theta
+        near = max(-(vx * math.cos(a) + vy * math.sin(a)) for vx, vy in obj.vertices)
+    back = near + gap_m + world_radius + 0.02
     return Pose2D(o.x - back * math.cos(heading), o.y - back * math.sin(heading), heading)
 
 

@@ -98,3 +98,30 @@ def test_same_scene_seed_and_commands_give_the_same_bytes(tmp_path, half_camera)
     assert (a / "scans.csv").read_bytes() == (b / "scans.csv").read_bytes()
     for f in sorted((a / "frames").glob("*.png")):
         assert f.read_bytes() == (b / "frames" / f.name).read_bytes()
+
+
+OFFICE_CATEGORIES = {"stool": "movable", "paper_bin": "movable", "paper_bin_full": "movable",
+                     "vase": "movable", "door": "swings", "pc_tower": "fixed",
+                     "cushion_stool": "fixed", "cleaner": "falls"}
+
+
+@pytest.mark.parametrize("name", sorted(OFFICE_CATEGORIES))
+def test_every_office_object_probed_in_the_simulator_lands_in_its_category(
+        name, tmp_path, half_camera):
+    out = tmp_path / name
+    assert main(["sim-probe", str(SCENES / "office.toml"), name, "--out", str(out),
+                 "--camera", half_camera, "--max-s", "12"]) == 0
+    tag = acquire_probe(read_probe(out)).tag
+    kind = OFFICE_CATEGORIES[name]
+    if kind == "fixed":
+        assert tag.fixed is True and tag.dynamic_friction_n is None
+    elif kind == "falls":
+        assert tag.fall is True
+    else:
+        assert tag.fixed is False and tag.fall is False and tag.dynamic_friction_n is not None
+        truth = json.loads((out / "true_tag.json").read_text())
+        if kind == "swings":
+            assert tag.deceleration_s > 0.2
+        else:
+            assert tag.dynamic_friction_n == pytest.approx(truth["dynamic_friction_n"],
+                                                           rel=0.15)

@@ -107,3 +107,11 @@ def test_the_same_commands_give_the_same_world():
         return tuple(w.objects["box"].body.position), w.objects["box"].body.angle, \
             w.robot_pose
     assert run() == run()
+
+
+def test_the_robot_keeps_its_start_heading_and_drives_along_it():
+    w = World(foam(), [], start=Pose2D(1.0, 2.0, 1.2))
+    push(w, 2.0, v=0.2)
+    p = w.robot_pose
+    assert p.theta == pytest.approx(1.2, abs=1e-3)
+    assert math.atan2(p.y - 2.0, p.x - 1.0) == pytest.approx(1.2, abs=1e-3)

@@ -178,6 +178,7 @@ class World:
         self.ring = ring
         self.control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.control.position = self.robot.position
+        self.control.angle = start.theta          # the gear holds the robot to this
         pivot = pymunk.PivotJoint(self.control, self.robot, (0, 0), (0, 0))
         pivot.max_bias, pivot.max_force = 0.0, r.traction_n
         gear = pymunk.GearJoint(self.control, self.robot, 0.0, 1.0)
