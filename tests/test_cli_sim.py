@@ -121,7 +121,8 @@ def test_every_office_object_probed_in_the_simulator_lands_in_its_category(
         assert tag.fixed is False and tag.fall is False and tag.dynamic_friction_n is not None
         truth = json.loads((out / "true_tag.json").read_text())
         if kind == "swings":
-            assert tag.deceleration_s > 0.2
+            assert 0.3 < truth["deceleration_s"] < 1.0              # Table I: 0.6 s
+            assert tag.deceleration_s == pytest.approx(truth["deceleration_s"], abs=0.2)
         else:
             assert tag.dynamic_friction_n == pytest.approx(truth["dynamic_friction_n"],
                                                            rel=0.15)

@@ -14,6 +14,7 @@ and looks, and the robot's start. World coordinates in m, angles in rad::
     mu_dynamic = 0.27
     fixed = false
     hinge = [x, y]                      optional: a door wing turning on this world point
+    hinge_damping_nm_s = 2.0            its damping (N m s): how soon it comes to rest
     tip_height_m = 0.4                  optional, with base_half_m: it can tip over
     base_half_m = 0.1
     height_m = 0.45                     looks: for the camera
@@ -38,7 +39,8 @@ from robot_app.errors import RobotAppError
 from robot_app.files import read_text
 
 TEXTURES = ("none", "noise", "stripes", "checker")
-PHYSICS = ("mass_kg", "mu_static", "mu_dynamic", "tip_height_m", "base_half_m")
+PHYSICS = ("mass_kg", "mu_static", "mu_dynamic", "tip_height_m", "base_half_m",
+           "hinge_damping_nm_s")
 LOOKS = ("height_m", "colour", "texture")
 
 
