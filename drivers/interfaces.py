@@ -25,6 +25,20 @@ def wrap_angle(a):
     return (a + math.pi) % (2 * math.pi) - math.pi
 
 
+def compose(a: Pose2D, b: Pose2D) -> Pose2D:
+    """a ⊕ b: ``b`` expressed in ``a``'s frame, taken to the world."""
+    c, s = math.cos(a.theta), math.sin(a.theta)
+    return Pose2D(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y,
+                  wrap_angle(a.theta + b.theta))
+
+
+def between(a: Pose2D, b: Pose2D) -> Pose2D:
+    """⊖a ⊕ b: the motion from ``a`` to ``b`` in ``a``'s frame."""
+    c, s = math.cos(a.theta), math.sin(a.theta)
+    dx, dy = b.x - a.x, b.y - a.y
+    return Pose2D(c * dx + s * dy, -s * dx + c * dy, wrap_angle(b.theta - a.theta))
+
+
 def advance(pose: Pose2D, ds: float, dtheta: float) -> Pose2D:
     """``pose`` driven ``ds`` (m) along an arc turning ``dtheta`` (rad), taken at its
     mid heading (the usual dead-reckoning step)."""

@@ -3,7 +3,6 @@ emulators over pseudo-terminals (simulator issue, section 2)."""
 
 import math
 import threading
-import time
 
 import numpy as np
 import pytest
@@ -13,15 +12,7 @@ from drivers.kobuki.driver import KobukiBase, KobukiConfig
 from drivers.sim.sim_serial import SimHokuyoEmulator, SimKobukiEmulator
 from drivers.sim.world import World
 from tests.sensor_helpers import foam
-
-
-def wait_for(cond, timeout=5.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.01)
-    return False
+from tests.test_kobuki_driver import wait_for
 
 
 def test_real_drivers_drive_the_simulated_robot_to_a_wall(tmp_path):

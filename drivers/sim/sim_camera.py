@@ -9,11 +9,9 @@ import math
 from dataclasses import replace
 
 import numpy as np
-import pymunk
 
 from drivers.interfaces import CameraFrame
 from drivers.sim.foam_camera import Scene, SceneObject, Truth, render
-from drivers.sim.foam_rod import Circle, Polygon
 from drivers.sim.world import World
 from robot_app.perception.camera import Camera
 
@@ -34,12 +32,6 @@ class SimCamera:
 
     def objects_in_view(self) -> tuple[SceneObject, ...]:
         fp = self.world.foam_pose()
-        c, s = math.cos(fp.theta), math.sin(fp.theta)
-
-        def to(q) -> tuple[float, float]:
-            return (c * (q[0] - fp.x) + s * (q[1] - fp.y),
-                    -s * (q[0] - fp.x) + c * (q[1] - fp.y))
-
         out = []
         for oid, obj in self.world.objects.items():
             if obj.fallen:
@@ -48,12 +40,9 @@ class SimCamera:
             dx, dy = p.x - fp.x, p.y - fp.y
             if math.hypot(dx, dy) > VIEW_M:
                 continue
-            if isinstance(obj.shape, pymunk.Circle):
-                shape = Circle(*to(p), obj.shape.radius)
-            else:
-                shape = Polygon(np.array([to(obj.body.local_to_world(v))
-                                          for v in obj.shape.get_vertices()]))
-            cx, cy = to(p)
+            c, s = math.cos(fp.theta), math.sin(fp.theta)
+            cx, cy = c * dx + s * dy, -s * dx + c * dy
+            shape = World.in_foam_frame(obj, fp)
             look = self.looks.get(oid, {})
             out.append(SceneObject(oid, shape, texture_pose=(cx, cy, obj.body.angle - fp.theta),
                                    **look))

@@ -20,7 +20,7 @@ import numpy as np
 import pymunk
 
 from drivers.fakes import URG_ANGLES
-from drivers.interfaces import BaseFeedback, LaserScan, Pose2D, advance, wrap_angle
+from drivers.interfaces import BaseFeedback, LaserScan, Pose2D, advance, between, wrap_angle
 from drivers.sim.world import World
 
 
@@ -34,8 +34,7 @@ class SimClock:
         return self.world.t
 
     def advance(self, seconds: float) -> None:
-        for _ in range(int(round(seconds / self.world.dt))):
-            self.world.step()
+        self.world.run(seconds)
 
 
 @dataclass(frozen=True)
@@ -73,7 +72,7 @@ class SimBase:
     def stop(self) -> None:
         self.drive(0.0, 0.0)
 
-    def _bumpers(self) -> frozenset[str]:
+    def bumpers(self) -> frozenset[str]:
         """Which of the three bumper segments the ring touches (by contact bearing)."""
         hit: set[str] = set()
         r = self.world.robot_pose
@@ -93,7 +92,7 @@ class SimBase:
         if w.t - self.cmd_t > self.cmd_timeout_s:
             w.drive(0.0, 0.0)                    # the base stops on a stale command
         now = w.robot_pose
-        d = Pose2D(*_between(self._true_last, now))
+        d = between(self._true_last, now)
         self._true_last = now
         ds = math.hypot(d.x, d.y) * (1 if d.x >= 0 else -1)
         n = self.noise
@@ -109,14 +108,8 @@ class SimBase:
         return BaseFeedback(t_s=w.t, stamp_s=w.t % 65.536, odometry=self.odometry,
                             wheel_speed_m_s=(v - half, v + half),
                             gyro_heading_rad=wrap_angle(now.theta + self._gyro_bias),
-                            gyro_rate_rad_s=om, bumpers=self._bumpers(),
+                            gyro_rate_rad_s=om, bumpers=self.bumpers(),
                             buttons=frozenset(self.buttons), battery_v=self.battery_v)
-
-
-def _between(a: Pose2D, b: Pose2D) -> tuple[float, float, float]:
-    c, s = math.cos(a.theta), math.sin(a.theta)
-    dx, dy = b.x - a.x, b.y - a.y
-    return c * dx + s * dy, -s * dx + c * dy, wrap_angle(b.theta - a.theta)
 
 
 class SimLaser:

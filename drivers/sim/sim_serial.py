@@ -12,12 +12,12 @@ time or as fast as it can); the laser reads it.
 
 from __future__ import annotations
 
-import math
 import threading
 
 import numpy as np
 
 from drivers.hokuyo.emulator import STEPS, HokuyoEmulator
+from drivers.interfaces import between
 from drivers.kobuki.emulator import KobukiEmulator, wheel_speeds
 from drivers.kobuki.odometry import WHEEL_BASE_M
 from drivers.sim.sim_drivers import SimBase, SimLaser
@@ -44,15 +44,12 @@ class SimKobukiEmulator(KobukiEmulator):
         v, w = 0.5 * (vl + vr), (vr - vl) / WHEEL_BASE_M
         with self.world_lock:
             self.world.drive(v, w)
-            for _ in range(max(1, int(round(dt / self.world.dt)))):
-                self.world.step()
+            self.world.run(dt)
             now = self.world.robot_pose
-            bumpers = self._sim_base._bumpers()
+            bumpers = self._sim_base.bumpers()
         # the wheels report what the robot really did (a wall stops them)
-        dx, dy = now.x - self._last.x, now.y - self._last.y
-        ds = math.cos(self._last.theta) * dx + math.sin(self._last.theta) * dy
-        dth = math.atan2(math.sin(now.theta - self._last.theta),
-                         math.cos(now.theta - self._last.theta))
+        step = between(self._last, now)
+        ds, dth = step.x, step.theta
         self._last = now
         st.left_m += ds - dth * WHEEL_BASE_M / 2
         st.right_m += ds + dth * WHEEL_BASE_M / 2

@@ -251,7 +251,7 @@ class World:
         reach = math.hypot(self.foam.length_m / 2, self.foam.width_m)
         live = [o for o in self.objects.values() if not o.fallen and math.hypot(
             o.body.position.x - fp.x, o.body.position.y - fp.y) < reach + o.reach_m]
-        shapes = [self._in_foam_frame(o, fp, c, s) for o in live]
+        shapes = [self.in_foam_frame(o, fp) for o in live]
         if not shapes:
             self.reading = FoamReading(self.s, np.zeros(len(self.s)))
             return
@@ -285,7 +285,10 @@ class World:
         self.reading = FoamReading(self.s, np.minimum(depth, self.foam.width_m), forces)
 
     @staticmethod
-    def _in_foam_frame(obj: SimObject, fp: Pose2D, c: float, s: float) -> Circle | Polygon:
+    def in_foam_frame(obj: SimObject, fp: Pose2D) -> Circle | Polygon:
+        """The object's footprint seen from the foam frame ``fp`` (a world pose), m."""
+        c, s = math.cos(fp.theta), math.sin(fp.theta)
+
         def to_foam(px: float, py: float) -> tuple[float, float]:
             dx, dy = px - fp.x, py - fp.y
             return c * dx + s * dy, -s * dx + c * dy

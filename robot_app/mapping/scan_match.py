@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import distance_transform_edt, map_coordinates
 
-from drivers.interfaces import Pose2D, wrap_angle
+from drivers.interfaces import Pose2D, between, compose, wrap_angle
 from robot_app.mapping.icp import LineReference, refine
 from robot_app.mapping.logs import LogScan
 
@@ -65,20 +65,6 @@ def scan_points(scan: LogScan, max_range_m: float, keep: int) -> np.ndarray:
 def transform(points: np.ndarray, pose: Pose2D) -> np.ndarray:
     c, s = math.cos(pose.theta), math.sin(pose.theta)
     return points @ np.array([[c, s], [-s, c]]) + (pose.x, pose.y)
-
-
-def compose(a: Pose2D, b: Pose2D) -> Pose2D:
-    """a ⊕ b: ``b`` expressed in ``a``'s frame, taken to the world."""
-    c, s = math.cos(a.theta), math.sin(a.theta)
-    return Pose2D(a.x + c * b.x - s * b.y, a.y + s * b.x + c * b.y,
-                  wrap_angle(a.theta + b.theta))
-
-
-def between(a: Pose2D, b: Pose2D) -> Pose2D:
-    """⊖a ⊕ b: the motion from ``a`` to ``b`` in ``a``'s frame."""
-    c, s = math.cos(a.theta), math.sin(a.theta)
-    dx, dy = b.x - a.x, b.y - a.y
-    return Pose2D(c * dx + s * dy, -s * dx + c * dy, wrap_angle(b.theta - a.theta))
 
 
 class LikelihoodField:

@@ -60,7 +60,6 @@ class _Sample:
     force: float
     delta: float            # the main contact's peak deformation (m)
     centre: float | None    # the main contact's centre along the rod (m)
-    turn: float = 0.0       # the object's rotation since the previous frame (rad)
     turned: float | None = None   # the object's turn since its tracking began (rad)
 
 
@@ -118,7 +117,6 @@ class TagSegmenter:
         centre = (contact_centres[main] if main is not None and contact_centres else None)
         om = object_step.motion if object_step is not None else None
         self.samples.append(_Sample(t_s, self._travel, force, delta, centre,
-                                    om.dtheta_rad if om else 0.0,
                                     object_step.turned_rad if om else None))
 
         if self._t_contact is None:
