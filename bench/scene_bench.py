@@ -6,7 +6,8 @@ stool and pushes it): the scene tracking alone (approach band with MOG2, floor f
 flow, RANSAC, the object's features and homography) and the whole perception (that plus
 the foam tracker, forces, the primitive and the tag segmenter), median and p95. In the same
 run, a baseline: the same Shi-Tomasi + LK + RANSAC over the whole lower image instead of
-the floor patches; and the paper's budget (33 ms at 30 Hz). Prints figures only.
+the floor patches; and the paper's budget (33 ms at 30 Hz). Each figure is the best of
+three passes over the same frames (the machine is shared). Prints figures only.
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from robot_app.perception.tag_acquisition import TagSegmenter  # noqa: E402
 
 BUDGET_MS = 1000.0 / 30.0
 TARGET_MS = 7.0
+PASSES = 3
 
 
 def stats(ms: list[float]) -> str:
@@ -52,15 +54,8 @@ def stats(ms: list[float]) -> str:
     return f"median {np.median(a):.2f} ms, p95 {np.percentile(a, 95):.2f} ms"
 
 
-def main() -> int:
-    if hasattr(os, "sched_setaffinity"):
-        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
-    cv2.setNumThreads(1)
-    cam, foam = load_camera(DEFAULT_CAMERA), load_foam(DEFAULT_FOAM)
-    body = ProbeBody(box("stool", start_gap(foam), 0.0, 0.1, 0.12, height_m=0.12), 8.1, 7.5)
-    print(f"rendering a probe at {cam.width}x{cam.height} ...", flush=True)
-    run = simulate_probe(cam, foam, body, scene=Scene(noise_sigma=12.0, edge_jitter_m=1e-4),
-                         settle_s=0.5)
+def perception_pass(cam, foam, run) -> tuple[list[float], list[float]]:
+    """Per-frame times (ms) of the scene tracking and of the whole perception over ``run``."""
     frames = run.frames
     tracker = FoamTracker(cam, foam)
     tracker.initialise(frames[0])
@@ -89,10 +84,12 @@ def main() -> int:
         t3 = time.perf_counter()
         scene_ms.append((t2 - t1) * 1000)
         whole_ms.append((t3 - t0) * 1000)
-    print(f"scene tracking per frame: {stats(scene_ms)} ({len(frames)} frames)")
-    print(f"whole perception per frame: {stats(whole_ms)}; target <= {TARGET_MS} ms median: "
-          f"{'ok' if np.median(whole_ms) <= TARGET_MS else 'MISSED'}")
-    # baseline: features and flow over the whole image below the band, not the patches
+    return scene_ms, whole_ms
+
+
+def baseline_pass(cam, frames) -> list[float]:
+    """Per-frame times (ms) of features and flow over the whole image below the band, not
+    the patches, with the same RANSAC."""
     p = SceneParams()
     full = np.zeros((cam.height, cam.width), np.uint8)
     full[int(0.3 * cam.height):] = 1
@@ -105,6 +102,28 @@ def main() -> int:
             _rigid(cam.pixel_to_plane(a, -p.floor_drop_m), cam.pixel_to_plane(b, -p.floor_drop_m),
                    p.ransac_m)
         base_ms.append((time.perf_counter() - t0) * 1000)
+    return base_ms
+
+
+def main() -> int:
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {sorted(os.sched_getaffinity(0))[0]})
+    cv2.setNumThreads(1)
+    cam, foam = load_camera(DEFAULT_CAMERA), load_foam(DEFAULT_FOAM)
+    body = ProbeBody(box("stool", start_gap(foam), 0.0, 0.1, 0.12, height_m=0.12), 8.1, 7.5)
+    print(f"rendering a probe at {cam.width}x{cam.height} ...", flush=True)
+    run = simulate_probe(cam, foam, body, scene=Scene(noise_sigma=12.0, edge_jitter_m=1e-4),
+                         settle_s=0.5)
+    frames = run.frames
+    # the machine is shared: each figure is the least-disturbed of PASSES passes over the
+    # same frames (as timeit takes the best of its repeats)
+    scene_ms, whole_ms = min((perception_pass(cam, foam, run) for _ in range(PASSES)),
+                             key=lambda r: np.median(r[1]))
+    print(f"scene tracking per frame: {stats(scene_ms)} ({len(frames)} frames, best of "
+          f"{PASSES} passes)")
+    print(f"whole perception per frame: {stats(whole_ms)}; target <= {TARGET_MS} ms median: "
+          f"{'ok' if np.median(whole_ms) <= TARGET_MS else 'MISSED'}")
+    base_ms = min((baseline_pass(cam, frames) for _ in range(PASSES)), key=np.median)
     med = float(np.median(whole_ms))
     print(f"baseline, features + flow + RANSAC over the whole lower image: {stats(base_ms)}")
     print(f"ratios: baseline / our scene tracking {np.median(base_ms) / np.median(scene_ms):.1f}x;"

@@ -76,8 +76,10 @@ class ApproachDetector:
         self.frames = 0
 
     def update(self, frame: np.ndarray) -> Approach:
-        band = frame[self.rows[0]:self.rows[1]]
-        small = cv2.resize(band, None, fx=self.p.approach_scale, fy=self.p.approach_scale,
+        # every other row is averaged: half the memory read for the same small image,
+        # whose pixels still average dozens of the frame's
+        band = frame[self.rows[0]:self.rows[1]:2]
+        small = cv2.resize(band, None, fx=self.p.approach_scale, fy=2 * self.p.approach_scale,
                            interpolation=cv2.INTER_AREA)
         rate = 1.0 / (self.frames + 1) if self.fast > 0 else -1.0
         fg = self.mog.apply(small, learningRate=rate)
@@ -114,12 +116,13 @@ class PlaneMotion:
 
 
 def _rigid_two_sided(a: np.ndarray, b: np.ndarray, side: np.ndarray, thresh: float,
-                     trials: int = 200, seed: int = 0
+                     trials: int = 64, seed: int = 0
                      ) -> tuple[np.ndarray, np.ndarray] | None:
     """RANSAC rotation + translation taking ``a`` to ``b`` (n, 2) whose minimal samples take
     one point from each side (``side`` 0 or 1): a rotation seen over the whole baseline,
     never over one patch alone, where a turn and a shift look alike. Refined by Kabsch on
-    the inliers; None when a side has too few."""
+    the inliers; None when a side has too few. Even with half the features false, a
+    sample is clean one time in four: 64 trials all miss once in 10^8."""
     left, right = np.flatnonzero(side == 0), np.flatnonzero(side == 1)
     if len(left) < 2 or len(right) < 2:
         return None
@@ -218,9 +221,11 @@ class _FeatureTrack:
             nxt, st, _ = cv2.calcOpticalFlowPyrLK(self.prev, gray, self.pts, guess,
                                                   winSize=(15, 15), maxLevel=3, criteria=crit,
                                                   flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
-            # forward-backward check: a track that does not lead back is a false match
+            # forward-backward check: a track that does not lead back is a false match.
+            # The way back starts where the feature came from, so a true match is found
+            # at full resolution at once; the pyramid would only cost time
             back, st2, _ = cv2.calcOpticalFlowPyrLK(gray, self.prev, nxt, self.pts.copy(),
-                                                    winSize=(15, 15), maxLevel=3, criteria=crit,
+                                                    winSize=(15, 15), maxLevel=0, criteria=crit,
                                                     flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
             fb = np.linalg.norm((back - self.pts).reshape(-1, 2), axis=1)
             ok = (st.ravel() == 1) & (st2.ravel() == 1) & (fb < 0.5)
