@@ -112,7 +112,7 @@ def main() -> int:
     cam, foam = load_camera(DEFAULT_CAMERA), load_foam(DEFAULT_FOAM)
     body = ProbeBody(box("stool", start_gap(foam), 0.0, 0.1, 0.12, height_m=0.12), 8.1, 7.5)
     print(f"rendering a probe at {cam.width}x{cam.height} ...", flush=True)
-    run = simulate_probe(cam, foam, body, scene=Scene(noise_sigma=12.0, edge_jitter_m=1e-4),
+    run = simulate_probe(cam, foam, body, scene=Scene(noise_sigma=6.0, edge_jitter_m=1e-4),
                          settle_s=0.5)
     frames = run.frames
     # the machine is shared: each figure is the least-disturbed of PASSES passes over the

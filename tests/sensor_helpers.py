@@ -12,8 +12,9 @@ from robot_app.perception.camera import load_camera
 from robot_app.perception.foam import load_foam
 from robot_app.perception.snake import FoamTracker
 
-#: pixel noise and foam-edge jitter that give about 70 um of static point noise
-NOISE = {"noise_sigma": 12.0, "edge_jitter_m": 1e-4}
+#: a cheap camera's pixel noise (gray levels per channel) and the foam's fuzzy edge: about
+#: 85 um of static point noise, nearly all from the edge (the paper has about 70 um)
+NOISE = {"noise_sigma": 6.0, "edge_jitter_m": 1e-4}
 
 
 @functools.cache

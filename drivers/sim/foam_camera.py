@@ -7,17 +7,24 @@ deformed by the contact (:mod:`drivers.sim.foam_rod`), then blur, brightness, se
 noise and camera shake. Each frame comes with its ground truth: delta(s), the contact
 regions and their forces by Eqn. 1 with the foam calibration, and the objects' shapes.
 
+Frames are composed in 8-bit, layer by layer, each drawn only where it can show: the floor
+(not under the plate nor under the rod's solid middle), the objects in their bounding
+boxes, the plate, the rod (filled, with exact coverage on the pixels along its outline).
+Static layers are built once per camera. At 1600x896 a frame takes about 12 ms.
+
 The scene file format is in :mod:`drivers.sim.scene_file`; coordinates in the foam frame (m).
 """
 
 from __future__ import annotations
 
 import functools
+import math
 from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
 
+from drivers.sim import textures
 from drivers.sim.foam_rod import (
     DEFAULT_TENSION_N,
     Circle,
@@ -85,7 +92,7 @@ class Scene:
     floor_texture: str = "noise"
     floor_texture_scale_m: float = 0.004
     brightness: float = 1.0
-    noise_sigma: float = 2.0           # sensor noise, gray levels
+    noise_sigma: float = 2.0           # sensor noise, gray levels on each channel
     blur_sigma_px: float = 0.7
     shake_px: tuple[float, float] = (0.0, 0.0)
     seed: int = 0
@@ -137,65 +144,7 @@ def deform(foam: Foam, scene: Scene) -> Truth:
     return truth
 
 
-# --- textures ------------------------------------------------------------------------
-
-TILE_PX = 512
-TILE_PX_PER_SCALE = 24.0
-
-
-@functools.lru_cache(maxsize=16)
-def _noise_tile(seed: int) -> np.ndarray:
-    """A periodic, smooth noise tile in [-1, 1] (white noise low-passed in Fourier)."""
-    rng = np.random.default_rng(seed)
-    f = np.fft.fft2(rng.normal(size=(TILE_PX, TILE_PX)))
-    k = np.fft.fftfreq(TILE_PX)
-    kk = np.hypot(*np.meshgrid(k, k))
-    # a mix of scales, strongest around one texture scale (TILE_PX_PER_SCALE px)
-    f *= np.exp(-(kk * TILE_PX_PER_SCALE / 2.0) ** 2) + 0.35 * np.exp(-(kk * 4.0) ** 2)
-    t = np.real(np.fft.ifft2(f))
-    return (t / (3 * t.std())).clip(-1, 1).astype(np.float32)
-
-
-def _texture(kind: str, u: np.ndarray, v: np.ndarray, scale: float, seed: int) -> np.ndarray:
-    """A texture value in [-1, 1] at surface coordinates (m), fixed to the surface."""
-    if kind == "none":
-        return np.zeros(u.shape, np.float32)
-    if kind == "stripes":
-        return np.sign(np.sin(np.pi * u / scale)).astype(np.float32)
-    if kind == "checker":
-        return np.where((np.floor(u / scale) + np.floor(v / scale)) % 2 == 0, 1.0,
-                        -1.0).astype(np.float32)
-    if kind != "noise":
-        raise ValueError(f"unknown texture {kind!r} (none, noise, stripes, checker)")
-    k = np.float32(TILE_PX_PER_SCALE / scale)
-    n = int(np.size(u))
-    rows = max(1, -(-n // 1024))           # remap maps must stay below 32767 columns
-    mu = np.zeros(rows * 1024, np.float32)
-    mv = np.zeros(rows * 1024, np.float32)
-    mu[:n] = np.ravel(u) * k
-    mv[:n] = np.ravel(v) * k
-    out = cv2.remap(_noise_tile(seed), mu.reshape(rows, 1024), mv.reshape(rows, 1024),
-                    cv2.INTER_LINEAR, borderMode=cv2.BORDER_WRAP)
-    return out.ravel()[:n].reshape(np.shape(u))
-
-
-@functools.lru_cache(maxsize=8)
-def _floor_image(cam_key: tuple, colour: tuple, texture: str, scale: float) -> np.ndarray:
-    xy = _plane_maps(cam_key, -FLOOR_DROP_M)
-    tex = _texture(texture, xy[..., 0], xy[..., 1], scale, 11)
-    return np.asarray(colour, np.float32)[None, None] * (1.0 + 0.25 * tex[..., None])
-
-
-def _floor_in_world(cam: Camera, scene: Scene) -> np.ndarray:
-    """The floor seen from ``scene.floor_pose``: its texture at world coordinates."""
-    xy = _plane_maps(_cam_key(cam), -FLOOR_DROP_M)
-    x0, y0, a = scene.floor_pose
-    c, s = np.float32(np.cos(a)), np.float32(np.sin(a))
-    wx = x0 + c * xy[..., 0] - s * xy[..., 1]
-    wy = y0 + s * xy[..., 0] + c * xy[..., 1]
-    tex = _texture(scene.floor_texture, wx, wy, scene.floor_texture_scale_m, 11)
-    return np.asarray(scene.floor_colour, np.float32)[None, None] * (1.0 + 0.25 * tex[..., None])
-
+# --- static layers (cached per camera) ------------------------------------------------
 
 @functools.lru_cache(maxsize=8)
 def _plane_maps(cam_key: tuple, z_m: float) -> np.ndarray:
@@ -203,6 +152,15 @@ def _plane_maps(cam_key: tuple, z_m: float) -> np.ndarray:
     vv, uu = np.mgrid[0:cam.height, 0:cam.width]
     uv = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(np.float64)
     return cam.pixel_to_plane(uv, z_m).reshape(cam.height, cam.width, 2).astype(np.float32)
+
+
+@functools.lru_cache(maxsize=8)
+def _plane_xy(cam_key: tuple, z_m: float) -> tuple[np.ndarray, np.ndarray, float]:
+    """The plane coordinates as two contiguous maps (x, y, m) and how far from the origin
+    any of them lies (m)."""
+    xy = _plane_maps(cam_key, z_m)
+    x, y = np.ascontiguousarray(xy[..., 0]), np.ascontiguousarray(xy[..., 1])
+    return x, y, float(np.hypot(x, y).max())
 
 
 _CAMERAS: dict[tuple, Camera] = {}
@@ -220,70 +178,231 @@ def plane_coords(cam: Camera, z_m: float) -> np.ndarray:
     return _plane_maps(_cam_key(cam), float(z_m))
 
 
-# --- rendering -----------------------------------------------------------------------
+@functools.lru_cache(maxsize=8)
+def _plate(cam_key: tuple, length_m: float
+           ) -> tuple[tuple[int, int, int, int], np.ndarray, np.ndarray, np.ndarray]:
+    """The mounting plate (static in the camera): its bounding box (r0, r1, c0, c1), its
+    pixels there (BGR uint8), its mask there (uint8) and its mask over the image (bool)."""
+    xy = _plane_maps(cam_key, 0.0)
+    plate = (xy[..., 0] < 0) & (xy[..., 0] > -PLATE_DEPTH_M) & \
+        (np.abs(xy[..., 1]) < length_m / 2 + 0.01)
+    if not plate.any():
+        return (0, 0, 0, 0), np.zeros((0, 0, 3), np.uint8), np.zeros((0, 0), np.uint8), plate
+    rows, cols = np.flatnonzero(plate.any(axis=1)), np.flatnonzero(plate.any(axis=0))
+    r0, r1, c0, c1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    sub = xy[r0:r1, c0:c1]
+    tex = textures.value("noise", sub[..., 0], sub[..., 1], 0.003, 5)
+    bgr = np.asarray(PLATE_BGR, np.float32)[None, None] * (1.0 + 0.15 * tex[..., None])
+    return ((r0, r1, c0, c1), np.clip(bgr + 0.5, 0, 255).astype(np.uint8),
+            plate[r0:r1, c0:c1].astype(np.uint8), plate)
 
-def _foam_signed_distance(foam: Foam, xy: np.ndarray, truth: Truth) -> np.ndarray:
-    """Signed distance (m, negative inside) of plane points to the deformed foam top."""
-    x, y = xy[..., 0], xy[..., 1]
+
+@functools.lru_cache(maxsize=8)
+def _floor_rects(cam_key: tuple, length_m: float) -> tuple[tuple[int, int, int, int], ...]:
+    """Image rectangles (r0, r1, c0, c1) that together hold every pixel the plate does not
+    cover: the floor is only drawn there (the plate hides a third of the image)."""
+    cam = _CAMERAS[cam_key]
+    h, w = cam.height, cam.width
+    _, _, _, plate = _plate(cam_key, length_m)
+    rows = np.flatnonzero(plate.any(axis=1))
+    if len(rows) == 0:
+        return ((0, h, 0, w),)
+    sub = plate[rows[0]:rows[-1] + 1]
+    on = sub.any(axis=1)
+    left = int(np.where(on, sub.argmax(axis=1), 0).max())
+    right = int(np.where(on, w - sub[:, ::-1].argmax(axis=1), w).min())
+    # the rows where the plate spans [left, right) whole: only its sides need the floor
+    full = np.flatnonzero(plate[:, left:right].all(axis=1)) if left < right else []
+    if len(full) == 0:
+        return ((0, h, 0, w),)
+    r0, r1 = int(full[0]), int(full[-1]) + 1
+    if not plate[r0:r1, left:right].all():
+        return ((0, h, 0, w),)
+    rects = [(0, r0, 0, w), (r1, h, 0, w), (r0, r1, 0, left), (r0, r1, right, w)]
+    rects = [r for r in rects if r[1] > r[0] and r[3] > r[2]]
+    covered = plate.copy()
+    for a, b, c, d in rects:
+        covered[a:b, c:d] = True
+    return tuple(rects) if covered.all() else ((0, h, 0, w),)
+
+
+@dataclass(frozen=True)
+class _FoamLayer:
+    """The rod's band of the image (static parts): where it is, each pixel's position
+    along the rod (s, m) and along its normal (t, m), its distance to the rod's fixed
+    edges (m, negative inside), a pixel's size there (m), and the foam's colour."""
+
+    roi: tuple[int, int, int, int]
+    s: np.ndarray
+    t: np.ndarray
+    fixed_sd: np.ndarray
+    px_m: float
+    bgr: np.ndarray
+    core_cols: tuple[int, int]     # band columns the idle rod spans over most of its rows
+
+
+@functools.lru_cache(maxsize=8)
+def _foam_layer(cam_key: tuple, foam: Foam) -> _FoamLayer:
+    cam = _CAMERAS[cam_key]
+    r0, r1, c0, c1 = _foam_band(cam, foam)
+    plane = _plane_maps(cam_key, 0.0)
+    sub = plane[r0:r1, c0:c1]
+    x, y = sub[..., 0], sub[..., 1]
     r = foam.mounting_radius_m
     if r == 0:
         s, t = y, x                                  # along the rod, along the normal
     else:
-        cx = -r
-        ang = np.arctan2(y, x - cx)
-        s, t = ang * r, np.hypot(x - cx, y) - r
-    outer = foam.width_m - np.interp(s, truth.s_m, truth.delta_m)
-    half = foam.length_m / 2
-    d_out = t - outer            # > 0 beyond the outer contour
-    d_in = -t                    # > 0 behind the inner edge
-    d_end = np.abs(s) - half     # > 0 past the rod's ends
-    return np.maximum.reduce([d_out, d_in, d_end])
+        s, t = np.arctan2(y, x + r) * r, np.hypot(x + r, y) - r
+    fixed = np.maximum(-t, np.abs(s) - foam.length_m / 2)   # behind it, past its ends
+    step = max(1, cam.width // 64)
+    px_m = float(np.median(np.abs(np.diff(plane[cam.height // 2, ::step, 1])))) / step
+    ftex = textures.value("noise", x, y, 0.002, 7)[..., None]
+    # the foam's top darkens slightly towards its free edge (rounded corner)
+    edge = np.clip((foam.width_m - x[..., None]) / foam.width_m, 0, 1)
+    bgr = np.asarray(FOAM_BGR, np.float32)[None, None] * (0.92 + 0.06 * ftex + 0.08 * edge)
+    idle = ((t > 0) & (t < foam.width_m) & (np.abs(s) < foam.length_m / 2)).sum(axis=0)
+    core = np.flatnonzero(idle >= 0.9 * idle.max()) if idle.max() > 0 else np.zeros(0, int)
+    core_cols = (int(core[0]), int(core[-1]) + 1) if len(core) else (0, 0)
+    return _FoamLayer((r0, r1, c0, c1), np.ascontiguousarray(s, np.float32),
+                      np.ascontiguousarray(t, np.float32), fixed.astype(np.float32), px_m,
+                      np.clip(bgr + 0.5, 0, 255).astype(np.uint8), core_cols)
+
+
+# --- rendering -----------------------------------------------------------------------
+
+def _draw_floor(img: np.ndarray, key: tuple, foam: Foam, scene: Scene,
+                hole: tuple[int, int, int, int] | None = None) -> None:
+    """The floor, its texture fixed to the world, seen from ``scene.floor_pose``; not in
+    ``hole`` (r0, r1, c0, c1), which something opaque will cover."""
+    x, y, bound = _plane_xy(key, -FLOOR_DROP_M)
+    colour = tuple(int(c) for c in scene.floor_colour)
+    tile = textures.coloured_tile(scene.floor_texture, 11, colour, 0.25)
+    k = textures.px_per_m(scene.floor_texture, scene.floor_texture_scale_m)
+    x0, y0, a = scene.floor_pose
+    for r0, r1, c0, c1 in _without(_floor_rects(key, foam.length_m), hole):
+        if scene.floor_texture == "none":
+            img[r0:r1, c0:c1] = colour
+            continue
+        img[r0:r1, c0:c1] = textures.sample(tile, x[r0:r1, c0:c1], y[r0:r1, c0:c1], k, a,
+                                            (x0, y0), bound)
+
+
+def _without(rects, hole):
+    """The rectangles (r0, r1, c0, c1) less ``hole``: each split into up to four."""
+    if hole is None:
+        yield from rects
+        return
+    h0, h1, g0, g1 = hole
+    for r0, r1, c0, c1 in rects:
+        a0, a1, b0, b1 = max(r0, h0), min(r1, h1), max(c0, g0), min(c1, g1)
+        if a0 >= a1 or b0 >= b1:
+            yield r0, r1, c0, c1
+            continue
+        parts = [(r0, a0, c0, c1), (a1, r1, c0, c1), (a0, a1, c0, b0), (a0, a1, b1, c1)]
+        yield from (q for q in parts if q[1] > q[0] and q[3] > q[2])
+
+
+def _draw_object(img: np.ndarray, cam: Camera, key: tuple, obj: SceneObject, index: int
+                 ) -> None:
+    """One object's prism, its texture fixed to its body; a falling one fades and blurs."""
+    pad = int(math.ceil(3 * obj.blur_px)) + 1 if obj.blur_px > 0 else 0
+    found = _object_mask(cam, obj, pad)
+    if found is None:
+        return
+    (r0, r1, c0, c1), mask = found
+    x, y, bound = _plane_xy(key, 0.0)
+    colour = tuple(int(c) for c in obj.colour)
+    cx, cy, ca = obj.texture_pose or (*_centre(obj.shape), 0.0)
+    region = img[r0:r1, c0:c1]
+    if obj.texture == "none":
+        painted = np.empty_like(region)
+        painted[:] = colour
+    else:
+        # body coordinates R(-ca) (p - c)
+        c, s = math.cos(ca), math.sin(ca)
+        tile = textures.coloured_tile(obj.texture, 100 + index, colour, 0.3)
+        painted = textures.sample(tile, x[r0:r1, c0:c1], y[r0:r1, c0:c1],
+                                  textures.px_per_m(obj.texture, obj.texture_scale_m), -ca,
+                                  (-(c * cx + s * cy), s * cx - c * cy), bound)
+    if obj.opacity >= 1.0 and obj.blur_px <= 0:
+        cv2.copyTo(painted, mask, region)
+        return
+    layer = region.copy()
+    cv2.copyTo(painted, mask, layer)
+    cover = mask.astype(np.float32) * float(np.clip(obj.opacity, 0.0, 1.0))
+    if obj.blur_px > 0:
+        layer = cv2.GaussianBlur(layer, (0, 0), obj.blur_px)
+        cover = cv2.GaussianBlur(cover, (0, 0), obj.blur_px)
+    region[:] = cv2.blendLinear(region, layer, 1.0 - cover, cover)
+
+
+_RING = np.ones((3, 3), np.uint8)
+
+
+@dataclass
+class _FoamCover:
+    """Where the deformed rod covers its band this frame: the filled outline and the
+    pixels within one of it (uint8 masks of the band)."""
+
+    inside: np.ndarray
+    ring: np.ndarray
+
+
+def _foam_cover(cam: Camera, key: tuple, foam: Foam, drawn: Truth) -> _FoamCover:
+    """The outline of the rod deformed to ``drawn`` (its deformed outer contour and its
+    inner edge), filled."""
+    r0, r1, c0, c1 = _foam_layer(key, foam).roi
+    s_m = np.asarray(drawn.s_m, float)
+    inner, normal = foam.inner_curve(s_m)
+    outer = inner + (foam.width_m - np.asarray(drawn.delta_m, float))[:, None] * normal
+    uv = cam.plane_to_pixel(np.vstack([outer, inner[::-1]])) - [c0, r0]
+    inside = np.zeros((r1 - r0, c1 - c0), np.uint8)
+    cv2.fillPoly(inside, [np.round(uv * 16).astype(np.int32)], 1, cv2.LINE_8, 4)
+    return _FoamCover(inside, cv2.morphologyEx(inside, cv2.MORPH_GRADIENT, _RING))
+
+
+def _foam_hole(key: tuple, foam: Foam, cover: _FoamCover) -> tuple[int, int, int, int] | None:
+    """The largest block of rows (r0, r1, c0, c1, image pixels) over the rod's middle that
+    the foam covers whole this frame: nothing under it needs drawing."""
+    layer = _foam_layer(key, foam)
+    a, b = layer.core_cols
+    if b <= a:
+        return None
+    solid = (cover.inside[:, a:b] > cover.ring[:, a:b]).all(axis=1)
+    if not solid.any():
+        return None
+    edges = np.flatnonzero(np.diff(np.r_[0, solid.astype(np.int8), 0]))
+    runs = edges.reshape(-1, 2)
+    i0, i1 = runs[np.argmax(runs[:, 1] - runs[:, 0])]
+    r0, _, c0, _ = layer.roi
+    return (r0 + int(i0), r0 + int(i1), c0 + a, c0 + b)
+
+
+def _draw_foam(img: np.ndarray, key: tuple, foam: Foam, drawn: Truth, cover: _FoamCover
+               ) -> None:
+    """The rod deformed to ``drawn``: ``cover``'s inside in the foam's colour, and the
+    pixels within one of its outline with the coverage of a pixel of ramp across the
+    signed distance to the rod's edges (anti-aliasing)."""
+    layer = _foam_layer(key, foam)
+    r0, r1, c0, c1 = layer.roi
+    s_m = np.asarray(drawn.s_m, float)
+    ey, ex = np.nonzero(cover.ring)
+    region = img[r0:r1, c0:c1]
+    cv2.copyTo(layer.bgr, cover.inside & (cover.ring == 0), region)
+    s, t = layer.s[ey, ex], layer.t[ey, ex]
+    sd = np.maximum(t - (foam.width_m - np.interp(s, s_m, np.asarray(drawn.delta_m, float))),
+                    layer.fixed_sd[ey, ex])
+    alpha = np.clip(0.5 - sd / layer.px_m, 0.0, 1.0)[:, None]
+    mixed = region[ey, ex] * (1.0 - alpha) + layer.bgr[ey, ex] * alpha
+    region[ey, ex] = np.clip(mixed + 0.5, 0, 255).astype(np.uint8)
 
 
 def render(cam: Camera, foam: Foam, scene: Scene, truth: Truth | None = None
            ) -> tuple[np.ndarray, Truth]:
     """One BGR frame (H, W, 3) uint8 of the scene and its truth."""
     truth = truth if truth is not None else deform(foam, scene)
+    key = _cam_key(cam)
     h, w = cam.height, cam.width
-    px_m = float(np.median(np.abs(np.diff(plane_coords(cam, 0.0)[h // 2, ::max(1, w // 64), 1]
-                                          )))) / max(1, w // 64)
-    if any(scene.floor_pose):
-        img = _floor_in_world(cam, scene)
-    else:
-        img = _floor_image(_cam_key(cam), tuple(scene.floor_colour), scene.floor_texture,
-                           scene.floor_texture_scale_m).copy()
-
-    top_xy = plane_coords(cam, 0.0)
-    for k, obj in enumerate(scene.objects):
-        mask = _object_mask(cam, obj)
-        if not mask.any():
-            continue
-        pts = top_xy[mask]
-        cx, cy, ca = obj.texture_pose or (*_centre(obj.shape), 0.0)
-        c, s_ = np.cos(ca), np.sin(ca)
-        u = c * (pts[:, 0] - cx) + s_ * (pts[:, 1] - cy)       # body frame
-        v = -s_ * (pts[:, 0] - cx) + c * (pts[:, 1] - cy)
-        t = _texture(obj.texture, u, v, obj.texture_scale_m, 100 + k)
-        shade = 1.0 + 0.3 * t[:, None]
-        painted = np.asarray(obj.colour, np.float32)[None] * shade.astype(np.float32)
-        if obj.opacity >= 1.0 and obj.blur_px <= 0:
-            img[mask] = painted
-            continue
-        layer = img.copy()
-        layer[mask] = painted
-        cover = mask.astype(np.float32) * float(np.clip(obj.opacity, 0.0, 1.0))
-        if obj.blur_px > 0:
-            layer = cv2.GaussianBlur(layer, (0, 0), obj.blur_px)
-            cover = cv2.GaussianBlur(cover, (0, 0), obj.blur_px)
-        img = img * (1 - cover[..., None]) + layer * cover[..., None]
-
-    # mounting plate: behind the rod's inner edge, as wide as the rod
-    plate, plate_px = _plate(_cam_key(cam), foam.length_m)
-    img[plate] = plate_px
-
-    # the foam: coverage from the signed distance, one pixel of ramp (anti-aliasing)
-    band = _foam_band(cam, foam)
-    sub = top_xy[band[0]:band[1], band[2]:band[3]]
     drawn = truth
     if scene.edge_jitter_m > 0:
         # a porous foam's edge flickers from frame to frame, about every millimetre
@@ -291,17 +410,16 @@ def render(cam: Camera, foam: Foam, scene: Scene, truth: Truth | None = None
         knots = np.linspace(truth.s_m[0], truth.s_m[-1], int(foam.length_m / 0.001) + 1)
         jitter = np.interp(truth.s_m, knots, rng.normal(0, scene.edge_jitter_m, len(knots)))
         drawn = Truth(truth.s_m, truth.delta_m + jitter)
-    sd = _foam_signed_distance(foam, sub, drawn) / px_m
-    alpha = np.clip(0.5 - sd, 0.0, 1.0)[..., None].astype(np.float32)
-    ftex = _texture("noise", sub[..., 0], sub[..., 1], 0.002, 7)[..., None]
-    # the foam's top darkens slightly towards its free edge (rounded corner)
-    edge = np.clip((foam.width_m - sub[..., 0:1]) / foam.width_m, 0, 1)
-    foam_col = np.asarray(FOAM_BGR, np.float32)[None, None] * \
-        (0.92 + 0.06 * ftex + 0.08 * edge).astype(np.float32)
-    region = img[band[0]:band[1], band[2]:band[3]]
-    img[band[0]:band[1], band[2]:band[3]] = region * (1 - alpha) + foam_col * alpha
-
-    img *= scene.brightness
+    cover = _foam_cover(cam, key, foam, drawn)
+    img = np.empty((h, w, 3), np.uint8)
+    _draw_floor(img, key, foam, scene, _foam_hole(key, foam, cover))
+    for k, obj in enumerate(scene.objects):
+        _draw_object(img, cam, key, obj, k)
+    (r0, r1, c0, c1), plate_px, plate_mask, _ = _plate(key, foam.length_m)
+    cv2.copyTo(plate_px, plate_mask, img[r0:r1, c0:c1])
+    _draw_foam(img, key, foam, drawn, cover)
+    if scene.brightness != 1.0:
+        img = cv2.convertScaleAbs(img, alpha=float(scene.brightness))
     if scene.blur_sigma_px > 0:
         img = cv2.GaussianBlur(img, (0, 0), scene.blur_sigma_px)
     if any(scene.shake_px):
@@ -309,21 +427,8 @@ def render(cam: Camera, foam: Foam, scene: Scene, truth: Truth | None = None
         img = cv2.warpAffine(img, m, (w, h), flags=cv2.INTER_LINEAR,
                              borderMode=cv2.BORDER_REFLECT)
     if scene.noise_sigma > 0:
-        noise = np.empty(img.shape, np.float32)
-        cv2.setRNGSeed(int(scene.seed))            # deterministic per seed
-        cv2.randn(noise, 0.0, float(scene.noise_sigma))
-        img += noise
-    return np.clip(img + 0.5, 0, 255).astype(np.uint8), truth
-
-
-@functools.lru_cache(maxsize=8)
-def _plate(cam_key: tuple, length_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """The mounting plate's pixels and their colours (static in the camera)."""
-    xy = _plane_maps(cam_key, 0.0)
-    plate = (xy[..., 0] < 0) & (xy[..., 0] > -PLATE_DEPTH_M) & \
-        (np.abs(xy[..., 1]) < length_m / 2 + 0.01)
-    tex = _texture("noise", xy[..., 0][plate], xy[..., 1][plate], 0.003, 5)
-    return plate, np.asarray(PLATE_BGR, np.float32)[None] * (1.0 + 0.15 * tex[:, None])
+        textures.noise_bank(img.shape, float(scene.noise_sigma)).add(img, int(scene.seed))
+    return img, truth
 
 
 def _centre(shape: Circle | Polygon) -> tuple[float, float]:
@@ -340,22 +445,33 @@ def _outline(shape: Circle | Polygon, n: int = 72) -> np.ndarray:
     return np.asarray(shape.vertices, dtype=float)
 
 
-def _object_mask(cam: Camera, obj: SceneObject) -> np.ndarray:
-    """Pixels covered by the object's prism, floor to top (convex hull of both rims)."""
+def _object_mask(cam: Camera, obj: SceneObject, pad: int = 0
+                 ) -> tuple[tuple[int, int, int, int], np.ndarray] | None:
+    """The pixels covered by the object's prism, floor to top (convex hull of both rims):
+    their bounding box (r0, r1, c0, c1) grown by ``pad`` px, and the mask there (uint8);
+    None when it is out of sight."""
     rim = _outline(obj.shape)
     bottom = np.c_[rim, np.full(len(rim), -FLOOR_DROP_M)]
     top = np.c_[rim, np.full(len(rim), obj.height_m - FLOOR_DROP_M)]
     pts3 = np.vstack([bottom, top])
     cam_pts = cam.foam_to_camera(pts3)
     pts3 = pts3[cam_pts[:, 2] > 1e-3]           # only what is in front of the camera
-    mask = np.zeros((cam.height, cam.width), np.uint8)
     if len(pts3) < 3:
-        return mask.astype(bool)
+        return None
     uv = cam.plane_to_pixel(pts3)
     uv = np.clip(uv, -4 * cam.width, 5 * cam.width)
     hull = cv2.convexHull((uv * 16).astype(np.int32))
-    cv2.fillConvexPoly(mask, hull, 1, cv2.LINE_8, 4)
-    return mask.astype(bool)
+    c0, r0 = np.floor(hull.reshape(-1, 2).min(axis=0) / 16).astype(int) - pad
+    c1, r1 = np.ceil(hull.reshape(-1, 2).max(axis=0) / 16).astype(int) + 1 + pad
+    r0, r1 = max(int(r0), 0), min(int(r1), cam.height)
+    c0, c1 = max(int(c0), 0), min(int(c1), cam.width)
+    if r1 <= r0 or c1 <= c0:
+        return None
+    mask = np.zeros((r1 - r0, c1 - c0), np.uint8)
+    cv2.fillConvexPoly(mask, hull - np.int32([c0 * 16, r0 * 16]), 1, cv2.LINE_8, 4)
+    if not mask.any():
+        return None
+    return (r0, r1, c0, c1), mask
 
 
 def _foam_band(cam: Camera, foam: Foam) -> tuple[int, int, int, int]:

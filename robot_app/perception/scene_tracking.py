@@ -35,6 +35,8 @@ class SceneParams:
     min_features: int = 8             # fewer on a surface: textureless
     object_min_corner_eig: float = 3e-4   # weaker corners on an object (Shi-Tomasi, 7 px)
     #                                       are image noise: the surface is textureless
+    object_noise_eig: float = 3.5e-5  # nor those weaker than this x the noise variance
+    #                                   (gray levels^2): white noise's strongest is 1.7e-5
     ransac_m: float = 0.0015          # inlier distance on the plane
     object_depth_m: float = 0.05      # the object's surface this far beyond the contact
     lost_share: float = 0.3           # tracked share below this in one frame: track lost
@@ -175,10 +177,12 @@ class _FeatureTrack:
     MARGIN_PX = 64
 
     def __init__(self, params: SceneParams, region: np.ndarray,
-                 stay_in_mask: bool = True, min_eig: float = 0.0) -> None:
+                 stay_in_mask: bool = True, min_eig: float = 0.0,
+                 noise_eig: float = 0.0) -> None:
         self.p = params
         self.stay_in_mask = stay_in_mask    # or follow a feature wherever it goes
-        self.min_eig = min_eig              # weaker corners are not taken
+        self.min_eig = min_eig              # weaker corners are not taken,
+        self.noise_eig = noise_eig          # nor those below this x the noise variance
         ys, xs = np.nonzero(region)
         h, w = region.shape
         if len(ys) == 0:
@@ -257,12 +261,24 @@ class _FeatureTrack:
                                         mask=np.ascontiguousarray(mask), blockSize=7)
         if found is None:
             return np.zeros((0, 1, 2), np.float32)
-        if self.min_eig <= 0:
+        if self.min_eig <= 0 and self.noise_eig <= 0:
             return found.astype(np.float32)
+        floor = max(self.min_eig, self.noise_eig * noise_sigma(gray, mask) ** 2)
         eig = cv2.cornerMinEigenVal(gray, 7)
         r = found[:, 0, 1].astype(int).clip(0, gray.shape[0] - 1)
         c = found[:, 0, 0].astype(int).clip(0, gray.shape[1] - 1)
-        return found[eig[r, c] >= self.min_eig].astype(np.float32)
+        return found[eig[r, c] >= floor].astype(np.float32)
+
+
+#: blind to planes and ramps, its response to white noise has the norm 6 x sigma
+_NOISE_KERNEL = np.float32([[1, -2, 1], [-2, 4, -2], [1, -2, 1]])
+
+
+def noise_sigma(gray: np.ndarray, mask: np.ndarray) -> float:
+    """White image noise (gray levels) in ``mask`` of ``gray``, after Immerkaer (1996):
+    the median absolute response to a filter that smooth surfaces do not excite."""
+    r = cv2.filter2D(gray, cv2.CV_32F, _NOISE_KERNEL)[mask > 0]
+    return 1.4826 * float(np.median(np.abs(r))) / 6.0 if len(r) else 0.0
 
 
 def _gray(frame: np.ndarray) -> np.ndarray:
@@ -372,7 +388,8 @@ class ObjectMotion:
         self.region = (front_x_m, y1, y2)
         # features follow the object wherever it goes (it moves off its first place)
         self._track = _FeatureTrack(self.p, self.mask, stay_in_mask=False,
-                                    min_eig=self.p.object_min_corner_eig)
+                                    min_eig=self.p.object_min_corner_eig,
+                                    noise_eig=self.p.object_noise_eig)
         self._turn_base = self._turn_gen = 0.0
         self._gen = 0
 
