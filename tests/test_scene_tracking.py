@@ -101,3 +101,32 @@ def test_floor_texture_is_fixed_to_the_world():
     same = render(CAM, foam(), Scene(floor_pose=(0.01, 0.0, 0.0), noise_sigma=0))[0]
     assert np.array_equal(b, same)                   # deterministic
     assert np.abs(a.astype(int) - b.astype(int)).mean() > 1.0   # the floor moved
+
+
+def test_the_noise_estimate_reads_the_camera_noise_on_flat_and_textured_surfaces():
+    import cv2
+
+    from drivers.sim.foam_camera import render
+    from robot_app.perception.scene_tracking import noise_sigma
+    gray_per_channel = math.sqrt(0.114 ** 2 + 0.587 ** 2 + 0.299 ** 2)   # BGR -> gray
+    for texture in ("none", "noise"):
+        box = SceneObject("box", Circle(0.09, 0.0, 0.05), height_m=0.12, texture=texture)
+        img = render(CAM, foam(), Scene(objects=(box,), noise_sigma=10.0, seed=4))[0]
+        gray = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        mask = np.zeros(gray.shape, np.uint8)
+        mask[: gray.shape[0] // 3, gray.shape[1] // 3: 2 * gray.shape[1] // 3] = 1
+        assert noise_sigma(gray, mask) == pytest.approx(10.0 * gray_per_channel, rel=0.15)
+
+
+@pytest.mark.parametrize("sigma", [2.0, 12.0])
+def test_textureless_is_told_from_textured_at_any_camera_noise(sigma):
+    def step(texture):
+        body = SceneObject("box", Circle(0.07, 0.0, 0.04), height_m=0.12, texture=texture,
+                           colour=(90, 160, 90))
+        om = ObjectMotion(CAM)
+        om.start(0.03, -0.04, 0.04, circle=(0.07, 0.0, 0.04))
+        from drivers.sim.foam_camera import render
+        return [om.update(render(CAM, foam(), Scene(objects=(body,), seed=k,
+                                                    noise_sigma=sigma))[0]) for k in range(3)]
+    assert all(s.textureless for s in step("none"))
+    assert not any(s.textureless for s in step("noise"))
