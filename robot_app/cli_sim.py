@@ -65,7 +65,7 @@ def build(scene: SimScene, cfg, camera_path: str | None, seed: int, start: Pose2
     foam = load_foam(DEFAULT_FOAM)
     world = World(foam, scene.objects, scene.walls,
                   RobotSpec(radius_m=cfg.robot.radius_m, rod_offset_m=cfg.robot.radius_m),
-                  start or scene.start)
+                  start or scene.start, drops=scene.drops)
     if scene.map_path is not None:
         world.add_map_walls(load_map(scene.map_path))
     cam = load_camera(camera_path or DEFAULT_CAMERA)
@@ -75,7 +75,7 @@ def build(scene: SimScene, cfg, camera_path: str | None, seed: int, start: Pose2
 
 def topdown(world: World, path: list[Pose2D], scale_px_m: float = 100.0) -> np.ndarray:
     """A picture of the walls, the objects where they ended and the robot's path."""
-    pts = [(p.x, p.y) for p in path]
+    pts = [(p.x, p.y) for p in path] + [tuple(q) for d in world.drops for q in d]
     for sh in world.space.shapes:
         bb = sh.bb
         pts += [(bb.left, bb.bottom), (bb.right, bb.top)]
@@ -87,6 +87,10 @@ def topdown(world: World, path: list[Pose2D], scale_px_m: float = 100.0) -> np.n
     def px(x, y):
         return int((x - lo[0]) * scale_px_m), int((hi[1] - y) * scale_px_m)
 
+    for d in world.drops:
+        poly = np.array([px(x, y) for x, y in d], np.int32)
+        cv2.fillPoly(img, [poly], (190, 190, 255))
+        cv2.polylines(img, [poly], True, (0, 0, 200), 1, cv2.LINE_AA)
     for sh in world.space.static_body.shapes:
         if hasattr(sh, "a"):
             cv2.line(img, px(*sh.a), px(*sh.b), (0, 0, 0), 3)
@@ -112,9 +116,10 @@ def cmd_sim(args: argparse.Namespace, cfg) -> int:
     segments = parse_drive(args.drive)
     scene = load_sim_scene(args.scene)
     world, base, laser, cam = build(scene, cfg, args.camera, args.seed)
-    clock = SimClock(world)
+    clock = SimClock(world, real_time=args.real_time)
     out = Path(args.out)
     (out / "frames").mkdir(parents=True, exist_ok=True)
+    safety: dict[str, float] = {}            # the first time each safety flag came up
     total = sum(s for _, _, s in segments)
     path, rows, n_frames = [world.robot_pose], [], 0
     next_scan = next_frame = 0.0
@@ -129,6 +134,10 @@ def cmd_sim(args: argparse.Namespace, cfg) -> int:
                 clock.advance(CONTROL_S)
                 fb = base.feedback()
                 path.append(world.robot_pose)
+                for kind, names in (("bumper", fb.bumpers), ("cliff", fb.cliffs),
+                                    ("wheel drop", fb.wheel_drops)):
+                    for n in names:
+                        safety.setdefault(f"{kind} {n}", world.t)
                 if world.t >= next_scan - 1e-9:
                     s = laser.scan()
                     o = fb.odometry
@@ -150,6 +159,10 @@ def cmd_sim(args: argparse.Namespace, cfg) -> int:
     r = world.robot_pose
     print(f"sim: {world.t:.1f} s simulated, {len(rows)} scans, {n_frames} frames; robot at "
           f"({r.x:.3f}, {r.y:.3f}, {r.theta:.3f}); wrote {out}/scans.csv, frames/, topdown.png")
+    for name, t in sorted(safety.items(), key=lambda kv: kv[1]):
+        print(f"sim: {name} at {t:.2f} s")
+    if world.stuck:
+        print("sim: a wheel fell into a drop: the robot is stuck")
     return 0
 
 
@@ -185,6 +198,8 @@ def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
     home = obj.body.position
     moved_at = None
     max_before = 0.0
+    deform_at_max = 0.0          # 1 - foam compression / platform travel at that force
+    delta_at_contact = 0.0
     sliding = []
     last_move_t = None
     next_frame = 0.0
@@ -201,9 +216,15 @@ def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
         moving = (obj.body.velocity.length > 2e-3) and not obj.fallen
         if contact_x is None and f > 0.05:
             contact_x = world.robot_pose
+            delta_at_contact = float(np.max(world.reading.delta_m))
         if moved_at is None and (pos - home).length > 5e-4:
             moved_at = world.t
         if moved_at is None:
+            if f > max_before and contact_x is not None:
+                travel = math.dist((contact_x.x, contact_x.y),
+                                   (world.robot_pose.x, world.robot_pose.y))
+                squeezed = float(np.max(world.reading.delta_m)) - delta_at_contact
+                deform_at_max = max(0.0, 1.0 - squeezed / travel) if travel > 1e-3 else 0.0
             max_before = max(max_before, f)
         elif phase == "push":
             sliding.append(f)
@@ -234,6 +255,7 @@ def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
              "dynamic_friction_n": round(float(np.mean(sliding)), 4) if slid else None,
              "deceleration_s": (round(max(0.0, (last_move_t or stopped_at) - stopped_at), 3)
                                 if slid and stopped_at is not None else None),
+             "deformability": round(deform_at_max, 4),
              "fixed": moved_at is None and not obj.fallen, "fall": obj.fallen}
     (out / "true_tag.json").write_text(json.dumps(truth, indent=1) + "\n")
     print(f"sim-probe: {args.object}: {len(frames)} frames, {world.t:.1f} s; truth "
@@ -250,6 +272,8 @@ def add_commands(sub) -> None:
     s.add_argument("--fps", type=float, default=10.0, help="camera frames per second "
                    "written (0: none; default 10)")
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--real-time", action="store_true",
+                   help="pace the simulation to the wall clock (default: as fast as it can)")
     s.set_defaults(func=cmd_sim)
     p = sub.add_parser("sim-probe", help="probe an object in the simulator, write a probe "
                        "recording")

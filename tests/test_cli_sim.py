@@ -5,6 +5,8 @@ import csv
 import json
 from pathlib import Path
 
+import cv2
+import numpy as np
 import pytest
 
 from drivers.sim.sim_scene import SimSceneError, load_sim_scene
@@ -68,6 +70,10 @@ def test_sim_probe_writes_a_recording_the_tag_replay_reads(tmp_path, half_camera
     ('[[objects]]\nid = "a"\ncircle = 0.1\npose = [0, 0, 0]\nwheels = 3\n',
      r"unknown key\(s\) wheels"),
     ('walls = [[0, 0, 1]]\n', r"walls\[0\]"),
+    ('drops = [[[0, 0], [1, 0]]]\n', r"drops\[0\]: must be 3 or more"),
+    ('drops = [[[0, 0], [1, "x"], [1, 1]]]\n', r"drops\[0\]\[1\]\[1\] = 'x'"),
+    ('[[objects]]\nid = "a"\ncircle = 0.1\npose = [0, 0, 0]\nface_stiffness_n_m = 0\n',
+     r"face_stiffness_n_m = 0.*above 0"),
     ('map = "nope.yaml"\n', r"no such file"),
     ("objects = [\n", r"not valid TOML"),
 ])
@@ -102,7 +108,7 @@ def test_same_scene_seed_and_commands_give_the_same_bytes(tmp_path, half_camera)
 
 OFFICE_CATEGORIES = {"stool": "movable", "paper_bin": "movable", "paper_bin_full": "movable",
                      "vase": "movable", "door": "swings", "pc_tower": "fixed",
-                     "cushion_stool": "fixed", "cleaner": "falls"}
+                     "cushion_stool": "deformable", "cleaner": "falls"}
 
 
 @pytest.mark.parametrize("name", sorted(OFFICE_CATEGORIES))
@@ -113,16 +119,64 @@ def test_every_office_object_probed_in_the_simulator_lands_in_its_category(
                  "--camera", half_camera, "--max-s", "12"]) == 0
     tag = acquire_probe(read_probe(out)).tag
     kind = OFFICE_CATEGORIES[name]
-    if kind == "fixed":
+    truth = json.loads((out / "true_tag.json").read_text())
+    if kind in ("fixed", "deformable"):
         assert tag.fixed is True and tag.dynamic_friction_n is None
+        if kind == "deformable":
+            assert 0.1 < truth["deformability"] < 0.3                   # Table I: 0.2
+            assert tag.deformability == pytest.approx(truth["deformability"], abs=0.05)
+        else:
+            assert tag.deformability == pytest.approx(0.0, abs=0.05)
     elif kind == "falls":
         assert tag.fall is True
     else:
         assert tag.fixed is False and tag.fall is False and tag.dynamic_friction_n is not None
-        truth = json.loads((out / "true_tag.json").read_text())
         if kind == "swings":
             assert 0.3 < truth["deceleration_s"] < 1.0              # Table I: 0.6 s
             assert tag.deceleration_s == pytest.approx(truth["deceleration_s"], abs=0.2)
         else:
             assert tag.dynamic_friction_n == pytest.approx(truth["dynamic_friction_n"],
                                                            rel=0.15)
+
+
+def test_sim_reports_a_cliff_and_the_wheel_that_fell_and_draws_the_drop(tmp_path, capsys):
+    scene = tmp_path / "stairs.toml"
+    scene.write_text("walls = [[3, -2, 3, 2]]\ndrops = [[[1.0, -1], [2, -1], [2, 1], "
+                     "[1.0, 1]]]\n[robot]\nstart = [0, 0, 0]\n")
+    out = tmp_path / "run"
+    assert main(["sim", str(scene), "--drive", "0.3 0 5", "--out", str(out),
+                 "--fps", "0"]) == 0
+    text = capsys.readouterr().out
+    lines = [ln for ln in text.splitlines() if ln.startswith("sim: cliff centre at")]
+    assert lines and float(lines[0].split()[-2]) == pytest.approx(
+        (1.0 - 0.85 * 0.18) / 0.3, abs=0.3)                 # about when it reached the edge
+    assert "wheel drop left" in text and "stuck" in text
+    picture = cv2.imread(str(out / "topdown.png"))
+    assert (np.all(picture == (190, 190, 255), axis=2)).sum() > 1000      # the drop
+
+
+class FakeTime:
+    """The simulator's wall clock in a test: only sleeping moves it."""
+
+    def __init__(self) -> None:
+        self.t, self.slept = 0.0, []
+
+    def monotonic(self) -> float:
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        self.slept.append(s)
+        self.t += s
+
+
+def test_sim_paces_itself_to_real_time(tmp_path, monkeypatch):
+    import drivers.sim.sim_drivers as sd
+    fake = FakeTime()
+    monkeypatch.setattr(sd, "time", fake)
+    assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.2 0 0.6",
+                 "--out", str(tmp_path / "o"), "--fps", "0"]) == 0
+    assert not fake.slept                                   # headless: as fast as it can
+    assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.2 0 0.6",
+                 "--out", str(tmp_path / "o"), "--fps", "0", "--real-time"]) == 0
+    # it waited each control period for the wall clock: the run took its 0.6 s
+    assert len(fake.slept) >= 25 and fake.t == pytest.approx(0.6, abs=0.03)

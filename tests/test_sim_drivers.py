@@ -88,3 +88,51 @@ def test_same_seed_same_scans_other_seed_other_noise():
     a, b, c = scans(5), scans(5), scans(6)
     assert np.array_equal(a, b, equal_nan=True)
     assert not np.array_equal(a, c, equal_nan=True)
+
+
+def test_the_base_reports_cliffs_and_wheel_drops():
+    w = World(foam(), [], drops=[[(0.3, -0.5), (1.0, -0.5), (1.0, 0.5), (0.3, 0.5)]])
+    base, clock = SimBase(w), SimClock(w)
+    seen = []
+    while w.t < 4.0:
+        base.drive(0.2, 0.0)
+        clock.advance(0.02)
+        fb = base.feedback()
+        seen.append((fb.cliffs, fb.wheel_drops, fb.safety_stop))
+    first = next(k for k, s in enumerate(seen) if s[0])
+    dropped = next(k for k, s in enumerate(seen) if s[1])
+    assert first < dropped and seen[first][2] and seen[-1][1] == {"left", "right"}
+
+
+class FakeWall:
+    """A wall clock for the pacing test: sleeping moves it on."""
+
+    def __init__(self) -> None:
+        self.t = 100.0
+        self.slept: list[float] = []
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        self.slept.append(s)
+        self.t += s
+
+
+def test_real_time_pacing_waits_for_the_wall_clock_and_headless_never_waits():
+    wall = FakeWall()
+    paced = SimClock(World(foam(), []), real_time=True, now=wall.now, sleep=wall.sleep)
+    for _ in range(50):
+        wall.t += 0.005                     # the host takes 5 ms a 20 ms step
+        paced.advance(0.02)
+    assert wall.t - 100.0 == pytest.approx(paced(), abs=0.01)
+    assert all(s == pytest.approx(0.015, abs=0.005) for s in wall.slept[1:])
+    # a host slower than real time is not raced to catch up, nor made to wait
+    wall.slept.clear()
+    for _ in range(20):
+        wall.t += 0.05
+        paced.advance(0.02)
+    assert not wall.slept
+    headless = SimClock(World(foam(), []), now=wall.now, sleep=wall.sleep)
+    headless.advance(1.0)
+    assert not wall.slept and headless() == pytest.approx(1.0, abs=0.01)

@@ -43,3 +43,21 @@ def test_real_drivers_drive_the_simulated_robot_to_a_wall(tmp_path):
         base.close()
         urg.stop()
         kob.stop()
+
+
+def test_the_real_driver_reads_the_simulated_cliffs_and_wheel_drops(tmp_path):
+    world = World(foam(), [], drops=[[(0.35, -1.0), (1.5, -1.0), (1.5, 1.0), (0.35, 1.0)]])
+    lock = threading.Lock()
+    kob = SimKobukiEmulator(str(tmp_path / "kobuki"), world, lock).start()
+    base = KobukiBase(KobukiConfig(port=kob.path)).start()
+    try:
+        assert wait_for(lambda: base.connected and base.feedback() is not None)
+        assert wait_for(lambda: (base.drive(0.2, 0.0), "centre" in base.feedback().cliffs)[1],
+                        timeout=8.0)
+        assert world.robot_pose.x == pytest.approx(0.35 - 0.85 * 0.18, abs=0.03)
+        assert wait_for(lambda: (base.drive(0.2, 0.0), base.feedback().wheel_drops)[1],
+                        timeout=8.0)
+        assert base.feedback().wheel_drops == {"left", "right"} and world.stuck
+    finally:
+        base.close()
+        kob.stop()

@@ -115,3 +115,65 @@ def test_the_robot_keeps_its_start_heading_and_drives_along_it():
     p = w.robot_pose
     assert p.theta == pytest.approx(1.2, abs=1e-3)
     assert math.atan2(p.y - 2.0, p.x - 1.0) == pytest.approx(1.2, abs=1e-3)
+
+
+def test_a_sprung_face_gives_way_by_the_force_over_its_stiffness():
+    k = 3000.0
+    soft = ObjectSpec("cushion", Pose2D(0.5, 0.0, 0.0), vertices=SQUARE, fixed=True,
+                      face_stiffness_n_m=k)
+    hard = ObjectSpec("cushion", Pose2D(0.5, 0.0, 0.0), vertices=SQUARE, fixed=True)
+    worlds = {}
+    touch = 0.5 - 0.1 - 0.18 - foam().width_m         # the rod meets the face here
+    for name, spec in (("soft", soft), ("hard", hard)):
+        w = World(foam(), [spec], start=Pose2D(touch - 0.003, 0.0, 0.0))
+        push(w, 0.5, v=0.03)                            # the same drive into both
+        worlds[name] = w
+    s, h = worlds["soft"], worlds["hard"]
+    face, f = s.objects["cushion"].face_m, s.reading.force_n["cushion"]
+    assert face > 0.001 and h.objects["cushion"].face_m == 0.0
+    assert f == pytest.approx(k * face, rel=0.02)                # series springs
+    assert max(s.reading.delta_m) < max(h.reading.delta_m) - 0.5 * face
+    assert f < h.reading.force_n["cushion"]
+
+
+STAIRS = [[(0.6, -0.5), (1.5, -0.5), (1.5, 0.5), (0.6, 0.5)]]
+
+
+def test_cliff_sensors_see_a_drop_before_the_wheels_fall_in_and_then_it_is_stuck():
+    w = World(foam(), [], drops=STAIRS)
+    first_cliff = None
+    while w.t < 8.0 and not w.stuck:
+        w.drive(0.2, 0.0)
+        w.step()
+        if first_cliff is None and w.cliffs():
+            first_cliff = (w.robot_pose.x, set(w.cliffs()))
+    assert first_cliff is not None and "centre" in first_cliff[1]
+    # the centre sensor is 0.85 r ahead of the centre: it sees the edge first
+    assert first_cliff[0] == pytest.approx(0.6 - 0.85 * w.rspec.radius_m, abs=0.01)
+    assert w.stuck and w.wheel_drops() == {"left", "right"}
+    assert w.robot_pose.x == pytest.approx(0.6, abs=0.03)      # the wheels at the edge
+    x = w.robot_pose.x
+    for _ in range(480):                                       # commands do nothing now
+        w.drive(0.3, 1.0)
+        w.step()
+    assert w.robot_pose.x == pytest.approx(x, abs=0.005)
+
+
+def test_a_side_sensor_sees_a_drop_on_its_side_only():
+    w = World(foam(), [], start=Pose2D(0.0, 0.0, 0.0),
+              drops=[[(0.05, 0.1), (0.5, 0.1), (0.5, 0.6), (0.05, 0.6)]])
+    assert w.cliffs() == {"left"} and not w.wheel_drops()
+
+
+def test_lifted_wheels_report_and_the_robot_does_not_drive():
+    w = World(foam(), [])
+    w.lifted = {"left", "right"}
+    for _ in range(240):
+        w.drive(0.3, 0.0)
+        w.step()
+    assert w.wheel_drops() == {"left", "right"} and abs(w.robot_pose.x) < 1e-3
+    w.lifted = set()
+    for _ in range(240):
+        w.drive(0.3, 0.0)
+        w.step()
+    assert w.robot_pose.x > 0.05 and not w.wheel_drops()

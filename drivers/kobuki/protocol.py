@@ -137,6 +137,17 @@ def _bits(v: int, names: dict[int, str]) -> list[str]:
     return [n for b, n in names.items() if v & b]
 
 
+def bits_of(names, table: dict[int, str]) -> int:
+    """The flag byte with the bits of ``names`` set (the inverse of a decoded list)."""
+    return sum(b for b, n in table.items() if n in names)
+
+
+#: Basic Sensor Data's flag bits (Kobuki protocol guide)
+BUMPER_BITS = {1: "right", 2: "centre", 4: "left"}
+WHEEL_DROP_BITS = {1: "right", 2: "left"}
+CLIFF_BITS = {1: "right", 2: "centre", 4: "left"}
+
+
 CHARGER = {0: "discharging", 2: "charged", 6: "charging"}
 
 
@@ -144,9 +155,9 @@ def _basic(d: bytes) -> dict:
     (ts, bump, drop, cliff, le, re, lp, rp, btn, chg, bat, oc) = struct.unpack(
         "<HBBBHHbbBBBB", d)
     return {"timestamp_s": ts / 1000.0,
-            "bumpers": _bits(bump, {1: "right", 2: "centre", 4: "left"}),
-            "wheel_drops": _bits(drop, {1: "right", 2: "left"}),
-            "cliffs": _bits(cliff, {1: "right", 2: "centre", 4: "left"}),
+            "bumpers": _bits(bump, BUMPER_BITS),
+            "wheel_drops": _bits(drop, WHEEL_DROP_BITS),
+            "cliffs": _bits(cliff, CLIFF_BITS),
             "left_encoder": le, "right_encoder": re, "left_pwm": lp, "right_pwm": rp,
             "buttons": _bits(btn, {1: "B0", 2: "B1", 4: "B2"}),
             "charger": CHARGER.get(chg & 0x0F, f"unknown({chg & 0x0F})"),

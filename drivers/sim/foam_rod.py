@@ -72,12 +72,13 @@ def _ray_polygon(origin: np.ndarray, direction: np.ndarray, poly: Polygon) -> np
     ok = (np.abs(denom) > 1e-15) & (u >= 0) & (u <= 1) & (t >= 0)
     t_in = np.where(ok, t, np.inf).min(axis=1)
     # origin inside (odd crossings of a ray to +x): the rod is inside the object
-    inside = _inside(origin, v)
+    inside = inside_polygon(origin, v)
     t_in[inside] = -np.inf
     return t_in
 
 
-def _inside(p: np.ndarray, v: np.ndarray) -> np.ndarray:
+def inside_polygon(p: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Which points ``p`` (n, 2) lie inside the polygon ``v`` (k, 2) (even-odd rule)."""
     x, y = p[:, 0:1], p[:, 1:2]
     x0, y0 = v[:, 0][None], v[:, 1][None]
     x1, y1 = np.roll(v[:, 0], -1)[None], np.roll(v[:, 1], -1)[None]

@@ -44,8 +44,10 @@ class SimCamera:
             cx, cy = c * dx + s * dy, -s * dx + c * dy
             shape = World.in_foam_frame(obj, fp)
             look = self.looks.get(oid, {})
-            out.append(SceneObject(oid, shape, texture_pose=(cx, cy, obj.body.angle - fp.theta),
-                                   **look))
+            seen = SceneObject(oid, shape, texture_pose=(cx, cy, obj.body.angle - fp.theta),
+                               **look)
+            # a sprung face shows where it has given way, away from the rod
+            out.append(seen.moved(obj.face_m, 0.0) if obj.face_m > 0 else seen)
         return tuple(out)
 
     def read(self) -> CameraFrame:

@@ -5,8 +5,9 @@ every random number comes from one seeded generator per driver.
 
 - :class:`SimBase`: odometry from the wheels' true motion with a scale error and noise per
   metre (wheel slip), a gyro with a slow drift, bumpers from the ring's contacts (left,
-  centre, right by where the contact is), buttons injected by tests or the CLI, a slowly
-  falling battery, and the host-side command timeout of the real driver.
+  centre, right by where the contact is), cliffs and wheel drops from the world's drops
+  (and wheels lifted by a test), buttons injected by tests or the CLI, a slowly falling
+  battery, and the host-side command timeout of the real driver.
 - :class:`SimLaser`: URG-04LX geometry (682 beams over 240 deg, 20 mm to 5.6 m) ray-cast
   against the walls and objects, with range noise, a scan every 0.1 s.
 """
@@ -14,6 +15,8 @@ every random number comes from one seeded generator per driver.
 from __future__ import annotations
 
 import math
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -25,16 +28,36 @@ from drivers.sim.world import World
 
 
 class SimClock:
-    """Simulated seconds; :meth:`advance` steps the world in fixed physics steps."""
+    """Simulated seconds; :meth:`advance` steps the world in fixed physics steps. Headless
+    it runs as fast as it can; with ``real_time`` it waits until the wall clock (``now``,
+    s) has caught up with the simulated one, so a person or a real driver sees it at its
+    own pace. A host that falls more than 0.25 s behind is paced from there on, not raced
+    to catch up."""
 
-    def __init__(self, world: World) -> None:
+    def __init__(self, world: World, real_time: bool = False,
+                 now: Callable[[], float] | None = None,
+                 sleep: Callable[[float], None] | None = None) -> None:
         self.world = world
+        self.real_time = real_time
+        self._now = now or (lambda: time.monotonic())
+        self._sleep = sleep or (lambda s: time.sleep(s))
+        self._origin: tuple[float, float] | None = None     # (wall, simulated) at start
 
     def __call__(self) -> float:
         return self.world.t
 
     def advance(self, seconds: float) -> None:
+        if self.real_time and self._origin is None:
+            self._origin = (self._now(), self.world.t)
         self.world.run(seconds)
+        if self.real_time:
+            wall0, sim0 = self._origin
+            ahead = (self.world.t - sim0) - (self._now() - wall0)
+            if ahead > 0:
+                self._sleep(ahead)
+            elif ahead < -0.25:
+                # far behind (a slow host): start counting again from here
+                self._origin = (self._now(), self.world.t)
 
 
 @dataclass(frozen=True)
@@ -108,8 +131,9 @@ class SimBase:
         return BaseFeedback(t_s=w.t, stamp_s=w.t % 65.536, odometry=self.odometry,
                             wheel_speed_m_s=(v - half, v + half),
                             gyro_heading_rad=wrap_angle(now.theta + self._gyro_bias),
-                            gyro_rate_rad_s=om, bumpers=self.bumpers(),
-                            buttons=frozenset(self.buttons), battery_v=self.battery_v)
+                            gyro_rate_rad_s=om, bumpers=self.bumpers(), cliffs=w.cliffs(),
+                            wheel_drops=w.wheel_drops(), buttons=frozenset(self.buttons),
+                            battery_v=self.battery_v)
 
 
 class SimLaser:

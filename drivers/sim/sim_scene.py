@@ -3,6 +3,10 @@ and looks, and the robot's start. World coordinates in m, angles in rad::
 
     map = "office.yaml"                 optional: a map_server map, relative to this file
     walls = [[x0, y0, x1, y1], ...]     optional: wall segments (2 cm thick)
+    drops = [[[x, y], [x, y], [x, y], ...], ...]
+                                        optional: floor polygons where the floor falls
+                                        away (stairs): cliff sensors see them, wheels
+                                        fall in
     [robot]
     start = [x, y, theta]
     [[objects]]
@@ -17,6 +21,7 @@ and looks, and the robot's start. World coordinates in m, angles in rad::
     hinge_damping_nm_s = 2.0            its damping (N m s): how soon it comes to rest
     tip_height_m = 0.4                  optional, with base_half_m: it can tip over
     base_half_m = 0.1
+    face_stiffness_n_m = 13000          optional: a sprung face (deformable), N/m
     height_m = 0.45                     looks: for the camera
     colour = [b, g, r]
     texture = "noise"                   none | noise | stripes | checker
@@ -40,7 +45,7 @@ from robot_app.files import read_text
 
 TEXTURES = ("none", "noise", "stripes", "checker")
 PHYSICS = ("mass_kg", "mu_static", "mu_dynamic", "tip_height_m", "base_half_m",
-           "hinge_damping_nm_s")
+           "hinge_damping_nm_s", "face_stiffness_n_m")
 LOOKS = ("height_m", "colour", "texture")
 
 
@@ -56,6 +61,7 @@ class SimScene:
     start: Pose2D
     objects: list[ObjectSpec]
     looks: dict[str, dict]
+    drops: list[tuple[tuple[float, float], ...]] = ()
 
 
 def _num(where: str, v: Any, positive: bool = False) -> float:
@@ -70,6 +76,12 @@ def _vec(where: str, v: Any, n: int) -> tuple[float, ...]:
     if not isinstance(v, list) or len(v) != n:
         raise SimSceneError(f"{where} = {v!r}: must be a list of {n} numbers")
     return tuple(_num(f"{where}[{i}]", x) for i, x in enumerate(v))
+
+
+def _polygon(where: str, pts: Any) -> tuple[tuple[float, float], ...]:
+    if not isinstance(pts, list) or len(pts) < 3:
+        raise SimSceneError(f"{where}: must be 3 or more [x, y] points")
+    return tuple(_vec(f"{where}[{i}]", q, 2) for i, q in enumerate(pts))
 
 
 def _object(where: str, d: Any) -> tuple[ObjectSpec, dict]:
@@ -93,10 +105,7 @@ def _object(where: str, d: Any) -> tuple[ObjectSpec, dict]:
     elif "circle" in d:
         kw["radius_m"] = _num(f"{where}.circle", d["circle"], positive=True)
     else:
-        pts = d["polygon"]
-        if not isinstance(pts, list) or len(pts) < 3:
-            raise SimSceneError(f"{where}.polygon: must be 3 or more [x, y] points")
-        kw["vertices"] = tuple(_vec(f"{where}.polygon[{i}]", p, 2) for i, p in enumerate(pts))
+        kw["vertices"] = _polygon(f"{where}.polygon", d["polygon"])
     pose = Pose2D(*_vec(f"{where}.pose", d.get("pose"), 3))
     for k in PHYSICS:
         if k in d:
@@ -137,7 +146,7 @@ def load_sim_scene(path: str | os.PathLike[str]) -> SimScene:
         doc = tomllib.loads(read_text(p, SimSceneError, "scene file"))
     except tomllib.TOMLDecodeError as exc:
         raise SimSceneError(f"{p}: not valid TOML ({exc})") from None
-    extra = sorted(set(doc) - {"map", "walls", "robot", "objects"})
+    extra = sorted(set(doc) - {"map", "walls", "drops", "robot", "objects"})
     if extra:
         raise SimSceneError(f"{p}: unknown key(s) {', '.join(extra)}")
     map_path = None
@@ -148,6 +157,7 @@ def load_sim_scene(path: str | os.PathLike[str]) -> SimScene:
         if not map_path.is_file():
             raise SimSceneError(f"{p}: map = {doc['map']!r}: no such file {map_path}")
     walls = [_vec(f"{p}: walls[{i}]", w, 4) for i, w in enumerate(doc.get("walls", []))]
+    drops = [_polygon(f"{p}: drops[{i}]", d) for i, d in enumerate(doc.get("drops", []))]
     robot = doc.get("robot", {})
     if not isinstance(robot, dict) or set(robot) - {"start"}:
         raise SimSceneError(f"{p}: [robot] holds only start = [x, y, theta]")
@@ -159,4 +169,4 @@ def load_sim_scene(path: str | os.PathLike[str]) -> SimScene:
             raise SimSceneError(f"{p}: objects[{i}] ({spec.id}): the id is taken")
         objects.append(spec)
         looks[spec.id] = look
-    return SimScene(p, map_path, walls, start, objects, looks)
+    return SimScene(p, map_path, walls, start, objects, looks, drops)

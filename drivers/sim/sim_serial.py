@@ -3,8 +3,9 @@ real Kobuki and URG-04LX drivers drive the simulated robot (simulator issue, sec
 
 The Kobuki emulator's own integration is replaced by the world: each 20 ms period the
 Base Control command (speed, radius) becomes (v, omega) for the physics, the world steps,
-and the encoders, bumpers and gyro report what the simulated robot really did. The laser
-emulator's profile is ray-cast from the world before each scan it sends.
+and the encoders, bumpers, cliffs, wheel drops and gyro report what the simulated robot
+really did. The laser emulator's profile is ray-cast from the world before each scan it
+sends.
 
 Both pace the simulated clock: the Kobuki emulator's period advances the world (in real
 time or as fast as it can); the laser reads it.
@@ -20,10 +21,10 @@ from drivers.hokuyo.emulator import STEPS, HokuyoEmulator
 from drivers.interfaces import between
 from drivers.kobuki.emulator import KobukiEmulator, wheel_speeds
 from drivers.kobuki.odometry import WHEEL_BASE_M
+from drivers.kobuki.protocol import BUMPER_BITS, CLIFF_BITS, WHEEL_DROP_BITS, bits_of
 from drivers.sim.sim_drivers import SimBase, SimLaser
 from drivers.sim.world import World
 
-BUMPER_BITS = {"right": 0x01, "centre": 0x02, "left": 0x04}
 FIRST_STEP = 44                   # URG-04LX: steps 44 .. 725 measure
 
 
@@ -47,6 +48,7 @@ class SimKobukiEmulator(KobukiEmulator):
             self.world.run(dt)
             now = self.world.robot_pose
             bumpers = self._sim_base.bumpers()
+            cliffs, drops = self.world.cliffs(), self.world.wheel_drops()
         # the wheels report what the robot really did (a wall stops them)
         step = between(self._last, now)
         ds, dth = step.x, step.theta
@@ -55,7 +57,9 @@ class SimKobukiEmulator(KobukiEmulator):
         st.right_m += ds + dth * WHEEL_BASE_M / 2
         st.wheel_speeds = ((ds - dth * WHEEL_BASE_M / 2) / dt, (ds + dth * WHEEL_BASE_M / 2) / dt)
         st.x, st.y, st.theta = now.x, now.y, now.theta
-        st.bumper = sum(BUMPER_BITS[b] for b in bumpers)
+        st.bumper = bits_of(bumpers, BUMPER_BITS)
+        st.cliff = bits_of(cliffs, CLIFF_BITS)
+        st.wheel_drop = bits_of(drops, WHEEL_DROP_BITS)
         st.stamp_ms = (st.stamp_ms + int(round(dt * 1000))) & 0xFFFF
 
 

@@ -8,7 +8,13 @@ with pymunk (Chipmunk2D).
   whose largest force is mu m g (and mu m g times the radius of gyration for turning);
   mu is the static coefficient while the object rests, the dynamic one once it slides.
   Fixed objects are static bodies; a door wing turns on a hinge with little damping; a
-  tippable object falls over (leaves the floor) when the push passes its tipping force.
+  tippable object falls over (leaves the floor) when the push passes its tipping force;
+  a deformable object has a sprung face (stiffness k, N/m) in series with the foam: the
+  face gives way by c where the rod's force on the face left to it equals k c (within
+  the rod's width: past it the base's ring meets the object's rigid outline).
+- Drops (stairs, a step down): floor polygons where the floor falls away. The base's
+  three cliff sensors look down just inside its front rim; a wheel that rolls over a drop
+  falls in (a wheel drop) and the robot is stuck there.
 - The robot: a disc of radius r_rob driven by (v, omega) under acceleration limits, through
   a kinematic control body and joints of the wheels' traction (pymunk's usual top-down
   drive). Its foam rod is a compliant bumper on its front: each sample along the rod is
@@ -27,12 +33,16 @@ import numpy as np
 import pymunk
 
 from drivers.interfaces import Pose2D
-from drivers.sim.foam_rod import Circle, FoamLaw, Polygon, intrusion
+from drivers.sim.foam_rod import Circle, FoamLaw, Polygon, inside_polygon, intrusion
 from robot_app.perception.foam import Foam
 from robot_app.planning.grid import CellState
 
 G = 9.81
 FOAM_SPACING_M = 0.002          # the rod's physics samples along it
+#: the Kobuki's cliff sensors: bearing from the front (rad), just inside the rim
+CLIFF_BEARINGS = {"left": math.radians(45.0), "centre": 0.0, "right": math.radians(-45.0)}
+CLIFF_RADIUS_SHARE = 0.85
+WHEEL_Y_M = 0.115               # the wheels: half the Kobuki's 230 mm wheel base
 
 
 @dataclass(frozen=True)
@@ -41,7 +51,8 @@ class ObjectSpec:
     own frame, m), at ``pose`` in the world. Friction coefficients against the floor;
     ``hinge`` (world point) makes a door wing; ``tip_height_m`` (its centre of mass above
     the floor) and ``base_half_m`` (half its footprint in the push direction) make it
-    tippable: it falls when a push at the rod's height passes m g base / height."""
+    tippable: it falls when a push at the rod's height passes m g base / height;
+    ``face_stiffness_n_m`` (N/m) gives it a sprung face: deformable."""
 
     id: str
     pose: Pose2D
@@ -55,6 +66,7 @@ class ObjectSpec:
     hinge_damping_nm_s: float = 0.02
     tip_height_m: float | None = None
     base_half_m: float | None = None
+    face_stiffness_n_m: float | None = None
 
     def tip_force_n(self) -> float | None:
         if self.tip_height_m is None or self.base_half_m is None:
@@ -86,6 +98,7 @@ class SimObject:
     fallen: bool = False
     fell_at_s: float | None = None
     foam_force_n: float = 0.0
+    face_m: float = 0.0             # how far its sprung face gives way (m)
 
     @property
     def reach_m(self) -> float:
@@ -112,8 +125,12 @@ class World:
     def __init__(self, foam: Foam, objects: list[ObjectSpec],
                  walls: list[tuple[float, float, float, float]] = (),
                  robot: RobotSpec | None = None, start: Pose2D | None = None,
-                 dt_s: float = 1 / 240, foam_relaxation_s: float = 0.01) -> None:
+                 dt_s: float = 1 / 240, foam_relaxation_s: float = 0.01,
+                 drops: list = ()) -> None:
         self.foam = foam
+        self.drops = [np.asarray(d, float).reshape(-1, 2) for d in drops]
+        self.stuck = False              # a wheel fell into a drop
+        self.lifted: set[str] = set()   # wheels off the floor (a test picks the robot up)
         # a foam is viscoelastic (Kelvin-Voigt: force + relaxation time x its rate);
         # without it a pushed object would rattle on the springs instead of sliding
         self.foam_tau = foam_relaxation_s
@@ -223,12 +240,44 @@ class World:
         off = self.rspec.rod_offset_m
         return Pose2D(r.x + off * math.cos(r.theta), r.y + off * math.sin(r.theta), r.theta)
 
+    # -- the floor under the base
+    def _over_drop(self, pts: np.ndarray) -> np.ndarray:
+        on = np.zeros(len(pts), bool)
+        for d in self.drops:
+            on |= inside_polygon(pts, d)
+        return on
+
+    def _wheel_points(self) -> np.ndarray:
+        r = self.robot_pose
+        c, s = math.cos(r.theta), math.sin(r.theta)
+        return np.array([[r.x - s * WHEEL_Y_M, r.y + c * WHEEL_Y_M],      # left, right
+                         [r.x + s * WHEEL_Y_M, r.y - c * WHEEL_Y_M]])
+
+    def cliffs(self) -> frozenset[str]:
+        """The cliff sensors that look down into a drop."""
+        if not self.drops:
+            return frozenset()
+        r = self.robot_pose
+        d = CLIFF_RADIUS_SHARE * self.rspec.radius_m
+        names = list(CLIFF_BEARINGS)
+        pts = np.array([[r.x + d * math.cos(r.theta + CLIFF_BEARINGS[n]),
+                         r.y + d * math.sin(r.theta + CLIFF_BEARINGS[n])] for n in names])
+        return frozenset(n for n, on in zip(names, self._over_drop(pts), strict=True) if on)
+
+    def wheel_drops(self) -> frozenset[str]:
+        """The wheels hanging: over a drop, or lifted."""
+        over = self._over_drop(self._wheel_points()) if self.drops else (False, False)
+        return frozenset({n for n, on in zip(("left", "right"), over, strict=True) if on}
+                         | self.lifted)
+
     # -- stepping
     def step(self, dt_s: float | None = None) -> None:
         dt = dt_s or self.dt
         r = self.rspec
         v, w = self.vel
         tv, tw = self.cmd
+        if self.stuck or self.lifted:
+            v = w = tv = tw = 0.0
         v += float(np.clip(tv - v, -r.accel * dt, r.accel * dt))
         w += float(np.clip(tw - w, -r.alpha * dt, r.alpha * dt))
         self.vel = (v, w)
@@ -242,6 +291,8 @@ class World:
                 self._set_friction(obj, moving)
         self.space.step(dt)
         self.t += dt
+        if self.drops and not self.stuck and self._over_drop(self._wheel_points()).any():
+            self.stuck = True           # a wheel fell in: no traction from here on
 
     def _foam_forces(self) -> None:
         """Each rod sample's spring on the object it touches, and back on the robot."""
@@ -256,6 +307,11 @@ class World:
             self.reading = FoamReading(self.s, np.zeros(len(self.s)))
             return
         depth, which = intrusion(self.foam, self.s, shapes)
+        for k, obj in enumerate(live):
+            if obj.spec.face_stiffness_n_m:
+                m = which == k
+                obj.face_m = self._face_give(depth[m], obj.spec.face_stiffness_n_m)
+                depth[m] = np.maximum(depth[m] - obj.face_m, 0.0)
         press = self.law.pressure(depth / self.foam.width_m) * (depth > 0)
         per = press * self.foam.height_m * FOAM_SPACING_M             # N per sample
         forces: dict[str, float] = {}
@@ -283,6 +339,21 @@ class World:
                 obj.body.apply_force_at_world_point(push, at)
             self.robot.apply_force_at_world_point((-push[0], -push[1]), at)
         self.reading = FoamReading(self.s, np.minimum(depth, self.foam.width_m), forces)
+
+    def _face_give(self, depth: np.ndarray, k_n_m: float) -> float:
+        """A sprung face's give c (m) under the rod reaching ``depth`` (m) into it: the
+        foam's force at depth - c equals k c (bisection: one rises, the other falls)."""
+        def foam_n(c: float) -> float:
+            d = np.maximum(depth - c, 0.0)
+            return float((self.law.pressure(d / self.foam.width_m) * (d > 0)).sum()
+                         * self.foam.height_m * FOAM_SPACING_M)
+        lo, hi = 0.0, float(depth.max(initial=0.0))
+        if hi <= 0:
+            return 0.0
+        for _ in range(30):
+            c = 0.5 * (lo + hi)
+            lo, hi = (c, hi) if foam_n(c) > k_n_m * c else (lo, c)
+        return 0.5 * (lo + hi)
 
     @staticmethod
     def in_foam_frame(obj: SimObject, fp: Pose2D) -> Circle | Polygon:
