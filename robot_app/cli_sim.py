@@ -58,6 +58,26 @@ def parse_drive(text: str) -> list[tuple[float, float, float]]:
     return out
 
 
+BUTTONS = ("B0", "B1", "B2")
+PRESS_S = 0.2                   # how long an injected button press holds
+
+
+def parse_presses(items: list[str]) -> list[tuple[str, float]]:
+    """``--press NAME@SECONDS`` items: which of the base's buttons, pressed when (s)."""
+    out = []
+    for item in items:
+        name, _, at = item.partition("@")
+        try:
+            t = float(at)
+        except ValueError:
+            t = float("nan")
+        if name not in BUTTONS or not math.isfinite(t) or t < 0:
+            raise RobotAppError(f"--press {item!r}: must be NAME@SECONDS with NAME one of "
+                                f"{', '.join(BUTTONS)} and SECONDS at least 0")
+        out.append((name, t))
+    return out
+
+
 def build(scene: SimScene, cfg, camera_path: str | None, seed: int, start: Pose2D | None = None):
     """World, base, laser and camera of a scene (the robot's radius and laser mount from
     the configuration; the camera and foam files from the command line or the defaults)."""
@@ -114,6 +134,7 @@ def topdown(world: World, path: list[Pose2D], scale_px_m: float = 100.0) -> np.n
 
 def cmd_sim(args: argparse.Namespace, cfg) -> int:
     segments = parse_drive(args.drive)
+    presses = parse_presses(args.press)
     scene = load_sim_scene(args.scene)
     world, base, laser, cam = build(scene, cfg, args.camera, args.seed)
     clock = SimClock(world, real_time=args.real_time)
@@ -132,10 +153,11 @@ def cmd_sim(args: argparse.Namespace, cfg) -> int:
             while world.t < t_end - 1e-9:
                 base.drive(v, w)
                 clock.advance(CONTROL_S)
+                base.buttons = {n for n, at in presses if at <= world.t < at + PRESS_S}
                 fb = base.feedback()
                 path.append(world.robot_pose)
                 for kind, names in (("bumper", fb.bumpers), ("cliff", fb.cliffs),
-                                    ("wheel drop", fb.wheel_drops)):
+                                    ("wheel drop", fb.wheel_drops), ("button", fb.buttons)):
                     for n in names:
                         safety.setdefault(f"{kind} {n}", world.t)
                 if world.t >= next_scan - 1e-9:
@@ -272,6 +294,9 @@ def add_commands(sub) -> None:
     s.add_argument("--fps", type=float, default=10.0, help="camera frames per second "
                    "written (0: none; default 10)")
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--press", action="append", default=[], metavar="NAME@SECONDS",
+                   help="press one of the base's buttons (B0, B1, B2) at that simulated "
+                   "time, for 0.2 s; repeatable")
     s.add_argument("--real-time", action="store_true",
                    help="pace the simulation to the wall clock (default: as fast as it can)")
     s.set_defaults(func=cmd_sim)

@@ -180,3 +180,14 @@ def test_sim_paces_itself_to_real_time(tmp_path, monkeypatch):
                  "--out", str(tmp_path / "o"), "--fps", "0", "--real-time"]) == 0
     # it waited each control period for the wall clock: the run took its 0.6 s
     assert len(fake.slept) >= 25 and fake.t == pytest.approx(0.6, abs=0.03)
+
+
+def test_sim_presses_the_base_buttons_it_is_told_to(tmp_path, capsys):
+    assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0 0 1", "--fps", "0",
+                 "--out", str(tmp_path / "o"), "--press", "B1@0.5", "--press", "B2@0.7"]) == 0
+    text = capsys.readouterr().out
+    assert "sim: button B1 at 0.5" in text and "sim: button B2 at 0.7" in text
+    assert "B0" not in text
+    assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0 0 1", "--fps", "0",
+                 "--out", str(tmp_path / "o"), "--press", "B7@soon"]) == 2
+    assert "--press 'B7@soon'" in capsys.readouterr().err

@@ -49,3 +49,22 @@ def test_the_camera_sees_the_floor_move_with_the_robot():
     assert np.abs(a.astype(int) - b.astype(int)).mean() > 1.0
     assert b.shape == a.shape and sc.index == 2
 
+
+
+def test_a_toppling_object_is_drawn_going_over_then_gone():
+    from drivers.sim.sim_camera import FALL_S
+    tall = ObjectSpec("cleaner", Pose2D(0.25, 0.0, 0.0), mass_kg=0.5, radius_m=0.04,
+                      tip_height_m=0.5, base_half_m=0.04)
+    w = World(foam(), [tall])
+    sc = SimCamera(w, camera().scaled(0.25), {"cleaner": {"height_m": 0.6}})
+    while not w.objects["cleaner"].fallen and w.t < 5.0:
+        w.drive(0.05, 0.0)
+        w.step()
+    assert w.objects["cleaner"].fallen
+    start = sc.objects_in_view()[0]
+    w.run(FALL_S / 2)
+    half = sc.objects_in_view()[0]
+    assert half.opacity < start.opacity and half.blur_px > start.blur_px
+    assert half.shape.x > start.shape.x + 0.02                # its top swings away
+    w.run(FALL_S)
+    assert sc.objects_in_view() == ()

@@ -16,6 +16,7 @@ from drivers.sim.world import World
 from robot_app.perception.camera import Camera
 
 VIEW_M = 0.6          # objects farther than this from the rod are not drawn
+FALL_S = 0.3          # a toppling object is seen going over for this long
 
 
 class SimCamera:
@@ -34,8 +35,11 @@ class SimCamera:
         fp = self.world.foam_pose()
         out = []
         for oid, obj in self.world.objects.items():
+            going = 0.0
             if obj.fallen:
-                continue
+                going = (self.world.t - obj.fell_at_s) / FALL_S
+                if going >= 1.0:
+                    continue
             p = obj.body.position
             dx, dy = p.x - fp.x, p.y - fp.y
             if math.hypot(dx, dy) > VIEW_M:
@@ -47,8 +51,22 @@ class SimCamera:
             seen = SceneObject(oid, shape, texture_pose=(cx, cy, obj.body.angle - fp.theta),
                                **look)
             # a sprung face shows where it has given way, away from the rod
-            out.append(seen.moved(obj.face_m, 0.0) if obj.face_m > 0 else seen)
+            if obj.face_m > 0:
+                seen = seen.moved(obj.face_m, 0.0)
+            if obj.fallen:
+                seen = self._toppling(seen, obj, fp, going)
+            out.append(seen)
         return tuple(out)
+
+    @staticmethod
+    def _toppling(seen: SceneObject, obj, fp, going: float) -> SceneObject:
+        """A falling object ``going`` of the way over (0 .. 1): its top swings away
+        along the push, fast, so it blurs and leaves the view."""
+        tx, ty = obj.fell_towards
+        c, s = math.cos(fp.theta), math.sin(fp.theta)
+        reach = 0.5 * seen.height_m * going ** 2            # it accelerates as it goes
+        moved = seen.moved(reach * (c * tx + s * ty), reach * (-s * tx + c * ty))
+        return replace(moved, opacity=1.0 - going, blur_px=0.5 + 6.0 * going)
 
     def read(self) -> CameraFrame:
         fp = self.world.foam_pose()

@@ -99,6 +99,7 @@ class SimObject:
     fell_at_s: float | None = None
     foam_force_n: float = 0.0
     face_m: float = 0.0             # how far its sprung face gives way (m)
+    fell_towards: tuple[float, float] = (1.0, 0.0)
 
     @property
     def reach_m(self) -> float:
@@ -333,7 +334,7 @@ class World:
             push = (c * f, s * f)
             tip = obj.spec.tip_force_n()
             if tip is not None and f > tip and obj.fell_at_s is None:
-                self._fall(obj)
+                self._fall(obj, (c, s))
                 continue
             if obj.body.body_type == pymunk.Body.DYNAMIC:
                 obj.body.apply_force_at_world_point(push, at)
@@ -369,10 +370,12 @@ class World:
         pts = [to_foam(*obj.body.local_to_world(v)) for v in obj.shape.get_vertices()]
         return Polygon(np.array(pts))
 
-    def _fall(self, obj: SimObject) -> None:
-        """It tips over: off the floor, out of the physics."""
+    def _fall(self, obj: SimObject, towards: tuple[float, float]) -> None:
+        """It tips over ``towards`` (a world unit vector, the push): off the floor, out of
+        the physics."""
         obj.fallen = True
         obj.fell_at_s = self.t
+        obj.fell_towards = towards
         self.space.remove(obj.body, obj.shape, *obj.body.constraints)
 
     def add_map_walls(self, grid) -> int:
