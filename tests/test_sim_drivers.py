@@ -59,7 +59,8 @@ def test_odometry_follows_the_wheels_with_its_errors():
         fb = base.feedback()
     true = w.robot_pose.x
     assert true > 0.8
-    assert fb.odometry.x == pytest.approx(1.02 * true, rel=1e-3)   # the scale error
+    # the scale error (the body lags its wheels by a millimetre as it sets off)
+    assert fb.odometry.x == pytest.approx(1.02 * true, rel=3e-3)
     assert fb.t_s == pytest.approx(4.0, abs=w.dt)
 
 
@@ -136,3 +137,16 @@ def test_real_time_pacing_waits_for_the_wall_clock_and_headless_never_waits():
     headless = SimClock(World(foam(), []), now=wall.now, sleep=wall.sleep)
     headless.advance(1.0)
     assert not wall.slept and headless() == pytest.approx(1.0, abs=0.01)
+
+
+def test_wheels_slip_against_a_wall_and_odometry_runs_on():
+    w = World(foam(), [], walls=[(0.5, -1.0, 0.5, 1.0)])
+    base = SimBase(w, BaseNoise(scale=0.0, per_m=0.0, per_rad=0.0, gyro_drift_rad_s=0.0))
+    clock = SimClock(w)
+    for _ in range(100):                       # 2 s at 0.3 m/s: a wall after about 0.3 m
+        base.drive(0.3, 0.0)
+        clock.advance(0.02)
+        fb = base.feedback()
+    assert w.robot_pose.x == pytest.approx(0.5 - 0.01 - 0.18, abs=0.01)
+    assert fb.odometry.x > w.robot_pose.x + 0.2               # the wheels spun on
+    assert fb.gyro_heading_rad == pytest.approx(w.robot_pose.theta, abs=1e-3)

@@ -3,11 +3,12 @@ the base and the laser implement the drivers' interfaces, so behaviours cannot t
 from the Kobuki and the URG-04LX. Time is a simulated clock stepped deterministically;
 every random number comes from one seeded generator per driver.
 
-- :class:`SimBase`: odometry from the wheels' true motion with a scale error and noise per
-  metre (wheel slip), a gyro with a slow drift, bumpers from the ring's contacts (left,
-  centre, right by where the contact is), cliffs and wheel drops from the world's drops
-  (and wheels lifted by a test), buttons injected by tests or the CLI, a slowly falling
-  battery, and the host-side command timeout of the real driver.
+- :class:`SimBase`: odometry from the wheels' rolling (which slips where the body cannot
+  follow their traction) with a scale error and noise per metre, a gyro with a slow
+  drift, bumpers from the ring's contacts (left, centre, right by where the contact is),
+  cliffs and wheel drops from the world's drops (and wheels lifted by a test), buttons
+  injected by tests or the CLI, a slowly falling battery, and the host-side command
+  timeout of the real driver.
 - :class:`SimLaser`: URG-04LX geometry (682 beams over 240 deg, 20 mm to 5.6 m) ray-cast
   against the walls and objects, with range noise, a scan every 0.1 s.
 """
@@ -23,8 +24,8 @@ import numpy as np
 import pymunk
 
 from drivers.fakes import URG_ANGLES
-from drivers.interfaces import BaseFeedback, LaserScan, Pose2D, advance, between, wrap_angle
-from drivers.sim.world import World
+from drivers.interfaces import BaseFeedback, LaserScan, Pose2D, advance, wrap_angle
+from drivers.sim.world import WHEEL_Y_M, World
 
 
 class SimClock:
@@ -84,7 +85,7 @@ class SimBase:
         self.buttons: set[str] = set()
         self.battery_v = 16.5
         self.odometry = Pose2D()
-        self._true_last = world.robot_pose
+        self._wheels_last = world.wheel_m
         self._gyro_bias = 0.0
         self._t_last = world.t
 
@@ -115,12 +116,15 @@ class SimBase:
         if w.t - self.cmd_t > self.cmd_timeout_s:
             w.drive(0.0, 0.0)                    # the base stops on a stale command
         now = w.robot_pose
-        d = between(self._true_last, now)
-        self._true_last = now
-        ds = math.hypot(d.x, d.y) * (1 if d.x >= 0 else -1)
+        # odometry counts the wheels: where they slip (a wall, a heavy push past their
+        # traction) it runs on while the robot stands
+        (l0, r0), (l1, r1) = self._wheels_last, w.wheel_m
+        self._wheels_last = w.wheel_m
+        ds = 0.5 * ((l1 - l0) + (r1 - r0))
+        dth = ((r1 - r0) - (l1 - l0)) / (2 * WHEEL_Y_M)
         n = self.noise
         ds_o = ds * (1 + n.scale) + self.rng.normal(0, n.per_m * math.sqrt(abs(ds)))
-        dth_o = d.theta + self.rng.normal(0, n.per_rad * math.sqrt(abs(d.theta)))
+        dth_o = dth + self.rng.normal(0, n.per_rad * math.sqrt(abs(dth)))
         self.odometry = advance(self.odometry, ds_o, dth_o)
         dt = w.t - self._t_last
         self._t_last = w.t

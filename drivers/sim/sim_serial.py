@@ -3,9 +3,9 @@ real Kobuki and URG-04LX drivers drive the simulated robot (simulator issue, sec
 
 The Kobuki emulator's own integration is replaced by the world: each 20 ms period the
 Base Control command (speed, radius) becomes (v, omega) for the physics, the world steps,
-and the encoders, bumpers, cliffs, wheel drops and gyro report what the simulated robot
-really did. The laser emulator's profile is ray-cast from the world before each scan it
-sends.
+and the encoders (the wheels' rolling, slip and all), bumpers, cliffs, wheel drops and
+gyro report what the simulated robot did. The laser emulator's profile is ray-cast from
+the world before each scan it sends.
 
 Both pace the simulated clock: the Kobuki emulator's period advances the world (in real
 time or as fast as it can); the laser reads it.
@@ -18,7 +18,6 @@ import threading
 import numpy as np
 
 from drivers.hokuyo.emulator import STEPS, HokuyoEmulator
-from drivers.interfaces import between
 from drivers.kobuki.emulator import KobukiEmulator, wheel_speeds
 from drivers.kobuki.odometry import WHEEL_BASE_M
 from drivers.kobuki.protocol import BUMPER_BITS, CLIFF_BITS, WHEEL_DROP_BITS, bits_of
@@ -37,7 +36,7 @@ class SimKobukiEmulator(KobukiEmulator):
         self.world = world
         self.world_lock = lock
         self._sim_base = SimBase(world)
-        self._last = world.robot_pose
+        self._wheels = world.wheel_m
 
     def _integrate(self, dt: float) -> None:
         st = self.state
@@ -49,13 +48,12 @@ class SimKobukiEmulator(KobukiEmulator):
             now = self.world.robot_pose
             bumpers = self._sim_base.bumpers()
             cliffs, drops = self.world.cliffs(), self.world.wheel_drops()
-        # the wheels report what the robot really did (a wall stops them)
-        step = between(self._last, now)
-        ds, dth = step.x, step.theta
-        self._last = now
-        st.left_m += ds - dth * WHEEL_BASE_M / 2
-        st.right_m += ds + dth * WHEEL_BASE_M / 2
-        st.wheel_speeds = ((ds - dth * WHEEL_BASE_M / 2) / dt, (ds + dth * WHEEL_BASE_M / 2) / dt)
+        # the encoders count the wheels' rolling, which slips where the robot cannot follow
+        (l0, r0), (l1, r1) = self._wheels, self.world.wheel_m
+        self._wheels = (l1, r1)
+        st.left_m += l1 - l0
+        st.right_m += r1 - r0
+        st.wheel_speeds = ((l1 - l0) / dt, (r1 - r0) / dt)
         st.x, st.y, st.theta = now.x, now.y, now.theta
         st.bumper = bits_of(bumpers, BUMPER_BITS)
         st.cliff = bits_of(cliffs, CLIFF_BITS)

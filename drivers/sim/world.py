@@ -131,6 +131,9 @@ class World:
         self.foam = foam
         self.drops = [np.asarray(d, float).reshape(-1, 2) for d in drops]
         self.stuck = False              # a wheel fell into a drop
+        # how far each wheel (left, right) has rolled (m): what its encoder counts; it
+        # turns at the commanded speed even when the body cannot follow (wheel slip)
+        self.wheel_m = (0.0, 0.0)
         self.lifted: set[str] = set()   # wheels off the floor (a test picks the robot up)
         # a foam is viscoelastic (Kelvin-Voigt: force + relaxation time x its rate);
         # without it a pushed object would rattle on the springs instead of sliding
@@ -292,6 +295,8 @@ class World:
                 self._set_friction(obj, moving)
         self.space.step(dt)
         self.t += dt
+        self.wheel_m = (self.wheel_m[0] + (v - w * WHEEL_Y_M) * dt,
+                        self.wheel_m[1] + (v + w * WHEEL_Y_M) * dt)
         if self.drops and not self.stuck and self._over_drop(self._wheel_points()).any():
             self.stuck = True           # a wheel fell in: no traction from here on
 
