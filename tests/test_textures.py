@@ -96,3 +96,19 @@ def test_every_pixel_of_a_frame_is_drawn_by_some_layer():
     assert hole is not None
     h0, h1, g0, g1 = hole
     assert np.all(foamy[h0:h1, g0:g1])
+
+
+@pytest.mark.parametrize("shift", [(0, 400), (-900, 0), (500, -600)])
+def test_a_camera_that_sees_neither_rod_nor_plate_still_renders(shift):
+    import dataclasses
+
+    from drivers.sim.foam_camera import SceneObject
+    from drivers.sim.foam_objects import cylinder
+    cam = camera().scaled(0.5)
+    k = cam.K.copy()
+    k[0, 2] += shift[0]
+    k[1, 2] += shift[1]
+    away = dataclasses.replace(cam, K=k)
+    obj = SceneObject("c", cylinder(foam(), 0.005, 0.0, 0.06), opacity=0.5, blur_px=3.0)
+    img, _ = render(away, foam(), Scene(objects=(obj,), floor_pose=(0.3, 0.1, 0.2)))
+    assert img.shape == (cam.height, cam.width, 3) and img.std() > 1.0    # textured floor

@@ -261,7 +261,8 @@ def _foam_layer(cam_key: tuple, foam: Foam) -> _FoamLayer:
     edge = np.clip((foam.width_m - x[..., None]) / foam.width_m, 0, 1)
     bgr = np.asarray(FOAM_BGR, np.float32)[None, None] * (0.92 + 0.06 * ftex + 0.08 * edge)
     idle = ((t > 0) & (t < foam.width_m) & (np.abs(s) < foam.length_m / 2)).sum(axis=0)
-    core = np.flatnonzero(idle >= 0.9 * idle.max()) if idle.max() > 0 else np.zeros(0, int)
+    top = idle.max(initial=0)
+    core = np.flatnonzero(idle >= 0.9 * top) if top > 0 else np.zeros(0, int)
     core_cols = (int(core[0]), int(core[-1]) + 1) if len(core) else (0, 0)
     return _FoamLayer((r0, r1, c0, c1), np.ascontiguousarray(s, np.float32),
                       np.ascontiguousarray(t, np.float32), fixed.astype(np.float32), px_m,
@@ -348,10 +349,12 @@ class _FoamCover:
     ring: np.ndarray
 
 
-def _foam_cover(cam: Camera, key: tuple, foam: Foam, drawn: Truth) -> _FoamCover:
+def _foam_cover(cam: Camera, key: tuple, foam: Foam, drawn: Truth) -> _FoamCover | None:
     """The outline of the rod deformed to ``drawn`` (its deformed outer contour and its
-    inner edge), filled."""
+    inner edge), filled; None when the rod is out of sight."""
     r0, r1, c0, c1 = _foam_layer(key, foam).roi
+    if r1 <= r0 or c1 <= c0:
+        return None
     s_m = np.asarray(drawn.s_m, float)
     inner, normal = foam.inner_curve(s_m)
     outer = inner + (foam.width_m - np.asarray(drawn.delta_m, float))[:, None] * normal
@@ -361,12 +364,13 @@ def _foam_cover(cam: Camera, key: tuple, foam: Foam, drawn: Truth) -> _FoamCover
     return _FoamCover(inside, cv2.morphologyEx(inside, cv2.MORPH_GRADIENT, _RING))
 
 
-def _foam_hole(key: tuple, foam: Foam, cover: _FoamCover) -> tuple[int, int, int, int] | None:
+def _foam_hole(key: tuple, foam: Foam, cover: _FoamCover | None
+               ) -> tuple[int, int, int, int] | None:
     """The largest block of rows (r0, r1, c0, c1, image pixels) over the rod's middle that
     the foam covers whole this frame: nothing under it needs drawing."""
     layer = _foam_layer(key, foam)
     a, b = layer.core_cols
-    if b <= a:
+    if cover is None or b <= a:
         return None
     solid = (cover.inside[:, a:b] > cover.ring[:, a:b]).all(axis=1)
     if not solid.any():
@@ -416,8 +420,10 @@ def render(cam: Camera, foam: Foam, scene: Scene, truth: Truth | None = None
     for k, obj in enumerate(scene.objects):
         _draw_object(img, cam, key, obj, k)
     (r0, r1, c0, c1), plate_px, plate_mask, _ = _plate(key, foam.length_m)
-    cv2.copyTo(plate_px, plate_mask, img[r0:r1, c0:c1])
-    _draw_foam(img, key, foam, drawn, cover)
+    if r1 > r0:
+        cv2.copyTo(plate_px, plate_mask, img[r0:r1, c0:c1])
+    if cover is not None:
+        _draw_foam(img, key, foam, drawn, cover)
     if scene.brightness != 1.0:
         img = cv2.convertScaleAbs(img, alpha=float(scene.brightness))
     if scene.blur_sigma_px > 0:
@@ -482,4 +488,6 @@ def _foam_band(cam: Camera, foam: Foam) -> tuple[int, int, int, int]:
     uv = cam.plane_to_pixel(pts)
     c0, r0 = np.floor(uv.min(axis=0)).astype(int) - 3
     c1, r1 = np.ceil(uv.max(axis=0)).astype(int) + 3
-    return (max(r0, 0), min(r1, cam.height), max(c0, 0), min(c1, cam.width))
+    r0, c0 = int(np.clip(r0, 0, cam.height)), int(np.clip(c0, 0, cam.width))
+    # a rod out of sight has an empty band
+    return (r0, int(np.clip(r1, r0, cam.height)), c0, int(np.clip(c1, c0, cam.width)))
