@@ -21,6 +21,7 @@ from pathlib import Path
 
 import cv2
 import numpy as np
+import pymunk
 
 from drivers.interfaces import Pose2D
 from drivers.sim.foam_camera import Scene
@@ -111,17 +112,21 @@ def topdown(world: World, path: list[Pose2D], scale_px_m: float = 100.0) -> np.n
         poly = np.array([px(x, y) for x, y in d], np.int32)
         cv2.fillPoly(img, [poly], (190, 190, 255))
         cv2.polylines(img, [poly], True, (0, 0, 200), 1, cv2.LINE_AA)
-    for sh in world.space.static_body.shapes:
-        if hasattr(sh, "a"):
-            cv2.line(img, px(*sh.a), px(*sh.b), (0, 0, 0), 3)
+    def fill(shape, body, colour):
+        if isinstance(shape, pymunk.Circle):
+            c = body.position
+            cv2.circle(img, px(c.x, c.y), max(1, int(shape.radius * scale_px_m)), colour, -1)
+        elif isinstance(shape, pymunk.Poly):
+            poly = np.array([px(*body.local_to_world(v)) for v in shape.get_vertices()])
+            cv2.fillPoly(img, [poly.astype(np.int32)], colour)
+        elif isinstance(shape, pymunk.Segment):
+            cv2.line(img, px(*shape.a), px(*shape.b), colour, 3)
+
+    for sh in world.space.static_body.shapes:            # walls: segments, map boxes
+        fill(sh, world.space.static_body, (0, 0, 0))
     for obj in world.objects.values():
         colour = (150, 150, 150) if obj.fallen else (40, 120, 200)
-        if hasattr(obj.shape, "radius") and not hasattr(obj.shape, "a"):
-            c = obj.body.position
-            cv2.circle(img, px(c.x, c.y), int(obj.shape.radius * scale_px_m), colour, -1)
-        else:
-            poly = np.array([px(*obj.body.local_to_world(v)) for v in obj.shape.get_vertices()])
-            cv2.fillPoly(img, [poly.astype(np.int32)], colour)
+        fill(obj.shape, obj.body, colour)
         cv2.putText(img, obj.spec.id, px(obj.body.position.x, obj.body.position.y),
                     cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 1, cv2.LINE_AA)
     line = np.array([px(p.x, p.y) for p in path], np.int32)

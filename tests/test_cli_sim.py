@@ -191,3 +191,25 @@ def test_sim_presses_the_base_buttons_it_is_told_to(tmp_path, capsys):
     assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0 0 1", "--fps", "0",
                  "--out", str(tmp_path / "o"), "--press", "B7@soon"]) == 2
     assert "--press 'B7@soon'" in capsys.readouterr().err
+
+
+def test_the_top_down_picture_shows_map_walls_boxes_and_discs(tmp_path):
+    pgm = np.full((40, 60), 254, np.uint8)
+    pgm[0, :] = pgm[-1, :] = pgm[:, 0] = pgm[:, -1] = 0           # a 3 x 2 m room
+    cv2.imwrite(str(tmp_path / "room.pgm"), pgm)
+    (tmp_path / "room.yaml").write_text("image: room.pgm\nresolution: 0.05\n"
+                                        "origin: [0.0, 0.0, 0.0]\nnegate: 0\n"
+                                        "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    scene = tmp_path / "room.toml"
+    scene.write_text('map = "room.yaml"\n[robot]\nstart = [0.5, 1.0, 0]\n'
+                     '[[objects]]\nid = "box"\nbox = [0.3, 0.2]\npose = [2.0, 1.0, 0.5]\n'
+                     '[[objects]]\nid = "bin"\ncircle = 0.12\npose = [2.2, 0.4, 0]\n')
+    out = tmp_path / "run"
+    assert main(["sim", str(scene), "--drive", "0.2 0 1", "--out", str(out),
+                 "--fps", "0"]) == 0
+    pic = cv2.imread(str(out / "topdown.png"))
+    objects = np.all(pic == (40, 120, 200), axis=2)
+    walls = np.all(pic == 0, axis=2)
+    # the box (0.06 m^2) and the bin (0.045 m^2) at 100 px/m, and the room's outline
+    assert objects.sum() > 0.8 * (0.06 + 0.045) * 100 ** 2
+    assert walls.sum() > 2 * (3 + 2) * 100 * 0.05 * 0.8
