@@ -59,10 +59,10 @@ def pratt_circle(points: np.ndarray) -> tuple[float, float, float]:
     if len(pts) < 3:
         raise ValueError("pratt_circle needs at least 3 points")
     c = pts.mean(axis=0)
-    x, y = (pts - c).T
-    z = x * x + y * y
-    mxx, myy, mxy = np.mean(x * x), np.mean(y * y), np.mean(x * y)
-    mxz, myz, mzz = np.mean(x * z), np.mean(y * z), np.mean(z * z)
+    d = pts - c
+    m = np.column_stack([d, np.einsum("ij,ij->i", d, d)])
+    mom = (m.T @ m) / len(pts)              # the moments of x, y and z = x^2 + y^2
+    (mxx, mxy, mxz), (myy, myz), mzz = mom[0], mom[1, 1:], mom[2, 2]
     mz = mxx + myy
     cov = mxx * myy - mxy * mxy
     a2 = 4 * cov - 3 * mz * mz - mzz
@@ -125,12 +125,11 @@ def _segment(p: np.ndarray, sigma: float) -> Primitive:
         c, u = fit_line(p[lo:hi])
         d = _line_dist(p, c, u)
         mid = (lo + hi) // 2
-        a = mid
-        while a > 0 and d[a - 1] < 2 * sigma:
-            a -= 1
-        b = mid
-        while b < n - 1 and d[b + 1] < 2 * sigma:
-            b += 1
+        # the run about the middle whose points all lie within 2 sigma of the line
+        off = d >= 2 * sigma
+        before, after = np.flatnonzero(off[:mid]), np.flatnonzero(off[mid + 1:])
+        a = int(before[-1]) + 1 if len(before) else 0
+        b = mid + int(after[0]) if len(after) else n - 1
         if b - a + 1 < 3 or (a, b + 1) == (lo, hi):
             break
         lo, hi = a, b + 1
@@ -153,13 +152,24 @@ def _ray_fit(p: np.ndarray, apex: np.ndarray) -> np.ndarray:
 
 def _face(side: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray, int]:
     """A face's line grown outwards from the apex (``side`` ordered from it): start on
-    the two nearest points, add points while they lie within 2 sigma of the refit line."""
-    m = 2
-    c, u = fit_line(side[:m])
-    while m < len(side) and _line_dist(side[m:m + 1], c, u)[0] < 2 * sigma:
-        m += 1
-        c, u = fit_line(side[:m])
-    return c, u, m
+    the two nearest points, add points while they lie within 2 sigma of the refit line.
+    Every prefix's line comes at once from running sums (the fit of :func:`fit_line`)."""
+    o = side[0]
+    x, y = side[:, 0] - o[0], side[:, 1] - o[1]
+    k = np.arange(1, len(side) + 1)
+    cx, cy = np.cumsum(x) / k, np.cumsum(y) / k
+    vxx = np.cumsum(x * x) - k * cx * cx
+    vyy = np.cumsum(y * y) - k * cy * cy
+    vxy = np.cumsum(x * y) - k * cx * cy
+    a = 0.5 * np.arctan2(2.0 * vxy, vxx - vyy)
+    ux, uy = np.cos(a), np.sin(a)
+    # point m against the line through the m points before it, for m = 2, 3, ...
+    m = np.arange(2, len(side))
+    d = np.abs((x[m] - cx[m - 1]) * uy[m - 1] - (y[m] - cy[m - 1]) * ux[m - 1])
+    off = np.flatnonzero(d >= 2 * sigma)
+    n = int(m[off[0]]) if len(off) else len(side)
+    return (np.array([cx[n - 1] + o[0], cy[n - 1] + o[1]]),
+            np.array([ux[n - 1], uy[n - 1]]), n)
 
 
 def _corner(p: np.ndarray, delta: np.ndarray, normals: np.ndarray, sigma: float
