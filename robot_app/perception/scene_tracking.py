@@ -356,7 +356,13 @@ class ObjectMotion:
     """Features on the object's surface beyond the contact, taken to the plane of the
     rod's top; a homography between frames on that plane, decomposed to the rotation
     and translation on the floor. A track that suddenly loses most of its features while
-    it had many means the object fell (fast motion, blur)."""
+    it had many means the object fell (fast motion, blur).
+
+    Why this plane and not a vertical one through the contact line: the camera looks
+    down over the rod, so a turn about the vertical is a rotation within a horizontal
+    plane (a 0.01 rad turn moves a feature 100 px off centre by 1 px), while on a
+    vertical plane it shows only as foreshortening, second order in the offset (under
+    0.1 px for the same turn, below the flow's noise) and nearly the same as a shift."""
 
     def __init__(self, cam: Camera, params: SceneParams | None = None) -> None:
         self.cam = cam
