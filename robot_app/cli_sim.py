@@ -227,6 +227,7 @@ def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
     max_before = 0.0
     deform_at_max = 0.0          # 1 - foam compression / platform travel at that force
     delta_at_contact = 0.0
+    turn_from = turn_to = None   # (object's angle, platform pose) as (b) begins and ends
     sliding = []
     last_move_t = None
     next_frame = 0.0
@@ -246,6 +247,7 @@ def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
             delta_at_contact = float(np.max(world.reading.delta_m))
         if moved_at is None and (pos - home).length > 5e-4:
             moved_at = world.t
+            turn_from = (obj.body.angle, world.robot_pose)
         if moved_at is None:
             if f > max_before and contact_x is not None:
                 travel = math.dist((contact_x.x, contact_x.y),
@@ -264,6 +266,7 @@ def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
             # a fall is the perception's to notice: the platform drives on to its budget
             if dens or f >= capability or travel > foam.width_m:
                 phase, t_phase, stopped_at = "wait", world.t, world.t
+                turn_to = (obj.body.angle, world.robot_pose)
         elif phase == "wait" and world.t - t_phase >= args.wait:
             phase, t_phase = "back", world.t
         elif phase == "back" and world.t - t_phase >= 0.1 / args.speed:
@@ -276,13 +279,19 @@ def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
         raise RobotAppError(f"sim-probe: the robot never touched {args.object!r} within "
                             f"{args.max_s} s")
     slid = bool(sliding) and not obj.fallen
+    rotation = None
+    if slid and turn_to is not None:
+        # the object's turn per metre the platform pushed it (phase b)
+        (a0, p0), (a1, p1) = turn_from, turn_to
+        pushed = math.dist((p0.x, p0.y), (p1.x, p1.y))
+        rotation = round((a1 - a0) / pushed, 4) if pushed > 1e-3 else None
     out = Path(args.out)
     write_probe(out, cam.camera, foam, capability, args.speed, frames, times, odo)
     truth = {"static_friction_n": round(max_before, 4),
              "dynamic_friction_n": round(float(np.mean(sliding)), 4) if slid else None,
              "deceleration_s": (round(max(0.0, (last_move_t or stopped_at) - stopped_at), 3)
                                 if slid and stopped_at is not None else None),
-             "deformability": round(deform_at_max, 4),
+             "deformability": round(deform_at_max, 4), "rotation_rad_per_m": rotation,
              "fixed": moved_at is None and not obj.fallen, "fall": obj.fallen}
     (out / "true_tag.json").write_text(json.dumps(truth, indent=1) + "\n")
     print(f"sim-probe: {args.object}: {len(frames)} frames, {world.t:.1f} s; truth "

@@ -134,6 +134,9 @@ def test_every_office_object_probed_in_the_simulator_lands_in_its_category(
         if kind == "swings":
             assert 0.3 < truth["deceleration_s"] < 1.0              # Table I: 0.6 s
             assert tag.deceleration_s == pytest.approx(truth["deceleration_s"], abs=0.2)
+            # the wing turns about its hinge as it is pushed: the turn's sense is seen
+            assert truth["rotation_rad_per_m"] > 1.0
+            assert tag.rotation_rad_per_m > 0.3 * truth["rotation_rad_per_m"]
         else:
             assert tag.dynamic_friction_n == pytest.approx(truth["dynamic_friction_n"],
                                                            rel=0.15)
@@ -213,3 +216,16 @@ def test_the_top_down_picture_shows_map_walls_boxes_and_discs(tmp_path):
     # the box (0.06 m^2) and the bin (0.045 m^2) at 100 px/m, and the room's outline
     assert objects.sum() > 0.8 * (0.06 + 0.045) * 100 ** 2
     assert walls.sum() > 2 * (3 + 2) * 100 * 0.05 * 0.8
+
+
+def test_the_door_turns_the_right_way_at_the_cameras_full_resolution(tmp_path):
+    """At full resolution the wing's features move farther per frame; the turn is fitted
+    as a rigid motion on the plane (an 8-parameter homography took it the wrong way)."""
+    out = tmp_path / "door"
+    assert main(["sim-probe", str(SCENES / "office.toml"), "door", "--out", str(out),
+                 "--max-s", "12"]) == 0
+    truth = json.loads((out / "true_tag.json").read_text())
+    tag = acquire_probe(read_probe(out)).tag
+    assert tag.deceleration_s == pytest.approx(truth["deceleration_s"], abs=0.2)
+    assert 0.3 * truth["rotation_rad_per_m"] < tag.rotation_rad_per_m \
+        < 1.5 * truth["rotation_rad_per_m"]

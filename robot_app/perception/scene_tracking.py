@@ -209,8 +209,8 @@ class _FeatureTrack:
 
     def step(self, frame: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
         """(previous points, current points), image pixels, of the features followed into
-        ``frame``, and how many there were to follow; new corners are found in ``mask``
-        when few are left."""
+        ``frame``, and how many there were to follow (less those followed out of the
+        region); new corners are found in ``mask`` when few are left."""
         y0, y1, x0, x1 = self.roi
         gray = _gray(frame[y0:y1, x0:x1])
         mask = mask[y0:y1, x0:x1]
@@ -218,24 +218,21 @@ class _FeatureTrack:
         had = 0
         if self.prev is not None and self.pts is not None and len(self.pts):
             had = len(self.pts)
-            crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
             # start from the last frame's flow: a fine texture moving farther than its
             # grain per frame is lost to the pyramid's blur otherwise
-            guess = (self.pts + self.flow).astype(np.float32)
-            nxt, st, _ = cv2.calcOpticalFlowPyrLK(self.prev, gray, self.pts, guess,
-                                                  winSize=(15, 15), maxLevel=3, criteria=crit,
-                                                  flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
-            # forward-backward check: a track that does not lead back is a false match.
-            # The way back starts where the feature came from, so a true match is found
-            # at full resolution at once; the pyramid would only cost time
-            back, st2, _ = cv2.calcOpticalFlowPyrLK(gray, self.prev, nxt, self.pts.copy(),
-                                                    winSize=(15, 15), maxLevel=0, criteria=crit,
-                                                    flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
-            fb = np.linalg.norm((back - self.pts).reshape(-1, 2), axis=1)
-            ok = (st.ravel() == 1) & (st2.ravel() == 1) & (fb < 0.5)
+            nxt, ok = self._follow(gray, self.pts + self.flow)
+            if not ok.all() and np.any(self.flow):
+                # what the last frame's flow misled (the motion turned: a rattle, a stop)
+                # gets a second look from where it was
+                again = ~ok
+                nxt2, ok2 = self._follow(gray, self.pts[again], self.pts[again])
+                nxt[again], ok[again] = nxt2, ok2
             h, w = gray.shape
             inside = (nxt[:, 0, 0] >= 0) & (nxt[:, 0, 0] < w) & (nxt[:, 0, 1] >= 0) \
                 & (nxt[:, 0, 1] < h)
+            # a feature followed out of the region left it: not lost (a fall loses
+            # features in place, to blur)
+            had -= int(np.sum(ok & ~inside))
             ok &= inside
             a, b = self.pts[ok, 0], nxt[ok, 0]
             if len(a) >= 3:
@@ -251,6 +248,25 @@ class _FeatureTrack:
             self.generation += 1
         self.prev = gray
         return a, b, had
+
+    def _follow(self, gray: np.ndarray, guess: np.ndarray, pts: np.ndarray | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Pyramidal LK of ``pts`` (the current set) from the last frame into ``gray``,
+        starting at ``guess``: where they went (n, 1, 2) and which went there surely."""
+        pts = self.pts if pts is None else pts
+        crit = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_COUNT, 30, 0.01)
+        nxt, st, _ = cv2.calcOpticalFlowPyrLK(self.prev, gray, pts,
+                                              guess.astype(np.float32), winSize=(15, 15),
+                                              maxLevel=3, criteria=crit,
+                                              flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+        # forward-backward check: a track that does not lead back is a false match.
+        # The way back starts where the feature came from, so a true match is found at
+        # full resolution at once; the pyramid would only cost time
+        back, st2, _ = cv2.calcOpticalFlowPyrLK(gray, self.prev, nxt, pts.copy(),
+                                                winSize=(15, 15), maxLevel=0, criteria=crit,
+                                                flags=cv2.OPTFLOW_USE_INITIAL_FLOW)
+        fb = np.linalg.norm((back - pts).reshape(-1, 2), axis=1)
+        return nxt, (st.ravel() == 1) & (st2.ravel() == 1) & (fb < 0.5)
 
     def _corners(self, gray: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Shi-Tomasi corners (n, 1, 2) inside ``mask`` (the region's pixels), without those
@@ -354,9 +370,12 @@ class ObjectStep:
 
 class ObjectMotion:
     """Features on the object's surface beyond the contact, taken to the plane of the
-    rod's top; a homography between frames on that plane, decomposed to the rotation
-    and translation on the floor. A track that suddenly loses most of its features while
-    it had many means the object fell (fast motion, blur).
+    rod's top; the plane's homography between frames, restricted to what a rigid object
+    on the floor can do (a rotation and a translation, RANSAC then Kabsch), gives the
+    turn and the shift. A full 8-parameter homography over a few centimetres of surface
+    lets its perspective terms take the turn (a swinging door read the wrong way). A
+    track that suddenly loses most of its features, not followed out of its region,
+    means the object fell (fast motion, blur).
 
     Why this plane and not a vertical one through the contact line: the camera looks
     down over the rod, so a turn about the vertical is a rotation within a horizontal
@@ -407,12 +426,10 @@ class ObjectMotion:
             self._turn_gen, self._gen = 0.0, tr.generation
         anchors, pts = tr.points()
         if len(pts) >= 4:
-            pa = self.cam.pixel_to_plane(anchors, 0.0)
-            pb = self.cam.pixel_to_plane(pts, 0.0)
-            h, _ = cv2.findHomography(pa, pb, cv2.RANSAC, self.p.ransac_m)
-            if h is not None:
-                h = h / h[2, 2]
-                self._turn_gen = math.atan2(h[1, 0] - h[0, 1], h[0, 0] + h[1, 1])
+            fit = _rigid(self.cam.pixel_to_plane(anchors, 0.0),
+                         self.cam.pixel_to_plane(pts, 0.0), self.p.ransac_m)
+            if fit is not None:
+                self._turn_gen = math.atan2(fit[0][1, 0], fit[0][0, 0])
         return self._turn_base + self._turn_gen
 
     def update(self, frame: np.ndarray) -> ObjectStep:
@@ -426,15 +443,14 @@ class ObjectMotion:
         if len(a) < max(4, self.p.min_features // 2):
             return ObjectStep(None, False, lost)
         pa, pb = self.cam.pixel_to_plane(a, 0.0), self.cam.pixel_to_plane(b, 0.0)
-        h, inl = cv2.findHomography(pa, pb, cv2.RANSAC, self.p.ransac_m)
-        if h is None:
+        fit = _rigid(pa, pb, self.p.ransac_m)
+        if fit is None:
             return ObjectStep(None, False, lost)
-        h = h / h[2, 2]
-        dth = math.atan2(h[1, 0] - h[0, 1], h[0, 0] + h[1, 1])
-        # the translation of the features' centre (the homography's own is at the
+        m, ok = fit
+        dth = math.atan2(m[1, 0], m[0, 0])
+        # the translation of the features' centre (the transform's own is at the
         # frame's origin, where a turn of the object shows as a shift)
-        ok = inl.ravel().astype(bool)
         c = pa[ok].mean(axis=0)
-        moved = cv2.perspectiveTransform(c.reshape(1, 1, 2), h).reshape(2) - c
+        moved = m[:, :2] @ c + m[:, 2] - c
         return ObjectStep(PlaneMotion(float(moved[0]), float(moved[1]), dth,
                                       int(ok.sum()), had), False, lost, self._turned())
