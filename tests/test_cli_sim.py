@@ -218,14 +218,24 @@ def test_the_top_down_picture_shows_map_walls_boxes_and_discs(tmp_path):
     assert walls.sum() > 2 * (3 + 2) * 100 * 0.05 * 0.8
 
 
-def test_the_door_turns_the_right_way_at_the_cameras_full_resolution(tmp_path):
-    """At full resolution the wing's features move farther per frame; the turn is fitted
-    as a rigid motion on the plane (an 8-parameter homography took it the wrong way)."""
-    out = tmp_path / "door"
-    assert main(["sim-probe", str(SCENES / "office.toml"), "door", "--out", str(out),
+@pytest.mark.parametrize("name", ["door", "vase"])
+def test_the_door_and_the_vase_at_the_cameras_full_resolution(tmp_path, name):
+    """At full resolution features move farther per frame and the plane is sampled
+    finer. The door's turn is a rigid fit on the plane (an 8-parameter homography took it
+    the wrong way); the light vase, rattling as it slides, keeps its track (features on
+    the far part of its disc, where the rays graze the plane, lost it: a false fall)."""
+    out = tmp_path / name
+    assert main(["sim-probe", str(SCENES / "office.toml"), name, "--out", str(out),
                  "--max-s", "12"]) == 0
     truth = json.loads((out / "true_tag.json").read_text())
-    tag = acquire_probe(read_probe(out)).tag
-    assert tag.deceleration_s == pytest.approx(truth["deceleration_s"], abs=0.2)
-    assert 0.3 * truth["rotation_rad_per_m"] < tag.rotation_rad_per_m \
-        < 1.5 * truth["rotation_rad_per_m"]
+    acq = acquire_probe(read_probe(out))
+    tag = acq.tag
+    assert tag.fall is False and tag.fixed is False and "fall" not in [e.name for e in
+                                                                       acq.events]
+    if name == "door":
+        assert tag.deceleration_s == pytest.approx(truth["deceleration_s"], abs=0.2)
+        assert 0.3 * truth["rotation_rad_per_m"] < tag.rotation_rad_per_m \
+            < 1.5 * truth["rotation_rad_per_m"]
+    else:
+        assert tag.dynamic_friction_n == pytest.approx(truth["dynamic_friction_n"], rel=0.15)
+        assert tag.rotation_rad_per_m == pytest.approx(truth["rotation_rad_per_m"], abs=0.3)

@@ -402,8 +402,11 @@ class ObjectMotion:
         if circle is not None:
             cx, cy, r = circle
             inner = max(r - 0.004, 0.5 * r)
+            # no deeper than a box's surface either: farther out the rays graze the
+            # plane, a pixel spans centimetres of it and its texture is no longer rigid
             self.mask = plane_mask(self.cam, 0.0, lambda x, y: (np.hypot(x - cx, y - cy)
-                                                                < inner) & (x > x0))
+                                                                < inner) & (x > x0)
+                                   & (x < x0 + depth))
         else:
             # a contact region reaches past the object's sides (the rod's smoothing):
             # keep to its middle, where the object surely is
