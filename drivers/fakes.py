@@ -11,6 +11,7 @@ import numpy as np
 from drivers.camera.driver import CameraError
 from drivers.hokuyo.driver import LaserError
 from drivers.interfaces import BaseFeedback, CameraFrame, LaserScan, Pose2D, advance
+from drivers.kobuki.protocol import WHEEL_BASE_M
 
 URG_STEPS = np.arange(44, 726)
 URG_ANGLES = (URG_STEPS - 384) * (2 * math.pi / 1024)
@@ -66,7 +67,7 @@ class FakeBase:
             return None
         self._advance()
         v, w = self.current()
-        half = 0.115 * w
+        half = 0.5 * WHEEL_BASE_M * w
         return BaseFeedback(t_s=self.t, stamp_s=self.t % 65.536, odometry=self.pose,
                             wheel_speed_m_s=(v - half, v + half),
                             gyro_heading_rad=self.pose.theta, gyro_rate_rad_s=w,

@@ -14,6 +14,7 @@ from robot_app.cli import main
 from robot_app.perception.camera import save_camera
 from robot_app.perception.probe import acquire_probe, read_probe
 from tests.sensor_helpers import camera
+from tests.test_sim_drivers import FakeWall
 
 SCENES = Path(__file__).resolve().parent.parent / "config" / "scenes"
 
@@ -158,23 +159,9 @@ def test_sim_reports_a_cliff_and_the_wheel_that_fell_and_draws_the_drop(tmp_path
     assert (np.all(picture == (190, 190, 255), axis=2)).sum() > 1000      # the drop
 
 
-class FakeTime:
-    """The simulator's wall clock in a test: only sleeping moves it."""
-
-    def __init__(self) -> None:
-        self.t, self.slept = 0.0, []
-
-    def monotonic(self) -> float:
-        return self.t
-
-    def sleep(self, s: float) -> None:
-        self.slept.append(s)
-        self.t += s
-
-
 def test_sim_paces_itself_to_real_time(tmp_path, monkeypatch):
     import drivers.sim.sim_drivers as sd
-    fake = FakeTime()
+    fake = FakeWall()
     monkeypatch.setattr(sd, "time", fake)
     assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.2 0 0.6",
                  "--out", str(tmp_path / "o"), "--fps", "0"]) == 0

@@ -106,13 +106,14 @@ def test_the_base_reports_cliffs_and_wheel_drops():
 
 
 class FakeWall:
-    """A wall clock for the pacing test: sleeping moves it on."""
+    """A wall clock for the pacing tests, shaped like the ``time`` module: only sleeping
+    (and the test) moves it on."""
 
-    def __init__(self) -> None:
-        self.t = 100.0
+    def __init__(self, t: float = 0.0) -> None:
+        self.t = t
         self.slept: list[float] = []
 
-    def now(self) -> float:
+    def monotonic(self) -> float:
         return self.t
 
     def sleep(self, s: float) -> None:
@@ -121,8 +122,9 @@ class FakeWall:
 
 
 def test_real_time_pacing_waits_for_the_wall_clock_and_headless_never_waits():
-    wall = FakeWall()
-    paced = SimClock(World(foam(), []), real_time=True, now=wall.now, sleep=wall.sleep)
+    wall = FakeWall(100.0)
+    paced = SimClock(World(foam(), []), real_time=True, now=wall.monotonic,
+                     sleep=wall.sleep)
     for _ in range(50):
         wall.t += 0.005                     # the host takes 5 ms a 20 ms step
         paced.advance(0.02)
@@ -134,7 +136,7 @@ def test_real_time_pacing_waits_for_the_wall_clock_and_headless_never_waits():
         wall.t += 0.05
         paced.advance(0.02)
     assert not wall.slept
-    headless = SimClock(World(foam(), []), now=wall.now, sleep=wall.sleep)
+    headless = SimClock(World(foam(), []), now=wall.monotonic, sleep=wall.sleep)
     headless.advance(1.0)
     assert not wall.slept and headless() == pytest.approx(1.0, abs=0.01)
 

@@ -6,10 +6,10 @@ import math
 from dataclasses import dataclass
 
 from drivers.interfaces import Pose2D, wrap_angle
+from drivers.kobuki.protocol import WHEEL_BASE_M
 
 TICK_TO_RAD = 0.002436916871363930      # wheel rad per encoder tick
 WHEEL_RADIUS_M = 0.035
-WHEEL_BASE_M = 0.230
 
 
 def tick_delta(now: int, before: int) -> int:

@@ -32,10 +32,10 @@ import numpy as np
 
 from drivers.sim.foam_camera import Scene, SceneObject
 from drivers.sim.foam_rod import Circle, Polygon
+from drivers.sim.textures import KINDS
 from robot_app.errors import RobotAppError
 from robot_app.files import read_json
 
-TEXTURES = ("none", "noise", "stripes", "checker")
 SETTINGS = ("noise_sigma", "edge_jitter_m", "blur_sigma_px", "brightness", "seed")
 
 
@@ -101,8 +101,8 @@ def _object(where: str, d: Any) -> SceneObject:
     if extra:
         raise SceneError(f"{where}: unknown key(s) {', '.join(sorted(extra))}")
     tex = d.get("texture", "noise")
-    if tex not in TEXTURES:
-        raise SceneError(f"{where}.texture = {tex!r}: must be one of {', '.join(TEXTURES)}")
+    if tex not in KINDS:
+        raise SceneError(f"{where}.texture = {tex!r}: must be one of {', '.join(KINDS)}")
     return SceneObject(id=d["id"], shape=shape,
                        height_m=_num(f"{where}.height_m", d.get("height_m", 0.3),
                                      positive=True),
@@ -154,9 +154,9 @@ def load_scene(path: str | os.PathLike[str]) -> SceneSpec:
     if "colour" in floor:
         base = replace(base, floor_colour=_colour(f"{where}: floor.colour", floor["colour"]))
     if "texture" in floor:
-        if floor["texture"] not in TEXTURES:
+        if floor["texture"] not in KINDS:
             raise SceneError(f"{where}: floor.texture = {floor['texture']!r}: must be one of "
-                             f"{', '.join(TEXTURES)}")
+                             f"{', '.join(KINDS)}")
         base = replace(base, floor_texture=floor["texture"])
     if "texture_scale_m" in floor:
         base = replace(base, floor_texture_scale_m=_num(

@@ -131,7 +131,7 @@ class SimBase:
         self._gyro_bias += n.gyro_drift_rad_s * dt
         self.battery_v = max(13.0, self.battery_v - 2e-5 * dt)
         v, om = w.vel
-        half = 0.115 * om
+        half = WHEEL_Y_M * om
         return BaseFeedback(t_s=w.t, stamp_s=w.t % 65.536, odometry=self.odometry,
                             wheel_speed_m_s=(v - half, v + half),
                             gyro_heading_rad=wrap_angle(now.theta + self._gyro_bias),

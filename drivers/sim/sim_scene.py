@@ -39,11 +39,11 @@ from pathlib import Path
 from typing import Any
 
 from drivers.interfaces import Pose2D
+from drivers.sim.textures import KINDS
 from drivers.sim.world import ObjectSpec
 from robot_app.errors import RobotAppError
 from robot_app.files import read_text
 
-TEXTURES = ("none", "noise", "stripes", "checker")
 PHYSICS = ("mass_kg", "mu_static", "mu_dynamic", "tip_height_m", "base_half_m",
            "hinge_damping_nm_s", "face_stiffness_n_m")
 LOOKS = ("height_m", "colour", "texture")
@@ -132,9 +132,9 @@ def _object(where: str, d: Any) -> tuple[ObjectSpec, dict]:
             raise SimSceneError(f"{where}.colour = {c!r}: must be [b, g, r], integers 0-255")
         look["colour"] = tuple(c)
     if "texture" in d:
-        if d["texture"] not in TEXTURES:
+        if d["texture"] not in KINDS:
             raise SimSceneError(f"{where}.texture = {d['texture']!r}: must be one of "
-                                f"{', '.join(TEXTURES)}")
+                                f"{', '.join(KINDS)}")
         look["texture"] = d["texture"]
     return ObjectSpec(d["id"], pose, **kw), look
 

@@ -33,6 +33,7 @@ import numpy as np
 import pymunk
 
 from drivers.interfaces import Pose2D
+from drivers.kobuki.protocol import WHEEL_BASE_M
 from drivers.sim.foam_rod import Circle, FoamLaw, Polygon, inside_polygon, intrusion
 from robot_app.perception.foam import Foam
 from robot_app.planning.grid import CellState
@@ -42,7 +43,7 @@ FOAM_SPACING_M = 0.002          # the rod's physics samples along it
 #: the Kobuki's cliff sensors: bearing from the front (rad), just inside the rim
 CLIFF_BEARINGS = {"left": math.radians(45.0), "centre": 0.0, "right": math.radians(-45.0)}
 CLIFF_RADIUS_SHARE = 0.85
-WHEEL_Y_M = 0.115               # the wheels: half the Kobuki's 230 mm wheel base
+WHEEL_Y_M = WHEEL_BASE_M / 2     # the wheels either side of the centre
 
 
 @dataclass(frozen=True)
