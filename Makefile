@@ -31,7 +31,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/sim_bench.py
 
 lint: $(STAMP)
-	$(BIN)/ruff check robot_app drivers behaviors tests bench
+	$(BIN)/ruff check robot_app drivers sim behaviors tests bench
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) build *.egg-info

@@ -24,12 +24,12 @@ import numpy as np  # noqa: E402
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from drivers.sim.foam_camera import Scene, SceneObject, render  # noqa: E402
-from drivers.sim.foam_objects import cylinder, small_plate  # noqa: E402
 from robot_app.cli_sensor import DEFAULT_CAMERA, DEFAULT_FOAM, fit_contacts  # noqa: E402
 from robot_app.perception.camera import load_camera  # noqa: E402
 from robot_app.perception.foam import load_foam  # noqa: E402
 from robot_app.perception.snake import FoamTracker  # noqa: E402
+from sim.foam_camera import Scene, SceneObject, render  # noqa: E402
+from sim.foam_objects import cylinder, small_plate  # noqa: E402
 
 BUDGET_MS = 1000.0 / 30.0
 TARGET_MS = 3.0

@@ -27,8 +27,6 @@ import numpy as np  # noqa: E402
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from drivers.sim.foam_camera import Scene  # noqa: E402
-from drivers.sim.probe_sequence import ProbeBody, box, simulate_probe, start_gap  # noqa: E402
 from robot_app.cli_sensor import DEFAULT_CAMERA, DEFAULT_FOAM  # noqa: E402
 from robot_app.perception.camera import load_camera  # noqa: E402
 from robot_app.perception.foam import load_foam  # noqa: E402
@@ -43,6 +41,8 @@ from robot_app.perception.scene_tracking import (  # noqa: E402
 )
 from robot_app.perception.snake import FoamTracker  # noqa: E402
 from robot_app.perception.tag_acquisition import TagSegmenter  # noqa: E402
+from sim.foam_camera import Scene  # noqa: E402
+from sim.probe_sequence import ProbeBody, box, simulate_probe, start_gap  # noqa: E402
 
 BUDGET_MS = 1000.0 / 30.0
 TARGET_MS = 7.0

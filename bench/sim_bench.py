@@ -20,14 +20,14 @@ import cv2
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from drivers.sim.foam_camera import Scene  # noqa: E402
-from drivers.sim.sim_camera import SimCamera  # noqa: E402
-from drivers.sim.sim_drivers import SimBase, SimClock, SimLaser  # noqa: E402
-from drivers.sim.sim_scene import load_sim_scene  # noqa: E402
-from drivers.sim.world import World  # noqa: E402
 from robot_app.cli_sensor import DEFAULT_CAMERA, DEFAULT_FOAM  # noqa: E402
 from robot_app.perception.camera import load_camera  # noqa: E402
 from robot_app.perception.foam import load_foam  # noqa: E402
+from sim.foam_camera import Scene  # noqa: E402
+from sim.sim_camera import SimCamera  # noqa: E402
+from sim.sim_drivers import SimBase, SimClock, SimLaser  # noqa: E402
+from sim.sim_scene import load_sim_scene  # noqa: E402
+from sim.world import World  # noqa: E402
 
 SCENE = REPO / "config" / "scenes" / "office.toml"
 PASSES = 2

@@ -64,8 +64,8 @@ def cmd_calibrate_foam(args: argparse.Namespace, cfg) -> int:
 
 
 def cmd_render_foam(args: argparse.Namespace, cfg) -> int:
-    from drivers.sim.foam_camera import render
-    from drivers.sim.scene_file import load_scene
+    from sim.foam_camera import render
+    from sim.scene_file import load_scene
 
     spec = load_scene(args.scene)
     cam = load_camera(args.camera or spec.camera or DEFAULT_CAMERA)
@@ -166,7 +166,7 @@ def add_commands(sub) -> None:
     c.set_defaults(func=cmd_calibrate_foam)
 
     r = sub.add_parser("render-foam", help="render camera frames of a scene with truth")
-    r.add_argument("--scene", required=True, help="scene JSON (drivers/sim/scene_file.py)")
+    r.add_argument("--scene", required=True, help="scene JSON (sim/scene_file.py)")
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--camera", help="camera file (default: config/camera.toml)")
     r.add_argument("--foam", help="foam file (default: config/foam_pur.toml)")

@@ -24,17 +24,17 @@ import numpy as np
 import pymunk
 
 from drivers.interfaces import Pose2D
-from drivers.sim.foam_camera import Scene
-from drivers.sim.sim_camera import SimCamera
-from drivers.sim.sim_drivers import SimBase, SimClock, SimLaser
-from drivers.sim.sim_scene import SimScene, load_sim_scene
-from drivers.sim.world import RobotSpec, World
 from robot_app.errors import RobotAppError
 from robot_app.perception.camera import load_camera
 from robot_app.perception.foam import load_foam
 from robot_app.perception.probe import write_probe
 from robot_app.planning.mapio import load_map
 from robot_app.render import write_png
+from sim.foam_camera import Scene
+from sim.sim_camera import SimCamera
+from sim.sim_drivers import SimBase, SimClock, SimLaser
+from sim.sim_scene import SimScene, load_sim_scene
+from sim.world import RobotSpec, World
 
 CONTROL_S = 0.02            # commands and odometry at 50 Hz
 LASER_S = 0.1               # scans at 10 Hz

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import functools
 
-from drivers.sim.foam_camera import Scene, SceneObject, render
-from drivers.sim.foam_objects import depth_for_force
 from robot_app.cli_sensor import DEFAULT_CAMERA, DEFAULT_FOAM
 from robot_app.perception.camera import load_camera
 from robot_app.perception.foam import load_foam
 from robot_app.perception.snake import FoamTracker
+from sim.foam_camera import Scene, SceneObject, render
+from sim.foam_objects import depth_for_force
 
 #: a cheap camera's pixel noise (gray levels per channel) and the foam's fuzzy edge: about
 #: 85 um of static point noise, nearly all from the edge (the paper has about 70 um)
@@ -48,7 +48,7 @@ def frame(kind: str, force_n: float, seed: int, **kw):
 
 
 def _makers():
-    from drivers.sim.foam_objects import box_corner, cylinder, large_plate, small_plate
+    from sim.foam_objects import box_corner, cylinder, large_plate, small_plate
 
     return {"large_plate": lambda d: large_plate(foam(), d),
             "cylinder_4cm": lambda d: cylinder(foam(), d, 0.01, 0.04),

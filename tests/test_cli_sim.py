@@ -9,10 +9,10 @@ import cv2
 import numpy as np
 import pytest
 
-from drivers.sim.sim_scene import SimSceneError, load_sim_scene
 from robot_app.cli import main
 from robot_app.perception.camera import save_camera
 from robot_app.perception.probe import acquire_probe, read_probe
+from sim.sim_scene import SimSceneError, load_sim_scene
 from tests.sensor_helpers import camera
 from tests.test_sim_drivers import FakeWall
 
@@ -160,7 +160,7 @@ def test_sim_reports_a_cliff_and_the_wheel_that_fell_and_draws_the_drop(tmp_path
 
 
 def test_sim_paces_itself_to_real_time(tmp_path, monkeypatch):
-    import drivers.sim.sim_drivers as sd
+    import sim.sim_drivers as sd
     fake = FakeWall()
     monkeypatch.setattr(sd, "time", fake)
     assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.2 0 0.6",

@@ -5,10 +5,10 @@ from dataclasses import replace
 
 import pytest
 
-from drivers.sim.foam_camera import Scene, SceneObject, render
-from drivers.sim.foam_objects import cylinder, depth_for_force, small_plate
 from robot_app.perception.camera import look_down_camera
 from robot_app.perception.snake import FoamTracker
+from sim.foam_camera import Scene, SceneObject, render
+from sim.foam_objects import cylinder, depth_for_force, small_plate
 from tests.sensor_helpers import NOISE, foam
 
 CAMERAS = {

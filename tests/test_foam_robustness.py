@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from drivers.sim.foam_camera import Scene, SceneObject, render
-from drivers.sim.foam_objects import cylinder, small_plate
+from sim.foam_camera import Scene, SceneObject, render
+from sim.foam_objects import cylinder, small_plate
 from tests.sensor_helpers import NOISE, camera, depth, foam, frame, tracker
 
 #: nearly the foam's colour (40, 135, 250): the same orange family, 60 gray levels off in

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from drivers.sim.foam_objects import cylinder, force_at, large_plate, small_plate
-from drivers.sim.foam_rod import Circle, Polygon, intrusion, object_forces, solve_contour
 from robot_app.perception.foam import region_force
+from sim.foam_objects import cylinder, force_at, large_plate, small_plate
+from sim.foam_rod import Circle, Polygon, intrusion, object_forces, solve_contour
 from tests.sensor_helpers import foam
 
 S = np.linspace(-0.125, 0.125, 501)

@@ -2,7 +2,7 @@ import json
 
 import pytest
 
-from drivers.sim.scene_file import SceneError, load_scene
+from sim.scene_file import SceneError, load_scene
 
 
 def write(tmp_path, doc):

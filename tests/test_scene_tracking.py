@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from drivers.interfaces import Pose2D
-from drivers.sim.foam_camera import Scene, SceneObject
-from drivers.sim.foam_rod import Circle
-from drivers.sim.probe_sequence import drive_frames
 from robot_app.mapping.scan_match import compose
 from robot_app.perception.scene_tracking import ApproachDetector, EgoMotion, ObjectMotion
+from sim.foam_camera import Scene, SceneObject
+from sim.foam_rod import Circle
+from sim.probe_sequence import drive_frames
 from tests.sensor_helpers import NOISE, camera, foam
 from tests.test_tag_acquisition import CAM, probe
 
@@ -80,7 +80,7 @@ def test_object_motion_sees_a_turn_and_a_fall():
     body = SceneObject("vase", Circle(0.07, 0.0, 0.04), height_m=0.12, colour=(160, 120, 60))
     om = ObjectMotion(cam)
     om.start(0.03, -0.04, 0.04, circle=(0.07, 0.0, 0.04))
-    from drivers.sim.foam_camera import render
+    from sim.foam_camera import render
     steps = []
     for k in range(8):
         obj = body.moved(0.0, 0.0, -0.02 * k)
@@ -95,7 +95,7 @@ def test_object_motion_sees_a_turn_and_a_fall():
 
 
 def test_floor_texture_is_fixed_to_the_world():
-    from drivers.sim.foam_camera import render
+    from sim.foam_camera import render
     a = render(CAM, foam(), Scene(floor_pose=(0.0, 0.0, 0.0), noise_sigma=0))[0]
     b = render(CAM, foam(), Scene(floor_pose=(0.01, 0.0, 0.0), noise_sigma=0))[0]
     same = render(CAM, foam(), Scene(floor_pose=(0.01, 0.0, 0.0), noise_sigma=0))[0]
@@ -106,8 +106,8 @@ def test_floor_texture_is_fixed_to_the_world():
 def test_the_noise_estimate_reads_the_camera_noise_on_flat_and_textured_surfaces():
     import cv2
 
-    from drivers.sim.foam_camera import render
     from robot_app.perception.scene_tracking import noise_sigma
+    from sim.foam_camera import render
     gray_per_channel = math.sqrt(0.114 ** 2 + 0.587 ** 2 + 0.299 ** 2)   # BGR -> gray
     for texture in ("none", "noise"):
         box = SceneObject("box", Circle(0.09, 0.0, 0.05), height_m=0.12, texture=texture)
@@ -125,7 +125,7 @@ def test_textureless_is_told_from_textured_at_any_camera_noise(sigma):
                            colour=(90, 160, 90))
         om = ObjectMotion(CAM)
         om.start(0.03, -0.04, 0.04, circle=(0.07, 0.0, 0.04))
-        from drivers.sim.foam_camera import render
+        from sim.foam_camera import render
         return [om.update(render(CAM, foam(), Scene(objects=(body,), seed=k,
                                                     noise_sigma=sigma))[0]) for k in range(3)]
     assert all(s.textureless for s in step("none"))

@@ -4,11 +4,11 @@ tracker, give the force the physics applies (simulator issue, section 6)."""
 import numpy as np
 
 from drivers.interfaces import Pose2D
-from drivers.sim.foam_camera import Scene
-from drivers.sim.sim_camera import SimCamera
-from drivers.sim.sim_drivers import SimClock
-from drivers.sim.world import ObjectSpec, World
 from robot_app.perception.snake import FoamTracker
+from sim.foam_camera import Scene
+from sim.sim_camera import SimCamera
+from sim.sim_drivers import SimClock
+from sim.world import ObjectSpec, World
 from tests.sensor_helpers import NOISE, camera, foam
 
 SQUARE = ((-0.05, -0.06), (0.05, -0.06), (0.05, 0.06), (-0.05, 0.06))
@@ -52,7 +52,7 @@ def test_the_camera_sees_the_floor_move_with_the_robot():
 
 
 def test_a_toppling_object_is_drawn_going_over_then_gone():
-    from drivers.sim.sim_camera import FALL_S
+    from sim.sim_camera import FALL_S
     tall = ObjectSpec("cleaner", Pose2D(0.25, 0.0, 0.0), mass_kg=0.5, radius_m=0.04,
                       tip_height_m=0.5, base_half_m=0.04)
     w = World(foam(), [tall])

@@ -9,9 +9,9 @@ import pytest
 
 from drivers.fakes import URG_ANGLES
 from drivers.interfaces import Pose2D
-from drivers.sim.sim_drivers import BaseNoise, SimBase, SimClock, SimLaser
-from drivers.sim.world import ObjectSpec, World
 from robot_app.planning.grid import CellState, OccupancyGrid
+from sim.sim_drivers import BaseNoise, SimBase, SimClock, SimLaser
+from sim.world import ObjectSpec, World
 from tests.sensor_helpers import foam
 
 WALL = [(2.0, -3.0, 2.0, 3.0)]

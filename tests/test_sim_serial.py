@@ -9,8 +9,8 @@ import pytest
 
 from drivers.hokuyo.driver import HokuyoConfig, HokuyoLaser
 from drivers.kobuki.driver import KobukiBase, KobukiConfig
-from drivers.sim.sim_serial import SimHokuyoEmulator, SimKobukiEmulator
-from drivers.sim.world import World
+from sim.sim_serial import SimHokuyoEmulator, SimKobukiEmulator
+from sim.world import World
 from tests.sensor_helpers import foam
 from tests.test_kobuki_driver import wait_for
 

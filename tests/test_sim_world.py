@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from drivers.interfaces import Pose2D
-from drivers.sim.world import G, ObjectSpec, World
+from sim.world import G, ObjectSpec, World
 from tests.sensor_helpers import foam
 
 SQUARE = ((-0.1, -0.1), (0.1, -0.1), (0.1, 0.1), (-0.1, 0.1))

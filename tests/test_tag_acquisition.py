@@ -10,10 +10,10 @@ import json
 import numpy as np
 import pytest
 
-from drivers.sim.foam_camera import Scene
-from drivers.sim.probe_sequence import ProbeBody, box, disc, simulate_probe, start_gap
 from robot_app.cli import main
 from robot_app.perception.probe import ProbeError, acquire, read_probe, write_probe
+from sim.foam_camera import Scene
+from sim.probe_sequence import ProbeBody, box, disc, simulate_probe, start_gap
 from tests.sensor_helpers import NOISE, camera, foam
 
 CAM = camera().scaled(0.5)

@@ -1,11 +1,11 @@
-"""The renderer's textures and sensor noise (drivers/sim/textures.py) and the layers of a
+"""The renderer's textures and sensor noise (sim/textures.py) and the layers of a
 frame: what the fast paths draw is what the slow definitions say."""
 
 import numpy as np
 import pytest
 
-from drivers.sim import foam_camera, textures
-from drivers.sim.foam_camera import FOAM_BGR, Scene, render
+from sim import foam_camera, textures
+from sim.foam_camera import FOAM_BGR, Scene, render
 from tests.sensor_helpers import camera, foam
 
 SHAPE = (120, 200, 3)
@@ -102,8 +102,8 @@ def test_every_pixel_of_a_frame_is_drawn_by_some_layer():
 def test_a_camera_that_sees_neither_rod_nor_plate_still_renders(shift):
     import dataclasses
 
-    from drivers.sim.foam_camera import SceneObject
-    from drivers.sim.foam_objects import cylinder
+    from sim.foam_camera import SceneObject
+    from sim.foam_objects import cylinder
     cam = camera().scaled(0.5)
     k = cam.K.copy()
     k[0, 2] += shift[0]

@@ -7,8 +7,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from drivers.sim.foam_rod import DEFAULT_TENSION_N, Circle, Polygon, intrusion, solve_contour
 from robot_app.perception.foam import Foam, region_force
+from sim.foam_rod import DEFAULT_TENSION_N, Circle, Polygon, intrusion, solve_contour
 
 Shape = Circle | Polygon
 

@@ -30,11 +30,11 @@ from typing import Any
 
 import numpy as np
 
-from drivers.sim.foam_camera import Scene, SceneObject
-from drivers.sim.foam_rod import Circle, Polygon
-from drivers.sim.textures import KINDS
 from robot_app.errors import RobotAppError
 from robot_app.files import read_json
+from sim.foam_camera import Scene, SceneObject
+from sim.foam_rod import Circle, Polygon
+from sim.textures import KINDS
 
 SETTINGS = ("noise_sigma", "edge_jitter_m", "blur_sigma_px", "brightness", "seed")
 

@@ -2,7 +2,7 @@
 stops and waits, as the camera sees it (the scene-tracking issue, section 4).
 
 A scripted, quasi-static push (the simulator's rigid-body physics is another module):
-the foam's force is the rod physics of :mod:`drivers.sim.foam_rod` at each frame's
+the foam's force is the rod physics of :mod:`sim.foam_rod` at each frame's
 geometry. A free object stays put until that force reaches its static friction, then
 slides at the depth where the rod holds its dynamic friction, drifting and turning per
 metre pushed as given; a fixed one never moves; a sprung face (a cushion) shares the
@@ -21,10 +21,10 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from drivers.sim.foam_camera import Scene, SceneObject, Truth, deform, render
-from drivers.sim.foam_rod import Circle, Polygon
 from robot_app.perception.camera import Camera
 from robot_app.perception.foam import Foam
+from sim.foam_camera import Scene, SceneObject, Truth, deform, render
+from sim.foam_rod import Circle, Polygon
 
 
 @dataclass(frozen=True)

@@ -39,10 +39,10 @@ from pathlib import Path
 from typing import Any
 
 from drivers.interfaces import Pose2D
-from drivers.sim.textures import KINDS
-from drivers.sim.world import ObjectSpec
 from robot_app.errors import RobotAppError
 from robot_app.files import read_text
+from sim.textures import KINDS
+from sim.world import ObjectSpec
 
 PHYSICS = ("mass_kg", "mu_static", "mu_dynamic", "tip_height_m", "base_half_m",
            "hinge_damping_nm_s", "face_stiffness_n_m")

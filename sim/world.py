@@ -34,9 +34,9 @@ import pymunk
 
 from drivers.interfaces import Pose2D
 from drivers.kobuki.protocol import WHEEL_BASE_M
-from drivers.sim.foam_rod import Circle, FoamLaw, Polygon, inside_polygon, intrusion
 from robot_app.perception.foam import Foam
 from robot_app.planning.grid import CellState
+from sim.foam_rod import Circle, FoamLaw, Polygon, inside_polygon, intrusion
 
 G = 9.81
 FOAM_SPACING_M = 0.002          # the rod's physics samples along it

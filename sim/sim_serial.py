@@ -21,8 +21,8 @@ from drivers.hokuyo.emulator import STEPS, HokuyoEmulator
 from drivers.kobuki.emulator import KobukiEmulator, wheel_speeds
 from drivers.kobuki.odometry import WHEEL_BASE_M
 from drivers.kobuki.protocol import BUMPER_BITS, CLIFF_BITS, WHEEL_DROP_BITS, bits_of
-from drivers.sim.sim_drivers import SimBase, SimLaser
-from drivers.sim.world import World
+from sim.sim_drivers import SimBase, SimLaser
+from sim.world import World
 
 FIRST_STEP = 44                   # URG-04LX: steps 44 .. 725 measure
 

@@ -11,9 +11,9 @@ from dataclasses import replace
 import numpy as np
 
 from drivers.interfaces import CameraFrame
-from drivers.sim.foam_camera import Scene, SceneObject, Truth, render
-from drivers.sim.world import World
 from robot_app.perception.camera import Camera
+from sim.foam_camera import Scene, SceneObject, Truth, render
+from sim.world import World
 
 VIEW_M = 0.6          # objects farther than this from the rod are not drawn
 FALL_S = 0.3          # a toppling object is seen going over for this long

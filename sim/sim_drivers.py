@@ -1,4 +1,4 @@
-"""Simulated drivers (the simulator issue, section 2) on a :class:`~drivers.sim.world.World`:
+"""Simulated drivers (the simulator issue, section 2) on a :class:`~sim.world.World`:
 the base and the laser implement the drivers' interfaces, so behaviours cannot tell them
 from the Kobuki and the URG-04LX. Time is a simulated clock stepped deterministically;
 every random number comes from one seeded generator per driver.
@@ -25,7 +25,7 @@ import pymunk
 
 from drivers.fakes import URG_ANGLES
 from drivers.interfaces import BaseFeedback, LaserScan, Pose2D, advance, wrap_angle
-from drivers.sim.world import WHEEL_Y_M, World
+from sim.world import WHEEL_Y_M, World
 
 
 class SimClock:

@@ -3,7 +3,7 @@
 A scene (objects in the foam frame, floor, lighting, noise) is rendered through the
 camera model of :mod:`robot_app.perception.camera`: the textured floor below the rod,
 the objects as prisms standing on the floor, the mounting plate, and the foam rod
-deformed by the contact (:mod:`drivers.sim.foam_rod`), then blur, brightness, sensor
+deformed by the contact (:mod:`sim.foam_rod`), then blur, brightness, sensor
 noise and camera shake. Each frame comes with its ground truth: delta(s), the contact
 regions and their forces by Eqn. 1 with the foam calibration, and the objects' shapes.
 
@@ -12,7 +12,7 @@ Frames are composed in 8-bit, layer by layer, each drawn only where it can show:
 boxes, the plate, the rod (filled, with exact coverage on the pixels along its outline).
 Static layers are built once per camera. At 1600x896 a frame takes about 12 ms.
 
-The scene file format is in :mod:`drivers.sim.scene_file`; coordinates in the foam frame (m).
+The scene file format is in :mod:`sim.scene_file`; coordinates in the foam frame (m).
 """
 
 from __future__ import annotations
@@ -24,8 +24,10 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from drivers.sim import textures
-from drivers.sim.foam_rod import (
+from robot_app.perception.camera import Camera
+from robot_app.perception.foam import Foam, region_force
+from sim import textures
+from sim.foam_rod import (
     DEFAULT_TENSION_N,
     Circle,
     Polygon,
@@ -33,8 +35,6 @@ from drivers.sim.foam_rod import (
     object_forces,
     solve_contour,
 )
-from robot_app.perception.camera import Camera
-from robot_app.perception.foam import Foam, region_force
 
 FOAM_BGR = (40, 135, 250)
 PLATE_BGR = (70, 70, 75)

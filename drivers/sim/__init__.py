@@ -1,1 +1,0 @@
-"""Simulation: the foam rod's physics, the camera renderer and (later) the world."""
