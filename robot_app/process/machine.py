@@ -1,0 +1,220 @@
+"""The robot's hierarchical state machine as data: the states (each with the behaviour
+that runs in it), the transitions, and the documented refusals. One table serves the
+running machine, the Mermaid diagram and the tests.
+
+Reading the table: a transition whose source is a parent state (``teleop``) applies in
+all its children (``teleop.manual``, ``teleop.mapping``). ``dest: None`` is an internal
+transition: the event is accepted and handled without leaving the state. Every event
+that a state neither takes nor lists in :data:`REFUSALS` is a bug the tests catch.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from transitions.extensions import HierarchicalGraphMachine
+from transitions.extensions.nesting import HierarchicalMachine, NestedState
+
+from behaviors import BEHAVIORS
+
+#: The state tree. ``behavior`` names an entry of :data:`behaviors.BEHAVIORS`.
+STATES: list[dict[str, Any]] = [
+    {"name": "boot", "behavior": "boot",
+     "doc": "drivers opening, the store opening; waits for base feedback and a scan"},
+    {"name": "idle", "behavior": "idle", "doc": "standing, motors at zero, ready"},
+    {"name": "teleop", "behavior": "teleop", "initial": "manual",
+     "doc": "driven by DRIVE commands",
+     "children": [
+         {"name": "manual", "behavior": "manual",
+          "doc": "back to idle when the last DRIVE has run out"},
+         {"name": "mapping", "behavior": "mapping",
+          "doc": "the live mapper builds a map from the laser and odometry"},
+     ]},
+    {"name": "fault", "behavior": "fault",
+     "doc": "motors held at zero until RESET finds every cause gone"},
+    {"name": "shutdown", "behavior": "shutdown", "doc": "motors zero, store closed, exit 0"},
+]
+
+RUNNING = ["idle", "teleop"]
+ALIVE = ["boot", "idle", "teleop", "fault"]
+
+#: Transitions: trigger, source(s), destination (None: internal), conditions (names of
+#: model methods), and what it means.
+TRANSITIONS: list[dict[str, Any]] = [
+    {"trigger": "booted", "source": "boot", "dest": "idle",
+     "doc": "base feedback and a laser scan arrived, the store is open"},
+    {"trigger": "drive", "source": "idle", "dest": "teleop",
+     "doc": "DRIVE from idle starts driving by hand"},
+    {"trigger": "drive", "source": "teleop", "dest": None,
+     "doc": "DRIVE in teleop sets the new speeds"},
+    {"trigger": "drive_done", "source": "teleop.manual", "dest": "idle",
+     "doc": "the last DRIVE ran out"},
+    {"trigger": "mapping_start", "source": ["idle", "teleop.manual"],
+     "dest": "teleop.mapping", "doc": "MAPPING START: a fresh live map"},
+    {"trigger": "mapping_stop", "source": "teleop.mapping", "dest": "idle",
+     "doc": "MAPPING STOP: the map built so far becomes the current map"},
+    {"trigger": "fault", "source": ALIVE[:3], "dest": "fault",
+     "doc": "a safety input, a lost driver, STOP or an internal error"},
+    {"trigger": "fault", "source": "fault", "dest": None,
+     "doc": "a further cause while in fault is added to the list"},
+    {"trigger": "reset", "source": "fault", "dest": "idle", "conditions": ["causes_cleared"],
+     "doc": "RESET, once every cause is gone"},
+    {"trigger": "shutdown", "source": ALIVE, "dest": "shutdown",
+     "doc": "SHUTDOWN, SIGTERM or SIGINT"},
+]
+
+#: Every trigger in the table.
+EVENTS: list[str] = sorted({t["trigger"] for t in TRANSITIONS})
+
+#: Events a state does not take, and why (the reply a person gets).
+REFUSALS: dict[tuple[str, str], str] = {}
+
+
+def _refuse(states: list[str], events: list[str], why: str) -> None:
+    for s in states:
+        for e in events:
+            REFUSALS[(s, e)] = why
+
+
+_refuse(["boot"], ["drive", "mapping_start"], "the robot is still booting")
+_refuse(["boot", "idle", "teleop.manual", "teleop.mapping"], ["reset"],
+        "there is no fault to reset")
+_refuse(["boot", "idle", "teleop.manual", "fault"], ["mapping_stop"], "mapping is not running")
+_refuse(["boot", "idle", "teleop.mapping", "fault"], ["drive_done"],
+        "only a manual drive runs out")
+_refuse(["idle", "teleop.manual", "teleop.mapping", "fault"], ["booted"],
+        "the robot has booted already")
+_refuse(["fault"], ["drive", "mapping_start"], "clear the fault with RESET first")
+_refuse(["teleop.mapping"], ["mapping_start"], "mapping is running already")
+_refuse(["shutdown"], EVENTS, "the robot is shutting down")
+
+
+class DotState(NestedState):
+    """State names joined with '.', so names such as ``teleop.mapping`` read naturally."""
+
+    separator = "."
+
+
+class RobotMachine(HierarchicalMachine):
+    state_cls = DotState
+
+
+class _DiagramMachine(HierarchicalGraphMachine):
+    state_cls = DotState
+
+
+def events() -> list[str]:
+    """Every trigger in the table."""
+    return list(EVENTS)
+
+
+def occupiable_states() -> list[str]:
+    """The states the machine can rest in: leaves, and parents without an initial child."""
+    def walk(states: list[dict], prefix: str = "") -> list[str]:
+        out = []
+        for s in states:
+            full = prefix + s["name"]
+            if not s.get("children") or "initial" not in s:
+                out.append(full)
+            out += walk(s.get("children", []), full + ".")
+        return out
+    return walk(STATES)
+
+
+def state_names(states: list[dict] | None = None, prefix: str = "") -> list[str]:
+    """Every state's full dotted name, parents before children."""
+    out = []
+    for s in STATES if states is None else states:
+        name = prefix + s["name"]
+        out.append(name)
+        out += state_names(s.get("children", []), name + ".")
+    return out
+
+
+def _machine_states(states: list[dict], hooks: Callable[[str], dict] | None,
+                    prefix: str = "") -> list[dict]:
+    out = []
+    for s in states:
+        full = prefix + s["name"]
+        d: dict[str, Any] = {"name": s["name"]}
+        if "initial" in s:
+            d["initial"] = s["initial"]
+        if hooks is not None:
+            d.update(hooks(full))
+        if s.get("children"):
+            d["children"] = _machine_states(s["children"], hooks, full + ".")
+        out.append(d)
+    return out
+
+
+def _machine_transitions(resolve: Callable[[str], Callable] | None) -> list[dict]:
+    out = []
+    for t in TRANSITIONS:
+        d = {k: t[k] for k in ("trigger", "source", "dest")}
+        if t.get("conditions"):
+            d["conditions"] = [resolve(c) for c in t["conditions"]] if resolve else \
+                list(t["conditions"])
+        out.append(d)
+    return out
+
+
+def check_table(model: object) -> None:
+    """Fail at start-up, not when a transition first fires, if the table names a
+    behaviour or a condition that does not exist."""
+    problems = []
+
+    def walk(states: list[dict], prefix: str = "") -> None:
+        for s in states:
+            full = prefix + s["name"]
+            cls = BEHAVIORS.get(s.get("behavior", ""))
+            if cls is None:
+                problems.append(f"state {full}: behaviour {s.get('behavior')!r} is not in "
+                                f"behaviors.BEHAVIORS ({', '.join(sorted(BEHAVIORS))})")
+            else:
+                for method in ("enter", "tick", "exit"):
+                    if not callable(getattr(cls, method, None)):
+                        problems.append(f"state {full}: behaviour {cls.__name__} has no "
+                                        f"{method}()")
+            walk(s.get("children", []), full + ".")
+
+    walk(STATES)
+    known = set(state_names())
+    for t in TRANSITIONS:
+        for c in t.get("conditions", []):
+            if not callable(getattr(model, c, None)):
+                problems.append(f"transition {t['trigger']}: condition {c!r} is not a method "
+                                f"of {type(model).__name__}")
+        sources = t["source"] if isinstance(t["source"], list) else [t["source"]]
+        for s in sources + ([t["dest"]] if t["dest"] else []):
+            if s not in known:
+                problems.append(f"transition {t['trigger']}: unknown state {s!r}")
+    if problems:
+        raise RuntimeError("state machine table: " + "; ".join(problems))
+
+
+def build_machine(model: object, hooks: Callable[[str], Mapping[str, Any]],
+                  on_exception: Callable, after_state_change: Callable) -> RobotMachine:
+    """The running machine on ``model``; ``hooks(state)`` gives each state's on_enter /
+    on_exit callables."""
+    check_table(model)
+    return RobotMachine(model=model, states=_machine_states(STATES, hooks),
+                        transitions=_machine_transitions(lambda c: getattr(model, c)),
+                        initial="boot", queued=True, auto_transitions=False,
+                        ignore_invalid_triggers=False, send_event=True,
+                        on_exception=on_exception,
+                        after_state_change=after_state_change)
+
+
+def mermaid() -> str:
+    """The machine as a Mermaid state diagram (no graphviz needed)."""
+
+    class _Model:
+        def causes_cleared(self, event: object = None) -> bool:
+            return True
+
+    m = _DiagramMachine(model=_Model(), states=_machine_states(STATES, None),
+                        transitions=_machine_transitions(None), initial="boot",
+                        auto_transitions=False, graph_engine="mermaid",
+                        show_conditions=True)
+    return m.model.get_graph().draw(None)
