@@ -1,0 +1,1 @@
+"""How the process talks to the system that runs it (systemd)."""
