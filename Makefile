@@ -5,8 +5,11 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 DEMO_OUT ?= demo-out
+# install: where the service's venv goes, and a staging root (empty: this system)
+PREFIX  ?= /opt/robot-app
+DESTDIR ?=
 
-.PHONY: demo test bench lint clean venv
+.PHONY: demo test bench lint clean venv install
 
 venv: $(STAMP)
 
@@ -32,6 +35,11 @@ bench: $(STAMP)
 
 lint: $(STAMP)
 	$(BIN)/ruff check robot_app drivers sim behaviors tests bench
+
+# The systemd service (as root): venv in $(PREFIX)/venv, unit, udev rules, sysusers
+# entry, /etc/robot-app/robot.toml if absent. See systemd/README.md.
+install:
+	DESTDIR='$(DESTDIR)' PREFIX='$(PREFIX)' PYTHON='$(PYTHON)' sh systemd/install.sh
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) build *.egg-info
