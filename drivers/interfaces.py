@@ -11,6 +11,11 @@ from typing import Protocol
 import numpy as np
 
 
+class DriverError(RuntimeError):
+    """A driver cannot be built or cannot deliver as configured; the message names the
+    device or the config section and says what is wrong."""
+
+
 @dataclass(frozen=True)
 class Pose2D:
     """A planar pose: x, y (m), theta (rad)."""

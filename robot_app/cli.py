@@ -135,17 +135,18 @@ def cmd_demo(args: argparse.Namespace, cfg: Config) -> int:
 
 def cmd_plan(args: argparse.Namespace, cfg: Config) -> int:
     from robot_app.planning import haptic_plan as hp
+    from robot_app.render_plan import plan_picture, push_picture
 
     obstacles = hp.load_objects(args.objects)
     grid = load_any(args.map, cfg.map.bare_resolution_m, cfg.map.bare_free_min_gray)
     params = GraphParams.from_config(cfg, radius_m=args.radius)
     doc, nav, gh = hp.plan(grid, obstacles, tuple(args.start), tuple(args.goal), params)
     out = Path(args.out)
-    write_png(out / "plan.png", hp.plan_picture(nav, gh, doc))
+    write_png(out / "plan.png", plan_picture(nav, gh, doc))
     pushed = {st["object"] for st in (doc["haptic"] or {}).get("steps", [])
               if st["kind"] == "push"}
     for oid in sorted(pushed):
-        write_png(out / f"push_{oid}.png", hp.push_picture(nav, gh, oid))
+        write_png(out / f"push_{oid}.png", push_picture(nav, gh, oid))
     haptic = doc["haptic"] and {k: doc["haptic"][k] for k in ("length_m", "time_s", "steps")}
     print(json.dumps({"visual": doc["visual"], "haptic": haptic, "benefit_s": doc["benefit_s"]}))
     return 0

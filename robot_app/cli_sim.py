@@ -31,8 +31,8 @@ from robot_app.perception.probe import write_probe
 from robot_app.planning.mapio import load_map
 from robot_app.render import write_png
 from sim.foam_camera import Scene
-from sim.sim_camera import SimCamera
-from sim.sim_drivers import SimBase, SimClock, SimLaser
+from sim.provider import SimDrivers
+from sim.sim_drivers import SimClock
 from sim.sim_scene import SimScene, load_sim_scene
 from sim.world import RobotSpec, World
 
@@ -80,8 +80,9 @@ def parse_presses(items: list[str]) -> list[tuple[str, float]]:
 
 
 def build(scene: SimScene, cfg, camera_path: str | None, seed: int, start: Pose2D | None = None):
-    """World, base, laser and camera of a scene (the robot's radius and laser mount from
-    the configuration; the camera and foam files from the command line or the defaults)."""
+    """World, base, laser and camera of a scene (the robot's radius and the drivers'
+    sections from the configuration; the camera and foam files from the command line or
+    the defaults)."""
     from robot_app.cli_sensor import DEFAULT_CAMERA, DEFAULT_FOAM
     foam = load_foam(DEFAULT_FOAM)
     world = World(foam, scene.objects, scene.walls,
@@ -89,9 +90,9 @@ def build(scene: SimScene, cfg, camera_path: str | None, seed: int, start: Pose2
                   start or scene.start, drops=scene.drops)
     if scene.map_path is not None:
         world.add_map_walls(load_map(scene.map_path))
-    cam = load_camera(camera_path or DEFAULT_CAMERA)
-    return (world, SimBase(world, seed=seed), SimLaser(world, cfg.laser.mount_x_m, seed=seed),
-            SimCamera(world, cam, scene.looks, Scene(noise_sigma=4.0), seed=seed))
+    sims = SimDrivers(world, load_camera(camera_path or DEFAULT_CAMERA), scene.looks,
+                      seed=seed, scene=Scene(noise_sigma=4.0))
+    return world, sims.base(cfg.base), sims.laser(cfg.laser), sims.camera(cfg.camera)
 
 
 def topdown(world: World, path: list[Pose2D], scale_px_m: float = 100.0) -> np.ndarray:

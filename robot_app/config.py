@@ -1,8 +1,9 @@
 """Configuration: ``config/robot.toml`` into typed, frozen dataclasses.
 
-Every key is declared once, here, with its type, bounds and meaning. Unknown sections,
-unknown keys, missing keys, wrong types and out-of-range values are errors of the form
-``config/robot.toml [robot] radius_m = -0.1: must be above 0``.
+Every key is declared once, with its type, bounds and meaning: here, or, for the sections
+the drivers take directly ([base], [laser], [camera]), in :mod:`drivers.sections`.
+Unknown sections, unknown keys, missing keys, wrong types and out-of-range values are
+errors of the form ``config/robot.toml [robot] radius_m = -0.1: must be above 0``.
 """
 
 from __future__ import annotations
@@ -12,23 +13,16 @@ import math
 import os
 import tomllib
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from drivers.sections import BaseSection, CameraSection, LaserSection, key
 from robot_app.errors import ConfigError
 from robot_app.files import read_text
 
 #: Where the default configuration lives in a source checkout.
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "robot.toml"
-
-
-def key(doc: str, *, above: float | None = None, below: float | None = None,
-        minval: float | None = None, maxval: float | None = None,
-        choices: tuple[str, ...] | None = None) -> Any:
-    """Declare a config key: its documentation, numeric bounds or allowed words."""
-    return field(metadata={"doc": doc, "above": above, "below": below,
-                           "minval": minval, "maxval": maxval, "choices": choices})
 
 
 @dataclass(frozen=True)
@@ -79,58 +73,6 @@ class CandidatesSection:
         if self.max_size_m < self.min_size_m:
             raise ConfigError(f"{where} [candidates] max_size_m = {self.max_size_m}: must not "
                               f"be below min_size_m = {self.min_size_m}")
-
-
-@dataclass(frozen=True)
-class BaseSection:
-    """The mobile base."""
-
-    driver: str = key("which base: kobuki (the serial driver) or fake (in-process)",
-                      choices=("kobuki", "fake"))
-    port: str = key("serial port of the Kobuki (udev link /dev/kobuki)")
-    cmd_timeout_s: float = key("zero velocity when no command came for this long (s)",
-                               above=0, maxval=10)
-    feedback_timeout_s: float = key("no feedback for this long is a fault (s)", above=0,
-                                    maxval=10)
-    reconnect_s: float = key("pause between attempts to reopen a lost port (s)", above=0,
-                             maxval=60)
-
-
-@dataclass(frozen=True)
-class LaserSection:
-    """The laser scanner."""
-
-    driver: str = key("which laser: hokuyo (SCIP 2.0) or fake", choices=("hokuyo", "fake"))
-    port: str = key("serial port of the URG-04LX (udev link /dev/hokuyo)")
-    first_step: int = key("first scan step (URG-04LX: 44)", minval=0, maxval=1080)
-    last_step: int = key("last scan step (URG-04LX: 725)", minval=0, maxval=1080)
-    stall_s: float = key("a stream silent this long is reset (s)", above=0, maxval=10)
-    mount_x_m: float = key("the laser's centre ahead of the base's centre, for mapping (m)",
-                           minval=-1, maxval=1)
-    max_range_m: float = key("farthest range the laser reports (URG-04LX: 5.6 m); beams "
-                             "without a return clear the map up to it", above=0, maxval=100)
-
-    def check(self, where: str) -> None:
-        if self.last_step < self.first_step:
-            raise ConfigError(f"{where} [laser] last_step = {self.last_step}: must not be "
-                              f"below first_step = {self.first_step}")
-
-
-@dataclass(frozen=True)
-class CameraSection:
-    """The USB camera."""
-
-    driver: str = key("which camera: usb (OpenCV V4L2, also video files and image "
-                      "folders) or fake", choices=("usb", "fake"))
-    device: str = key("V4L2 device (udev link /dev/robot-camera), video file or image folder")
-    width: int = key("frame width (px)", minval=16, maxval=8192)
-    height: int = key("frame height (px)", minval=16, maxval=8192)
-    fps: float = key("frame rate (1/s)", above=0, maxval=240)
-    focus: float = key("fixed focus in the device's units; -1 leaves it alone", minval=-1,
-                       maxval=10000)
-    exposure: float = key("fixed exposure in the device's units; -1 leaves auto exposure",
-                          minval=-1, maxval=100000)
-    timeout_s: float = key("no frame for this long is an error (s)", above=0, maxval=60)
 
 
 @dataclass(frozen=True)
@@ -233,7 +175,12 @@ def _build_section(where: str, name: str, cls: type, table: Any) -> Any:
         values[fname] = _check_value(where, name, f, table[fname])
     obj = cls(**values)
     if hasattr(obj, "check"):
-        obj.check(where)
+        try:
+            obj.check(where)
+        except ValueError as exc:
+            # the drivers' sections cannot raise ConfigError (drivers/ stands below
+            # robot_app): their rules raise ValueError with the whole message
+            raise ConfigError(str(exc)) from None
     return obj
 
 

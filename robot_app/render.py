@@ -35,7 +35,7 @@ def scale_for(shape: tuple[int, int]) -> int:
     return max(1, int(np.ceil(MIN_LONG_SIDE_PX / max(shape))))
 
 
-def _px(cells: np.ndarray, s: int) -> np.ndarray:
+def cell_px(cells: np.ndarray, s: int) -> np.ndarray:
     """(row, col) cells -> integer (x, y) pixel centres in an image scaled by ``s``."""
     cells = np.asarray(cells).reshape(-1, 2)
     return np.stack([(cells[:, 1] + 0.5) * s, (cells[:, 0] + 0.5) * s],
@@ -69,7 +69,9 @@ def _draw_boundary(img: np.ndarray, nav: NavGraph, s: int) -> None:
     cv2.drawContours(img, contours, -1, BOUNDARY_BGR, 1)
 
 
-def _draw_graph(img: np.ndarray, nav: NavGraph, s: int, skeleton: bool = True) -> None:
+def draw_graph(img: np.ndarray, nav: NavGraph, s: int, skeleton: bool = True) -> None:
+    """Draw the graph's edges and nodes (and the skeleton) into ``img``, a picture of the
+    map scaled by ``s``."""
     if skeleton:
         # each skeleton cell becomes a dot of about a third of the cell in the middle
         dot = np.zeros((s, s), dtype=bool)
@@ -78,10 +80,10 @@ def _draw_graph(img: np.ndarray, nav: NavGraph, s: int, skeleton: bool = True) -
         dot[lo:lo + k, lo:lo + k] = True
         img[np.kron(nav.skeleton, dot).astype(bool)] = SKELETON_BGR
     thick = max(1, s // 4)
-    cv2.polylines(img, [_px(d["cells"], s) for _, _, d in nav.graph.edges(data=True)],
+    cv2.polylines(img, [cell_px(d["cells"], s) for _, _, d in nav.graph.edges(data=True)],
                   False, EDGE_BGR, thick, cv2.LINE_AA)
     for _, d in nav.graph.nodes(data=True):
-        (x, y), = _px(np.array([d["cell"]]), s)
+        (x, y), = cell_px(np.array([d["cell"]]), s)
         if d["kind"] == NAVIGATION:
             cv2.circle(img, (int(x), int(y)), max(3, s), NAV_NODE_BGR, -1, cv2.LINE_AA)
         else:
@@ -102,7 +104,7 @@ def graph_picture(nav: NavGraph) -> np.ndarray:
     img = map_image(nav)
     s = scale_for(nav.grid.shape)
     _draw_boundary(img, nav, s)
-    _draw_graph(img, nav, s)
+    draw_graph(img, nav, s)
     g = nav.graph
     n_nav = sum(1 for _, k in g.nodes(data="kind") if k == NAVIGATION)
     _legend(img, [(f"r_rob {nav.params.radius_m:g} m: {n_nav} navigation nodes", NAV_NODE_BGR),
@@ -134,7 +136,7 @@ def regions_picture(nav: NavGraph) -> np.ndarray:
     s = scale_for(state.shape)
     img = cv2.resize(img, (state.shape[1] * s, state.shape[0] * s),
                      interpolation=cv2.INTER_NEAREST)
-    _draw_graph(img, nav, s, skeleton=False)
+    draw_graph(img, nav, s, skeleton=False)
     _legend(img, [(f"{nav.graph.number_of_nodes()} regions (one per node)", (0, 0, 0))])
     return img
 
@@ -143,10 +145,10 @@ def route_picture(nav: NavGraph, polyline: np.ndarray, label: str = "") -> np.nd
     """The graph picture, faded, with a route polyline (world m) and its ends."""
     img = map_image(nav)
     s = scale_for(nav.grid.shape)
-    _draw_graph(img, nav, s, skeleton=False)
+    draw_graph(img, nav, s, skeleton=False)
     img = cv2.addWeighted(img, 0.55, np.full_like(img, 255), 0.45, 0)
     rows, cols = nav.grid.world_to_cell(polyline[:, 0], polyline[:, 1])
-    pts = _px(np.stack([rows, cols], axis=1), s)
+    pts = cell_px(np.stack([rows, cols], axis=1), s)
     cv2.polylines(img, [pts], False, ROUTE_BGR, max(2, s // 2), cv2.LINE_AA)
     cv2.circle(img, tuple(int(v) for v in pts[0]), max(5, s), (0, 160, 0), -1, cv2.LINE_AA)
     cv2.circle(img, tuple(int(v) for v in pts[-1]), max(5, s), (0, 0, 200), -1, cv2.LINE_AA)

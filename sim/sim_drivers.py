@@ -143,13 +143,14 @@ class SimBase:
 class SimLaser:
     """The URG-04LX's interface: a scan of the world from the laser's mount."""
 
-    MIN_M, MAX_M = 0.02, 5.6
+    MIN_M = 0.02
     PERIOD_S = 0.1
 
     def __init__(self, world: World, mount_x_m: float = 0.1, noise_m: float = 0.01,
-                 seed: int = 0) -> None:
+                 seed: int = 0, max_range_m: float = 5.6) -> None:
         self.world = world
         self.mount_x_m = mount_x_m
+        self.max_range_m = max_range_m
         self.noise_m = noise_m
         self.rng = np.random.default_rng(seed)
         self._filter = pymunk.ShapeFilter(group=1)
@@ -158,18 +159,19 @@ class SimLaser:
         """True ranges (m, inf for no return) from a robot pose."""
         ox = pose.x + self.mount_x_m * math.cos(pose.theta)
         oy = pose.y + self.mount_x_m * math.sin(pose.theta)
+        reach = self.max_range_m
         out = np.full(len(URG_ANGLES), np.inf)
         for k, a in enumerate(pose.theta + URG_ANGLES):
-            end = (ox + self.MAX_M * math.cos(a), oy + self.MAX_M * math.sin(a))
+            end = (ox + reach * math.cos(a), oy + reach * math.sin(a))
             hit = self.world.space.segment_query_first((ox, oy), end, 0.0, self._filter)
             if hit is not None:
-                out[k] = hit.alpha * self.MAX_M
+                out[k] = hit.alpha * reach
         return out
 
     def scan(self) -> LaserScan:
         r = self.ranges_at(self.world.robot_pose)
         r = r + self.rng.normal(0, self.noise_m, len(r))
-        valid = np.isfinite(r) & (r >= self.MIN_M) & (r <= self.MAX_M)
+        valid = np.isfinite(r) & (r >= self.MIN_M) & (r <= self.max_range_m)
         t = self.world.t
         return LaserScan(ranges_m=np.where(valid, r, np.nan), angles_rad=URG_ANGLES, t_s=t,
                          stamp_s=t, valid=valid)

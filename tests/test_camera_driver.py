@@ -6,7 +6,8 @@ import cv2
 import numpy as np
 import pytest
 
-from drivers.camera.driver import CameraConfig, CameraError, UsbCamera
+from drivers.camera.driver import CameraError, UsbCamera
+from drivers.sections import CameraSection
 
 
 def numbered(i, w=160, h=90):
@@ -26,7 +27,7 @@ def folder(tmp_path):
 
 
 def test_folder_frames_in_order_with_timestamps(folder):
-    cam = UsbCamera(CameraConfig(device=str(folder), width=160, height=90, pace_fps=200)).open()
+    cam = UsbCamera(CameraSection(device=str(folder), width=160, height=90), pace_fps=200).open()
     frames = [cam.read(timeout=2) for _ in range(3)]
     assert [f.index for f in frames] == sorted({f.index for f in frames})
     assert frames[0].t_s < frames[1].t_s < frames[2].t_s
@@ -34,7 +35,7 @@ def test_folder_frames_in_order_with_timestamps(folder):
 
 
 def test_newest_frame_only(folder):
-    cam = UsbCamera(CameraConfig(device=str(folder), width=160, height=90, pace_fps=100)).open()
+    cam = UsbCamera(CameraSection(device=str(folder), width=160, height=90), pace_fps=100).open()
     a = cam.read(timeout=2)
     time.sleep(0.15)                              # a slow consumer skips frames
     b = cam.read(timeout=2)
@@ -44,7 +45,7 @@ def test_newest_frame_only(folder):
 
 
 def test_source_end_and_timeout_are_errors_naming_the_device(folder):
-    cam = UsbCamera(CameraConfig(device=str(folder), width=160, height=90)).open()
+    cam = UsbCamera(CameraSection(device=str(folder), width=160, height=90)).open()
     with pytest.raises(CameraError, match=f"camera {folder}: the source ended"):
         for _ in range(100):
             cam.read(timeout=0.5)
@@ -57,13 +58,13 @@ def test_video_file(tmp_path):
     for i in range(20):
         wr.write(numbered(i))
     wr.release()
-    cam = UsbCamera(CameraConfig(device=str(path), width=160, height=90, pace_fps=100)).open()
+    cam = UsbCamera(CameraSection(device=str(path), width=160, height=90), pace_fps=100).open()
     assert cam.kind == "file" and cam.read(timeout=2).image.shape == (90, 160, 3)
     cam.close()
 
 
 def test_wrong_size_names_the_setting(folder):
-    cam = UsbCamera(CameraConfig(device=str(folder), width=1600, height=896)).open()
+    cam = UsbCamera(CameraSection(device=str(folder), width=1600, height=896)).open()
     with pytest.raises(CameraError, match=r"width x height = 160x90, configured 1600x896"):
         cam.read(timeout=2)
     cam.close()
@@ -71,9 +72,9 @@ def test_wrong_size_names_the_setting(folder):
 
 def test_missing_device(tmp_path):
     with pytest.raises(CameraError, match=r"camera /dev/no-such-camera: no such device"):
-        UsbCamera(CameraConfig(device="/dev/no-such-camera")).open()
+        UsbCamera(CameraSection(device="/dev/no-such-camera")).open()
     with pytest.raises(CameraError, match="no such device, video file or image folder"):
-        UsbCamera(CameraConfig(device=str(tmp_path / "nope.mp4"))).open()
+        UsbCamera(CameraSection(device=str(tmp_path / "nope.mp4"))).open()
 
 
 class RefusingCapture:
@@ -91,7 +92,7 @@ class RefusingCapture:
 
 
 def test_a_refused_setting_names_device_and_setting():
-    cam = UsbCamera(CameraConfig(device="/dev/video7", focus=None))
+    cam = UsbCamera(CameraSection(device="/dev/video7", focus=-1))
     cam._cap = RefusingCapture()
     with pytest.raises(CameraError, match=r"camera /dev/video7: width = 1600 refused "
                                           r"\(the device reports 1280.0\)"):
@@ -99,7 +100,7 @@ def test_a_refused_setting_names_device_and_setting():
 
 
 def test_frame_timeout_names_the_device(folder):
-    cam = UsbCamera(CameraConfig(device=str(folder), width=160, height=90, pace_fps=1)).open()
+    cam = UsbCamera(CameraSection(device=str(folder), width=160, height=90), pace_fps=1).open()
     cam.read(timeout=2)
     with pytest.raises(CameraError, match=rf"camera {folder}: no frame within 0.2 s"):
         cam.read(timeout=0.2)

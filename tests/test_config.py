@@ -114,9 +114,9 @@ def test_driver_sections_build_drivers(tmp_path):
     from drivers.kobuki.driver import KobukiBase
     cfg = load_config(DEFAULT_CONFIG_PATH)
     assert isinstance(make_base(cfg.base), KobukiBase)
-    assert make_base(cfg.base).cfg.port == "/dev/kobuki"
+    assert make_base(cfg.base).section.port == "/dev/kobuki"
     assert isinstance(make_laser(cfg.laser), HokuyoLaser)
-    assert make_camera(cfg.camera).cfg.exposure is None
+    assert make_camera(cfg.camera).exposure is None          # -1: left to the device
     p = write(tmp_path, GOOD.replace('driver = "kobuki"', 'driver = "fake"')
               .replace('driver = "hokuyo"', 'driver = "fake"'))
     fake = load_config(p)
@@ -127,7 +127,7 @@ def test_driver_sections_build_drivers(tmp_path):
 def test_driver_choice_and_steps_are_checked(tmp_path):
     p = write(tmp_path, GOOD.replace('driver = "kobuki"', 'driver = "roomba"'))
     with pytest.raises(ConfigError, match=r"\[base\] driver = 'roomba': must be one of "
-                                          r"kobuki, fake"):
+                                          r"kobuki, fake, sim"):
         load_config(p)
     p = write(tmp_path, GOOD.replace("last_step = 725", "last_step = 10"))
     with pytest.raises(ConfigError, match=r"\[laser\] last_step = 10: must not be below"):
@@ -142,3 +142,70 @@ def test_scene_band_is_checked_and_reaches_the_scene_tracking(tmp_path):
     p = write(tmp_path, GOOD.replace("approach_bottom = 0.3", "approach_bottom = 0.0"))
     with pytest.raises(ConfigError, match=r"\[scene\] approach_bottom = 0.0: must be below"):
         load_config(p)
+
+
+def test_the_driver_sections_defaults_are_the_shipped_values():
+    from drivers.sections import BaseSection, CameraSection, LaserSection
+    cfg = load_config(DEFAULT_CONFIG_PATH)
+    assert (cfg.base, cfg.laser, cfg.camera) == (BaseSection(), LaserSection(),
+                                                 CameraSection())
+
+
+def test_a_driver_sections_rule_is_a_config_error_naming_the_file(tmp_path):
+    p = write(tmp_path, GOOD.replace("last_step = 725", "last_step = 3"))
+    with pytest.raises(ConfigError) as e:
+        load_config(p)
+    assert str(e.value) == ("config/robot.toml [laser] last_step = 3: must not be below "
+                            "first_step = 44")
+
+
+class Provider:
+    """Stands in for sim.provider.SimDrivers: records what it was asked to build."""
+
+    def __init__(self):
+        self.built = []
+
+    def base(self, section):
+        self.built.append(("base", section))
+        return "sim base"
+
+    def laser(self, section):
+        self.built.append(("laser", section))
+        return "sim laser"
+
+    def camera(self, section):
+        self.built.append(("camera", section))
+        return "sim camera"
+
+
+def test_sim_drivers_come_from_the_provider_and_need_one():
+    from drivers.factory import make_base, make_camera, make_laser
+    from drivers.interfaces import DriverError
+    from drivers.sections import BaseSection, CameraSection, LaserSection
+    base, laser, camera = (BaseSection(driver="sim"), LaserSection(driver="sim"),
+                           CameraSection(driver="sim"))
+    sim = Provider()
+    assert make_base(base, sim=sim) == "sim base"
+    assert make_laser(laser, sim=sim) == "sim laser"
+    assert make_camera(camera, sim=sim) == "sim camera"
+    assert sim.built == [("base", base), ("laser", laser), ("camera", camera)]
+    for make, section, name in ((make_base, base, "base"), (make_laser, laser, "laser"),
+                                (make_camera, camera, "camera")):
+        with pytest.raises(DriverError) as e:
+            make(section)
+        assert str(e.value) == (f'[{name}] driver = "sim" runs only inside the simulator '
+                                f"(robot-app run --sim SCENE)")
+
+
+def test_the_simulators_provider_builds_from_the_sections():
+    from drivers.factory import make_base, make_laser
+    from drivers.sections import BaseSection, LaserSection
+    from sim.provider import SimDrivers
+    from sim.sim_drivers import SimBase, SimLaser
+    from sim.world import World
+    from tests.sensor_helpers import camera, foam
+    sim = SimDrivers(World(foam(), []), camera().scaled(0.25), seed=3)
+    base = make_base(BaseSection(driver="sim", cmd_timeout_s=0.3), sim=sim)
+    laser = make_laser(LaserSection(driver="sim", mount_x_m=0.05, max_range_m=4.0), sim=sim)
+    assert isinstance(base, SimBase) and base.cmd_timeout_s == 0.3
+    assert isinstance(laser, SimLaser) and (laser.mount_x_m, laser.max_range_m) == (0.05, 4.0)

@@ -6,8 +6,9 @@ import time
 import numpy as np
 import pytest
 
-from drivers.hokuyo.driver import HokuyoConfig, HokuyoLaser, LaserError
+from drivers.hokuyo.driver import HokuyoLaser, LaserError
 from drivers.hokuyo.emulator import STEPS, HokuyoEmulator
+from drivers.sections import LaserSection
 from tests.test_kobuki_driver import wait_for
 
 
@@ -25,7 +26,7 @@ def emu(tmp_path):
 
 
 def test_connect_sequence_and_single_scan(emu):
-    las = HokuyoLaser(HokuyoConfig(port=emu.path))
+    las = HokuyoLaser(LaserSection(port=emu.path))
     las.connect()
     assert emu.commands[:5] == ["SCIP2.0", "VV", "PP", "II", "BM"]
     assert las.info["PROT"] == "SCIP 2.0" and las.info["LASR"] == "OFF"
@@ -40,7 +41,7 @@ def test_connect_sequence_and_single_scan(emu):
 
 
 def test_streamed_scans_and_recovery_from_corrupt_lines(emu):
-    las = HokuyoLaser(HokuyoConfig(port=emu.path)).stream()
+    las = HokuyoLaser(LaserSection(port=emu.path)).stream()
     first = las.scan(timeout=3)
     second = las.scan(timeout=3)
     assert second.stamp_s > first.stamp_s
@@ -55,7 +56,7 @@ def test_streamed_scans_and_recovery_from_corrupt_lines(emu):
 
 
 def test_stalled_stream_is_reset_and_resumed(emu):
-    las = HokuyoLaser(HokuyoConfig(port=emu.path)).stream()
+    las = HokuyoLaser(LaserSection(port=emu.path)).stream()
     las.scan(timeout=3)
     emu.inject("stall")
     assert wait_for(lambda: las.counters["resets"] >= 1)
@@ -67,7 +68,7 @@ def test_stalled_stream_is_reset_and_resumed(emu):
 
 
 def test_unplug_is_a_fault_then_reconnects(emu):
-    las = HokuyoLaser(HokuyoConfig(port=emu.path)).stream()
+    las = HokuyoLaser(LaserSection(port=emu.path)).stream()
     las.scan(timeout=3)
     emu.inject("unplug")
     assert wait_for(lambda: las.fault is not None)
@@ -80,7 +81,7 @@ def test_unplug_is_a_fault_then_reconnects(emu):
 
 
 def test_error_status_is_a_clear_error(emu):
-    las = HokuyoLaser(HokuyoConfig(port=emu.path, first_step=700, last_step=600))
+    las = HokuyoLaser(LaserSection(port=emu.path, first_step=700, last_step=600))
     las.connect()
     with pytest.raises(LaserError, match="status 05"):
         las.scan()
@@ -88,6 +89,6 @@ def test_error_status_is_a_clear_error(emu):
 
 
 def test_missing_port(tmp_path):
-    las = HokuyoLaser(HokuyoConfig(port=str(tmp_path / "none")))
+    las = HokuyoLaser(LaserSection(port=str(tmp_path / "none")))
     with pytest.raises(LaserError, match="cannot open"):
         las.connect()

@@ -4,8 +4,9 @@ import time
 
 import pytest
 
-from drivers.kobuki.driver import KobukiBase, KobukiConfig
+from drivers.kobuki.driver import KobukiBase
 from drivers.kobuki.emulator import KobukiEmulator
+from drivers.sections import BaseSection
 
 
 def wait_for(cond, timeout=4.0):
@@ -20,7 +21,7 @@ def wait_for(cond, timeout=4.0):
 @pytest.fixture
 def rig(tmp_path):
     emu = KobukiEmulator(str(tmp_path / "kobuki")).start()
-    base = KobukiBase(KobukiConfig(port=emu.path)).start()
+    base = KobukiBase(BaseSection(port=emu.path)).start()
     assert wait_for(lambda: base.connected and base.feedback() is not None)
     yield emu, base
     base.close()
@@ -104,7 +105,7 @@ def test_unplug_reports_and_reconnects(rig):
 
 def test_close_sends_zero(tmp_path):
     emu = KobukiEmulator(str(tmp_path / "k")).start()
-    base = KobukiBase(KobukiConfig(port=emu.path)).start()
+    base = KobukiBase(BaseSection(port=emu.path)).start()
     assert wait_for(lambda: base.connected)
     base.drive(0.15, 0.0)
     assert wait_for(lambda: emu.state.speed_mm_s == 150)
@@ -114,7 +115,7 @@ def test_close_sends_zero(tmp_path):
 
 
 def test_missing_port_is_a_fault_not_a_crash(tmp_path):
-    base = KobukiBase(KobukiConfig(port=str(tmp_path / "nothing"))).start()
+    base = KobukiBase(BaseSection(port=str(tmp_path / "nothing"))).start()
     assert wait_for(lambda: base.fault and "cannot open" in base.fault)
     base.drive(0.1, 0.0)                       # no port: ignored, no exception
     assert base.feedback() is None

@@ -7,8 +7,9 @@ import threading
 import numpy as np
 import pytest
 
-from drivers.hokuyo.driver import HokuyoConfig, HokuyoLaser
-from drivers.kobuki.driver import KobukiBase, KobukiConfig
+from drivers.hokuyo.driver import HokuyoLaser
+from drivers.kobuki.driver import KobukiBase
+from drivers.sections import BaseSection, LaserSection
 from sim.sim_serial import SimHokuyoEmulator, SimKobukiEmulator
 from sim.world import World
 from tests.sensor_helpers import foam
@@ -20,8 +21,8 @@ def test_real_drivers_drive_the_simulated_robot_to_a_wall(tmp_path):
     lock = threading.Lock()
     kob = SimKobukiEmulator(str(tmp_path / "kobuki"), world, lock).start()
     urg = SimHokuyoEmulator(str(tmp_path / "hokuyo"), world, lock).start()
-    base = KobukiBase(KobukiConfig(port=kob.path)).start()
-    laser = HokuyoLaser(HokuyoConfig(port=urg.path))
+    base = KobukiBase(BaseSection(port=kob.path)).start()
+    laser = HokuyoLaser(LaserSection(port=urg.path))
     laser.connect()
     try:
         assert wait_for(lambda: base.connected and base.feedback() is not None)
@@ -49,7 +50,7 @@ def test_the_real_driver_reads_the_simulated_cliffs_and_wheel_drops(tmp_path):
     world = World(foam(), [], drops=[[(0.35, -1.0), (1.5, -1.0), (1.5, 1.0), (0.35, 1.0)]])
     lock = threading.Lock()
     kob = SimKobukiEmulator(str(tmp_path / "kobuki"), world, lock).start()
-    base = KobukiBase(KobukiConfig(port=kob.path)).start()
+    base = KobukiBase(BaseSection(port=kob.path)).start()
     try:
         assert wait_for(lambda: base.connected and base.feedback() is not None)
         assert wait_for(lambda: (base.drive(0.2, 0.0), "centre" in base.feedback().cliffs)[1],

@@ -14,36 +14,21 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
 import numpy as np
+import structlog
 
 from drivers.interfaces import CameraFrame
-from robot_app.log import get_logger
+from drivers.sections import CameraSection
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm")
+FOURCC = "MJPG"          # what a USB camera streams Full HD at 30 Hz in
 
 
 class CameraError(RuntimeError):
     """The camera cannot deliver as configured."""
-
-
-@dataclass(frozen=True)
-class CameraConfig:
-    """The camera's config section; ``focus`` and ``exposure`` in the device's units,
-    None to leave them."""
-
-    device: str = "/dev/robot-camera"
-    width: int = 1600
-    height: int = 896
-    fps: float = 30.0
-    fourcc: str = "MJPG"
-    focus: float | None = 0.0
-    exposure: float | None = None
-    timeout_s: float = 1.0
-    pace_fps: float | None = None      # files and folders: deliver at this rate
 
 
 class _Folder:
@@ -69,12 +54,20 @@ class _Folder:
 
 
 class UsbCamera:
-    """Implements :class:`drivers.interfaces.Camera`."""
+    """Implements :class:`drivers.interfaces.Camera`; the ``[camera]`` section gives the
+    device, size, rate, focus and exposure (-1: leave them to the device). Video files
+    and image folders are delivered as fast as they decode, or at ``pace_fps``."""
 
-    def __init__(self, cfg: CameraConfig, clock: Callable[[], float] = time.monotonic) -> None:
-        self.cfg = cfg
+    def __init__(self, section: CameraSection, clock: Callable[[], float] = time.monotonic,
+                 pace_fps: float | None = None, *, fourcc: str = FOURCC) -> None:
+        self.section = section
         self.clock = clock
-        self.log = get_logger(driver="camera", device=cfg.device)
+        self.pace_fps = pace_fps
+        self.fourcc = fourcc
+        #: focus and exposure to set, in the device's units; None leaves them alone
+        self.focus = None if section.focus < 0 else section.focus
+        self.exposure = None if section.exposure < 0 else section.exposure
+        self.log = structlog.get_logger().bind(driver="camera", device=section.device)
         self.kind = "device"
         self._cap = None
         self._latest: CameraFrame | None = None
@@ -87,7 +80,7 @@ class UsbCamera:
 
     def open(self) -> UsbCamera:
         """Open and configure the source, start the reader; raises :class:`CameraError`."""
-        dev = self.cfg.device
+        dev = self.section.device
         p = Path(dev)
         if p.is_dir():
             self.kind = "folder"
@@ -113,26 +106,26 @@ class UsbCamera:
         self._cap.set(prop, value)
         got = self._cap.get(prop)
         if abs(got - value) > tolerance:
-            raise CameraError(f"camera {self.cfg.device}: {name} = {value} refused (the "
+            raise CameraError(f"camera {self.section.device}: {name} = {value} refused (the "
                               f"device reports {got})")
 
     def _configure(self) -> None:
-        c = self.cfg
-        fourcc = cv2.VideoWriter_fourcc(*c.fourcc)
-        self._set(cv2.CAP_PROP_FOURCC, fourcc, f"fourcc {c.fourcc}")
+        c = self.section
+        fourcc = cv2.VideoWriter_fourcc(*self.fourcc)
+        self._set(cv2.CAP_PROP_FOURCC, fourcc, f"fourcc {self.fourcc}")
         self._set(cv2.CAP_PROP_FRAME_WIDTH, c.width, "width")
         self._set(cv2.CAP_PROP_FRAME_HEIGHT, c.height, "height")
         self._cap.set(cv2.CAP_PROP_FPS, c.fps)
         self._cap.set(cv2.CAP_PROP_BUFFERSIZE, 1)
-        if c.focus is not None:
+        if self.focus is not None:
             self._cap.set(cv2.CAP_PROP_AUTOFOCUS, 0)
-            self._set(cv2.CAP_PROP_FOCUS, c.focus, "focus")
-        if c.exposure is not None:
+            self._set(cv2.CAP_PROP_FOCUS, self.focus, "focus")
+        if self.exposure is not None:
             self._cap.set(cv2.CAP_PROP_AUTO_EXPOSURE, 1)     # V4L2: 1 = manual
-            self._set(cv2.CAP_PROP_EXPOSURE, c.exposure, "exposure")
+            self._set(cv2.CAP_PROP_EXPOSURE, self.exposure, "exposure")
 
     def _run(self) -> None:
-        period = 1.0 / self.cfg.pace_fps if self.cfg.pace_fps and self.kind != "device" else 0
+        period = 1.0 / self.pace_fps if self.pace_fps and self.kind != "device" else 0
         next_t = self.clock()
         while not self._stop.is_set():
             ok, img = self._cap.read()
@@ -145,7 +138,7 @@ class UsbCamera:
                     return
                 time.sleep(0.005)
                 continue
-            if (img.shape[1], img.shape[0]) != (self.cfg.width, self.cfg.height):
+            if (img.shape[1], img.shape[0]) != (self.section.width, self.section.height):
                 self.log.warning("frame of unexpected size", size=f"{img.shape[1]}x"
                                  f"{img.shape[0]}")
             with self._cond:
@@ -158,7 +151,7 @@ class UsbCamera:
 
     def read(self, timeout: float | None = None) -> CameraFrame:
         """The newest frame not read before; waits for one up to ``timeout`` s."""
-        timeout = self.cfg.timeout_s if timeout is None else timeout
+        timeout = self.section.timeout_s if timeout is None else timeout
         with self._cond:
             last = self._read_index
             self._cond.wait_for(lambda: (self._latest is not None and
@@ -167,11 +160,11 @@ class UsbCamera:
             f = self._latest
             if f is None or f.index == last:
                 why = "the source ended" if self.ended else f"no frame within {timeout} s"
-                raise CameraError(f"camera {self.cfg.device}: {why}")
-            if (f.image.shape[1], f.image.shape[0]) != (self.cfg.width, self.cfg.height):
-                raise CameraError(f"camera {self.cfg.device}: width x height = "
+                raise CameraError(f"camera {self.section.device}: {why}")
+            if (f.image.shape[1], f.image.shape[0]) != (self.section.width, self.section.height):
+                raise CameraError(f"camera {self.section.device}: width x height = "
                                   f"{f.image.shape[1]}x{f.image.shape[0]}, configured "
-                                  f"{self.cfg.width}x{self.cfg.height}")
+                                  f"{self.section.width}x{self.section.height}")
             self._read_index = f.index
             return f
 

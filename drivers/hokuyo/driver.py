@@ -12,10 +12,10 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 import serial
+import structlog
 
 from drivers.hokuyo.scip import (
     Reply,
@@ -29,32 +29,33 @@ from drivers.hokuyo.scip import (
     split_replies,
 )
 from drivers.interfaces import LaserScan
-from robot_app.log import get_logger
+from drivers.sections import LaserSection
+
+BAUD = 115200              # the URG-04LX's USB link ignores it; RS-232 models use it
+CLUSTER = 1                # steps merged into one range (1: every step)
+REPLY_TIMEOUT_S = 1.0      # a request unanswered this long is an error (s)
+RECONNECT_S = 0.5          # pause between attempts to reopen a lost port (s)
 
 
 class LaserError(RuntimeError):
     """The scanner cannot deliver (not connected, error status, timeout)."""
 
 
-@dataclass(frozen=True)
-class HokuyoConfig:
-    port: str = "/dev/hokuyo"
-    baud: int = 115200
-    first_step: int = 44
-    last_step: int = 725
-    cluster: int = 1
-    reply_timeout_s: float = 1.0
-    stall_s: float = 0.5
-    reconnect_s: float = 0.5
-
-
 class HokuyoLaser:
-    """Implements :class:`drivers.interfaces.Laser`."""
+    """Implements :class:`drivers.interfaces.Laser`; the ``[laser]`` section gives the
+    port, the step range and the stall timeout."""
 
-    def __init__(self, cfg: HokuyoConfig, clock: Callable[[], float] = time.monotonic) -> None:
-        self.cfg = cfg
+    def __init__(self, section: LaserSection, clock: Callable[[], float] = time.monotonic, *,
+                 baud: int = BAUD, cluster: int = CLUSTER,
+                 reply_timeout_s: float = REPLY_TIMEOUT_S,
+                 reconnect_s: float = RECONNECT_S) -> None:
+        self.section = section
         self.clock = clock
-        self.log = get_logger(driver="hokuyo", port=cfg.port)
+        self.baud = baud
+        self.cluster = cluster
+        self.reply_timeout_s = reply_timeout_s
+        self.reconnect_s = reconnect_s
+        self.log = structlog.get_logger().bind(driver="hokuyo", port=section.port)
         self.spec: SensorSpec | None = None
         self.info: dict[str, str] = {}
         self.fault: str | None = "not connected"
@@ -72,10 +73,10 @@ class HokuyoLaser:
     def connect(self) -> None:
         """Open the port and run the connect sequence; raises :class:`LaserError`."""
         try:
-            self._port = serial.Serial(self.cfg.port, self.cfg.baud, timeout=0.05,
+            self._port = serial.Serial(self.section.port, self.baud, timeout=0.05,
                                        exclusive=True)
         except (serial.SerialException, OSError, ValueError) as exc:
-            self.fault = f"cannot open {self.cfg.port}: {exc}"
+            self.fault = f"cannot open {self.section.port}: {exc}"
             raise LaserError(self.fault) from None
         self._buf.clear()
         self._request("SCIP2.0", allow_any=True)
@@ -115,18 +116,18 @@ class HokuyoLaser:
                     self.counters["corrupt"] += 1
                     self.log.warning("corrupt reply dropped", error=str(exc))
             if self.clock() > end:
-                raise LaserError(f"{self.cfg.port}: no reply within {timeout} s")
+                raise LaserError(f"{self.section.port}: no reply within {timeout} s")
             try:
                 data = self._port.read(self._port.in_waiting or 1)
             except (serial.SerialException, OSError, TypeError) as exc:
-                raise LaserError(f"lost connection to {self.cfg.port}: {exc}") from None
+                raise LaserError(f"lost connection to {self.section.port}: {exc}") from None
             self._buf += data
 
     def _request(self, cmd: str, allow_any: bool = False) -> Reply:
         if self._port is None:
-            raise LaserError(f"{self.cfg.port}: not connected")
+            raise LaserError(f"{self.section.port}: not connected")
         self._port.write(command_line(cmd))
-        end = self.clock() + self.cfg.reply_timeout_s
+        end = self.clock() + self.reply_timeout_s
         while True:
             r = self._read_reply(max(0.0, end - self.clock()))
             if r.echo.split(";")[0] == cmd or r.echo == cmd:
@@ -151,10 +152,10 @@ class HokuyoLaser:
                 self._cond.wait_for(lambda: self._latest is not last or self._stop.is_set(),
                                     timeout)
                 if self._latest is None or self._latest is last:
-                    raise LaserError(f"{self.cfg.port}: no scan within {timeout} s"
+                    raise LaserError(f"{self.section.port}: no scan within {timeout} s"
                                      + (f" ({self.fault})" if self.fault else ""))
                 return self._latest
-        cmd = scan_command("GD", self.cfg.first_step, self.cfg.last_step, self.cfg.cluster)
+        cmd = scan_command("GD", self.section.first_step, self.section.last_step, self.cluster)
         r = self._request(cmd.decode().strip())
         if r.status != "00":
             raise LaserError(f"GD failed with status {r.status}")
@@ -171,7 +172,8 @@ class HokuyoLaser:
         return self
 
     def _start_md(self) -> None:
-        cmd = scan_command("MD", self.cfg.first_step, self.cfg.last_step, self.cfg.cluster, 0, 0)
+        sec = self.section
+        cmd = scan_command("MD", sec.first_step, sec.last_step, self.cluster, 0, 0)
         self._port.write(cmd)
 
     def _run(self) -> None:
@@ -186,7 +188,7 @@ class HokuyoLaser:
                 try:
                     data = self._port.read(self._port.in_waiting or 1)
                 except (serial.SerialException, OSError, TypeError) as exc:
-                    raise LaserError(f"lost connection to {self.cfg.port}: {exc}") from None
+                    raise LaserError(f"lost connection to {self.section.port}: {exc}") from None
                 self._buf += data
                 for block in split_replies(self._buf):
                     try:
@@ -203,9 +205,9 @@ class HokuyoLaser:
                             self._cond.notify_all()
                         last_scan = self.clock()
                         self.fault = None
-                if self.clock() - last_scan > self.cfg.stall_s:
-                    self.fault = f"scan stream from {self.cfg.port} stalled"
-                    self.log.warning("stream stalled: reset", port=self.cfg.port)
+                if self.clock() - last_scan > self.section.stall_s:
+                    self.fault = f"scan stream from {self.section.port} stalled"
+                    self.log.warning("stream stalled: reset", port=self.section.port)
                     self.counters["resets"] += 1
                     self._port.write(command_line("QT") + command_line("RS"))
                     time.sleep(0.05)
@@ -222,4 +224,4 @@ class HokuyoLaser:
                     except (serial.SerialException, OSError):
                         pass
                 self._port = None
-                self._stop.wait(self.cfg.reconnect_s)
+                self._stop.wait(self.reconnect_s)

@@ -13,35 +13,30 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import serial
+import structlog
 
 from drivers.interfaces import BaseFeedback
 from drivers.kobuki import protocol as kp
 from drivers.kobuki.odometry import Odometry
-from robot_app.log import get_logger
+from drivers.sections import BaseSection
 
-
-@dataclass(frozen=True)
-class KobukiConfig:
-    """The base's config section: port, timings (s)."""
-
-    port: str = "/dev/kobuki"
-    baud: int = 115200
-    cmd_timeout_s: float = 0.6
-    feedback_timeout_s: float = 0.5
-    reconnect_s: float = 0.5
-    resend_s: float = 0.1
+BAUD = 115200            # the Kobuki's fixed rate
+RESEND_S = 0.1           # the current command is sent again at least this often (s)
 
 
 class KobukiBase:
-    """Implements :class:`drivers.interfaces.Base` for a Kobuki on a serial port."""
+    """Implements :class:`drivers.interfaces.Base` for a Kobuki on a serial port; the
+    ``[base]`` section gives the port and the timings."""
 
-    def __init__(self, cfg: KobukiConfig, clock: Callable[[], float] = time.monotonic) -> None:
-        self.cfg = cfg
+    def __init__(self, section: BaseSection, clock: Callable[[], float] = time.monotonic, *,
+                 baud: int = BAUD, resend_s: float = RESEND_S) -> None:
+        self.section = section
         self.clock = clock
-        self.log = get_logger(driver="kobuki", port=cfg.port)
+        self.baud = baud
+        self.resend_s = resend_s
+        self.log = structlog.get_logger().bind(driver="kobuki", port=section.port)
         self.fault: str | None = "not connected"
         self.versions: dict[str, str] = {}
         self.gains: dict | None = None
@@ -115,32 +110,32 @@ class KobukiBase:
         while not self._stop.is_set():
             if self._port is None:
                 if not self._open():
-                    self._stop.wait(self.cfg.reconnect_s)
+                    self._stop.wait(self.section.reconnect_s)
                     continue
             try:
                 data = self._port.read(self._port.in_waiting or 1)
             except (serial.SerialException, OSError, TypeError) as exc:
-                self._lost(f"lost connection to {self.cfg.port}: {exc}")
+                self._lost(f"lost connection to {self.section.port}: {exc}")
                 continue
             now = self.clock()
             for payload in self._finder.feed(data):
                 self._handle(payload, now)
             self.counters["garbage"] = self._finder.garbage
             self.counters["bad_checksums"] = self._finder.bad_checksums
-            if now - self._last_rx > self.cfg.feedback_timeout_s:
+            if now - self._last_rx > self.section.feedback_timeout_s:
                 if self.fault is None:
-                    self.fault = f"no feedback from {self.cfg.port} for " \
+                    self.fault = f"no feedback from {self.section.port} for " \
                                  f"{now - self._last_rx:.1f} s"
                     self.log.warning("feedback stalled", fault=self.fault)
-            if now - self._last_tx > self.cfg.resend_s:
+            if now - self._last_tx > self.resend_s:
                 self._send_command()
 
     def _open(self) -> bool:
         try:
-            self._port = serial.Serial(self.cfg.port, self.cfg.baud, timeout=0.05,
+            self._port = serial.Serial(self.section.port, self.baud, timeout=0.05,
                                        exclusive=True)
         except (serial.SerialException, OSError, ValueError) as exc:
-            msg = f"cannot open {self.cfg.port}: {exc}"
+            msg = f"cannot open {self.section.port}: {exc}"
             if self.fault != msg:
                 self.log.warning("base port unavailable", error=str(exc))
             self.fault = msg
@@ -216,7 +211,7 @@ class KobukiBase:
         with self._lock:
             if self._safety_latched:
                 return 0.0, 0.0
-            if self.clock() - self._cmd_t > self.cfg.cmd_timeout_s:
+            if self.clock() - self._cmd_t > self.section.cmd_timeout_s:
                 return 0.0, 0.0
             return self._cmd
 
@@ -232,4 +227,4 @@ class KobukiBase:
             self._last_tx = self.clock()
         except (serial.SerialException, OSError, TypeError) as exc:
             if not force:
-                self._lost(f"lost connection to {self.cfg.port}: {exc}")
+                self._lost(f"lost connection to {self.section.port}: {exc}")
