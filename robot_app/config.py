@@ -94,6 +94,55 @@ class SceneSection:
                               f"must be below approach_top = {self.approach_top}")
 
 
+#: What a base button may do: a machine event, or ``mapping_toggle`` (start mapping, or
+#: stop it while it runs), or nothing.
+BUTTON_ACTIONS = ("stop", "reset", "mapping_start", "mapping_stop", "mapping_toggle",
+                  "shutdown", "none")
+
+
+@dataclass(frozen=True)
+class ProcessSection:
+    """The robot process (``robot-app run``)."""
+
+    boot_timeout_s: float = key("boot waits this long for base feedback and a laser scan, "
+                                "then reports a fault and stays up (s)", above=0, maxval=600)
+    laser_silent_s: float = key("a laser silent this long while the robot moves stops it (s)",
+                                above=0, maxval=10)
+    budget_s: float = key("a loop callback that runs longer than this is logged with its "
+                          "name and duration (s)", above=0, maxval=10)
+
+
+@dataclass(frozen=True)
+class CommandsSection:
+    """The operator's command port."""
+
+    port: str = key("serial device of the command port, or \"pty\": a pseudo-terminal "
+                    "linked at <state dir>/robot.tty")
+    baud: int = key("baud rate of a serial command port", minval=300, maxval=4000000)
+
+
+@dataclass(frozen=True)
+class TeleopSection:
+    """Driving by hand with DRIVE."""
+
+    max_v_m_s: float = key("fastest DRIVE V accepted (m/s; the Kobuki reaches 0.7)", above=0,
+                           maxval=2)
+    max_omega_rad_s: float = key("fastest DRIVE W accepted (rad/s; the Kobuki reaches 3.1)",
+                                 above=0, maxval=10)
+    max_t_s: float = key("longest DRIVE T accepted (s)", above=0, maxval=3600)
+
+
+@dataclass(frozen=True)
+class ButtonsSection:
+    """What the base's buttons do; a press counts after ``debounce_s`` of steady contact."""
+
+    B0: str = key("button B0's action", choices=BUTTON_ACTIONS)
+    B1: str = key("button B1's action", choices=BUTTON_ACTIONS)
+    B2: str = key("button B2's action", choices=BUTTON_ACTIONS)
+    debounce_s: float = key("a press or a release counts after this long steady (s)",
+                            minval=0, maxval=1)
+
+
 @dataclass(frozen=True)
 class Config:
     """The whole robot configuration; one attribute per TOML section."""
@@ -106,13 +155,19 @@ class Config:
     laser: LaserSection
     camera: CameraSection
     scene: SceneSection
+    process: ProcessSection
+    commands: CommandsSection
+    teleop: TeleopSection
+    buttons: ButtonsSection
     source: str = "<defaults>"
 
 
 _SECTIONS: dict[str, type] = {"robot": RobotConfig, "map": MapConfig, "graph": GraphConfig,
                               "candidates": CandidatesSection, "base": BaseSection,
                               "laser": LaserSection, "camera": CameraSection,
-                              "scene": SceneSection}
+                              "scene": SceneSection, "process": ProcessSection,
+                              "commands": CommandsSection, "teleop": TeleopSection,
+                              "buttons": ButtonsSection}
 
 
 def _fmt(value: Any) -> str:

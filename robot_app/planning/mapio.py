@@ -21,7 +21,7 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 
 from robot_app.errors import MapError
-from robot_app.files import read_text
+from robot_app.files import read_text, write_atomic
 from robot_app.planning.grid import (
     OCC_FREE,
     OCC_OCCUPIED,
@@ -214,11 +214,7 @@ def load_any(path: str | os.PathLike[str], bare_resolution: float = 0.05,
 def _write_pgm(path: Path, pixels: np.ndarray) -> None:
     h, w = pixels.shape
     header = f"P5\n# CREATOR: robot-app map_saver form\n{w} {h}\n255\n".encode("ascii")
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "wb") as fh:
-        fh.write(header)
-        fh.write(np.ascontiguousarray(pixels, dtype=np.uint8).tobytes())
-    os.replace(tmp, path)
+    write_atomic(path, header + np.ascontiguousarray(pixels, dtype=np.uint8).tobytes())
 
 
 def save_map(grid: OccupancyGrid, yaml_path: str | os.PathLike[str]) -> Path:
@@ -243,9 +239,7 @@ def save_map(grid: OccupancyGrid, yaml_path: str | os.PathLike[str]) -> Path:
                f"negate: 0\n"
                f"occupied_thresh: {SAVE_OCCUPIED_THRESH}\n"
                f"free_thresh: {SAVE_FREE_THRESH}\n")
-        tmp = yaml_path.with_name(yaml_path.name + ".tmp")
-        tmp.write_text(doc, encoding="utf-8")
-        os.replace(tmp, yaml_path)
+        write_atomic(yaml_path, doc.encode("utf-8"))
     except OSError as exc:
         raise MapError(f"{yaml_path}: cannot write map ({exc})") from None
     return yaml_path
