@@ -1,1 +1,22 @@
-"""Behaviors: what each state of the robot's state machine does."""
+"""Behaviours: what each state of the robot's state machine does, one small module per
+state or family of states. :data:`BEHAVIORS` is what the machine's table names."""
+
+from behaviors.base import Behavior
+from behaviors.boot import Boot
+from behaviors.fault import Fault
+from behaviors.idle import Idle
+from behaviors.mapping import Mapping
+from behaviors.shutdown import Shutdown
+from behaviors.teleop import Manual, Teleop
+
+BEHAVIORS: dict[str, type[Behavior]] = {
+    "boot": Boot,
+    "idle": Idle,
+    "teleop": Teleop,
+    "manual": Manual,
+    "mapping": Mapping,
+    "fault": Fault,
+    "shutdown": Shutdown,
+}
+
+__all__ = ["BEHAVIORS", "Behavior"]

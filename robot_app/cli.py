@@ -1,5 +1,5 @@
-"""The ``robot-app`` command line: graph, route, demo, and the sensor's commands
-(:mod:`robot_app.cli_sensor`).
+"""The ``robot-app`` command line: the robot's process (``run``, ``send``, ``diagram``),
+graph, route, demo, and the sensor's commands (:mod:`robot_app.cli_sensor`).
 
 Results go to stdout (JSON or one summary line), logs and errors to stderr. Bad input
 exits with status 2 and one line saying what is wrong and where.
@@ -17,7 +17,7 @@ from pathlib import Path
 import networkx as nx
 
 from robot_app.config import Config, load_config
-from robot_app.errors import RobotAppError
+from robot_app.errors import ConfigError, RobotAppError
 from robot_app.log import configure_logging, get_logger
 from robot_app.planning.mapio import load_any
 from robot_app.planning.navgraph import NAVIGATION, GraphParams, NavGraph, build_nav_graph
@@ -25,6 +25,7 @@ from robot_app.planning.route import Route, route
 from robot_app.render import graph_picture, regions_picture, route_picture, write_png
 
 EXIT_BAD_INPUT = 2
+EXIT_CONFIG = 78                 # sysexits EX_CONFIG, as the service documents
 
 
 def _positive(text: str) -> float:
@@ -230,6 +231,8 @@ def make_parser() -> argparse.ArgumentParser:
     add_probe_commands(sub)
     from robot_app.cli_sim import add_commands as add_sim_commands
     add_sim_commands(sub)
+    from robot_app.cli_run import add_commands as add_run_commands
+    add_run_commands(sub)
 
     pl = sub.add_parser("plan", help="plan on the visuo-haptic graph: push or detour")
     pl.add_argument("map", metavar="MAP", help="map_server YAML, or a bare image (ipa maps)")
@@ -265,6 +268,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     configure_logging(args.log_level)
     try:
         cfg = load_config(args.config)
+    except ConfigError as exc:
+        print(f"robot-app: error: {exc}", file=sys.stderr)
+        # the service's config error: systemd must not restart it in a loop
+        return EXIT_CONFIG if args.cmd == "run" else EXIT_BAD_INPUT
+    try:
         return args.func(args, cfg)
     except RobotAppError as exc:
         print(f"robot-app: error: {exc}", file=sys.stderr)

@@ -11,9 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 BUTTONS = ("B0", "B1", "B2")
-#: What a button may do. ``mapping_toggle`` starts mapping, or stops it when it runs.
-ACTIONS = ("stop", "reset", "mapping_start", "mapping_stop", "mapping_toggle", "shutdown",
-           "none")
 
 
 @dataclass

@@ -180,7 +180,7 @@ class CommandPort:
 
 def open_transport(port: str, baud: int, state_tty: Path) -> Transport:
     """The configured serial device, or a pty linked at ``state_tty`` when ``port`` is
-    empty."""
-    if port:
+    ``"pty"``."""
+    if port != "pty":
         return SerialTransport(port, baud)
     return PtyTransport(state_tty)

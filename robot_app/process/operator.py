@@ -1,0 +1,148 @@
+"""The operator's commands on the port: what each does, in which states, and its reply.
+
+HELP, STATUS and TAGS answer in every state; STOP is obeyed in every state (the port's
+reader has zeroed the motors before the line gets here). Commands that move the machine
+are refused, with the reason, where the machine's table refuses their event.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from behaviors.context import DriveRequest
+from behaviors.mapping import live_grid
+from drivers.interfaces import Pose2D, between, compose
+from robot_app.errors import RobotAppError
+from robot_app.process.commands import Command, CommandError, Dispatcher
+from robot_app.statedir import check_name
+
+if TYPE_CHECKING:
+    from robot_app.process.robot import Robot
+
+
+def _not_in(cmd: Command, robot: Robot, applies: str, why: str = "") -> CommandError:
+    extra = f"; {why}" if why else ""
+    return CommandError(f"{cmd.name}: not in state {robot.state} (applies in {applies}{extra})")
+
+
+def build_dispatcher(robot: Robot) -> Dispatcher:
+    d = Dispatcher()
+    cfg = robot.cfg
+    ctx = robot.ctx
+
+    def help_(cmd: Command):
+        cmd.no_words()
+        return d.help()
+
+    def status(cmd: Command):
+        cmd.no_words()
+        return robot.status()
+
+    def stop(cmd: Command):
+        robot.emergency_stop("command port")
+        return "stopped: motors at zero; RESET to go on"
+
+    def reset(cmd: Command):
+        cmd.no_words()
+        done, why = robot.try_reset()
+        if not done:
+            raise CommandError(f"RESET: {why}")
+        return "reset"
+
+    def drive(cmd: Command):
+        cmd.no_words()
+        t = cfg.teleop
+        v = cmd.get_float("V", minval=-t.max_v_m_s, maxval=t.max_v_m_s)
+        w = cmd.get_float("W", minval=-t.max_omega_rad_s, maxval=t.max_omega_rad_s)
+        secs = cmd.get_float("T", None, above=0.0, maxval=t.max_t_s)
+        if "drive" not in robot.machine.get_triggers(robot.state):
+            raise _not_in(cmd, robot, "idle and teleop", robot.refusal("drive"))
+        now = robot.reactor.monotonic()
+        hold = cfg.base.cmd_timeout_s if secs is None else secs
+        ctx.drive = DriveRequest(v, w, now + hold)
+        robot.fire("drive")
+        return f"driving v={v:g} m/s w={w:g} rad/s for {hold:g} s"
+
+    def mapping(cmd: Command):
+        word = cmd.word(("START", "STOP"))
+        event = "mapping_start" if word == "START" else "mapping_stop"
+        if not robot.fire(event):
+            applies = "idle and teleop.manual" if word == "START" else "teleop.mapping"
+            raise _not_in(cmd, robot, applies, robot.refusal(event))
+        return f"mapping {'started' if word == 'START' else 'stopped'}"
+
+    def map_(cmd: Command):
+        word = cmd.word(("SAVE", "LOAD"))
+        name = cmd.get_str("NAME")
+        try:
+            check_name("map", name)
+            if word == "SAVE":
+                grid = live_grid(ctx.mapper) if ctx.mapper is not None and ctx.mapper.scans \
+                    else ctx.current_map
+                if grid is None:
+                    raise CommandError("MAP SAVE: no map yet (MAPPING START, drive, then "
+                                       "MAP SAVE NAME=...)")
+                path = ctx.state_dir.save_map(grid, name)
+                if ctx.mapper is None:
+                    ctx.current_map_name = name
+                return {"map": name, "path": str(path), "cells": [grid.shape[1], grid.shape[0]],
+                        "resolution_m": grid.resolution}
+            if robot.state not in ("idle", "fault"):
+                raise _not_in(cmd, robot, "idle and fault")
+            grid = ctx.state_dir.load_map(name)
+        except RobotAppError as exc:
+            raise CommandError(f"MAP {word}: {exc}") from None
+        ctx.current_map, ctx.current_map_name = grid, name
+        return {"map": name, "cells": [grid.shape[1], grid.shape[0]],
+                "resolution_m": grid.resolution}
+
+    def pose(cmd: Command):
+        cmd.no_words()
+        x = cmd.get_float("X", minval=-1e4, maxval=1e4)
+        y = cmd.get_float("Y", minval=-1e4, maxval=1e4)
+        a = cmd.get_float("A", minval=-2 * math.pi, maxval=2 * math.pi)
+        if robot.state not in ("idle", "fault"):
+            raise _not_in(cmd, robot, "idle and fault", "the mapper owns the pose while "
+                          "mapping" if robot.state == "teleop.mapping" else "")
+        fb = robot.last_inputs.feedback
+        odo = fb.odometry if fb is not None else Pose2D()
+        ctx.pose_offset = compose(Pose2D(x, y, a), between(odo, Pose2D()))
+        return f"pose x={x:g} y={y:g} a={a:g}"
+
+    def tags(cmd: Command):
+        cmd.no_words()
+        oid = cmd.get_str("ID", None)
+        store = ctx.extra.get("store")
+        if store is None:
+            raise CommandError("TAGS: the tag store is not open (STATUS shows why)")
+        try:
+            objects = [store.object(oid)] if oid is not None else store.objects()
+        except RobotAppError as exc:
+            raise CommandError(f"TAGS: {exc}") from None
+        return [{"id": o.id, "footprint": [list(p) for p in o.footprint],
+                 "visual_class": o.visual_class,
+                 "tag": None if o.tag is None else o.tag.to_json()} for o in objects]
+
+    def shutdown(cmd: Command):
+        cmd.no_words()
+        if not robot.fire("shutdown"):
+            raise _not_in(cmd, robot, "every state but shutdown", robot.refusal("shutdown"))
+        return "shutting down"
+
+    d.register("HELP", help_, "HELP", "this list")
+    d.register("STATUS", status, "STATUS", "state, pose, battery, faults, loop latency, "
+               "counts of maps, tags and probes (JSON)")
+    d.register("STOP", stop, "STOP", "emergency stop: motors to zero at once, then fault")
+    d.register("RESET", reset, "RESET", "leave fault once every cause is gone")
+    d.register("DRIVE", drive, "DRIVE V= W= [T=]", "drive at V m/s and W rad/s for T s "
+               "(default: the base's command timeout; repeat to keep going)", ("V", "W", "T"))
+    d.register("MAPPING", mapping, "MAPPING START|STOP", "start or stop the live mapper")
+    d.register("MAP", map_, "MAP SAVE|LOAD NAME=", "save the current map to, or load it "
+               "from, the state directory's maps/NAME.yaml", ("NAME",))
+    d.register("POSE", pose, "POSE X= Y= A=", "set the robot's pose in the map (m, m, rad)",
+               ("X", "Y", "A"))
+    d.register("TAGS", tags, "TAGS [ID=]", "stored objects and their haptic tags (JSON)",
+               ("ID",))
+    d.register("SHUTDOWN", shutdown, "SHUTDOWN", "stop the motors, close the store, exit 0")
+    return d

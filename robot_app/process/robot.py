@@ -1,0 +1,310 @@
+"""The robot: the state machine's model and the owner of everything the loop does.
+
+Each base period (50 Hz, the Kobuki's feedback rate) :meth:`Robot.tick` reads the
+drivers' newest data without blocking, runs the safety checks (which may zero the motors
+before anything else runs), turns debounced button presses into events, and ticks the
+active state's behaviours, parent first; the first event a behaviour returns goes to the
+machine. Commands from the port arrive as posted lines and get one reply each.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+import structlog
+
+from behaviors import BEHAVIORS
+from behaviors.context import Context, Inputs
+from drivers.interfaces import Base, Camera, Laser, Pose2D, compose
+from robot_app.config import Config
+from robot_app.faults import Faults
+from robot_app.process import machine as table
+from robot_app.process.buttons import Debouncer
+from robot_app.process.notify import Notifier
+from robot_app.process.operator import build_dispatcher
+from robot_app.process.reactor import Reactor
+from robot_app.process.safety import MotorGate, Safety
+from robot_app.statedir import StateDir
+
+log = structlog.get_logger("robot")
+
+BASE_PERIOD_S = 0.02          # the Kobuki's feedback rate, 50 Hz
+
+
+class Robot:
+    """Build, then :meth:`start`; the reactor runs it."""
+
+    def __init__(self, cfg: Config, base: Base, laser: Laser, camera: Camera | None,
+                 state_dir: StateDir, reactor: Reactor, notifier: Notifier | None = None,
+                 start_s: float | None = None) -> None:
+        self.cfg = cfg
+        self.reactor = reactor
+        self.notifier = notifier or Notifier({})
+        self.faults = Faults()
+        self.gate = MotorGate(base)
+        self.safety = Safety(self.gate, self.faults, cfg.base.feedback_timeout_s,
+                             cfg.process.laser_silent_s)
+        self.ctx = Context(config=cfg, motors=self.gate, base=base, laser=laser,
+                           camera=camera, state_dir=state_dir, faults=self.faults,
+                           emit=self.emit, request_exit=self.request_exit)
+        self.behaviors = {}
+        self._build_behaviors(table.STATES)
+        self.state = "boot"
+        self.machine = table.build_machine(self, self._hooks, self._on_exception,
+                                           self._after_change)
+        self.debouncer = Debouncer(cfg.buttons.debounce_s)
+        self.listeners: list[Callable[[str], None]] = []
+        self.exit_requested = False
+        self.started_s = reactor.monotonic() if start_s is None else start_s
+        self.last_inputs = Inputs(self.started_s, "boot", None)
+        self.history: list[tuple[float, str]] = []
+        self.counters = {"ticks": 0, "scans": 0, "frames": 0, "frames_dropped": 0,
+                         "lines": 0, "button_presses": 0}
+        self._scan_t: float | None = None
+        self._frame_index: int | None = None
+        self._new_frame = None
+        self._due = {"tick": 0.0, "camera": 0.0}
+        self._timers: list = []
+        self.dispatcher = build_dispatcher(self)
+
+    # --- machine wiring -----------------------------------------------------------
+
+    def _build_behaviors(self, states: list[dict], prefix: str = "") -> None:
+        for s in states:
+            full = prefix + s["name"]
+            self.behaviors[full] = BEHAVIORS[s["behavior"]](self.ctx)
+            self._build_behaviors(s.get("children", []), full + ".")
+
+    def _hooks(self, full: str) -> dict[str, Any]:
+        b = self.behaviors[full]
+        return {"on_enter": [lambda _e: b.enter(self.reactor.monotonic())],
+                "on_exit": [lambda _e: b.exit(self.reactor.monotonic())]}
+
+    def causes_cleared(self, event: object = None) -> bool:
+        """RESET's condition: no fault whose cause is still there."""
+        return not self.faults.remaining(self.last_inputs)
+
+    def _after_change(self, event) -> None:
+        src = event.transition.source if event.transition else "?"
+        dst = self.state
+        self.history.append((self.reactor.monotonic(), dst))
+        if src == "boot" and dst != "boot":
+            # up and answering, whether boot found its drivers or not: systemd's start
+            # is over and its watchdog starts counting
+            self.notifier.ready(f"state {dst}")
+        if src == dst:
+            return
+        structlog.contextvars.bind_contextvars(state=dst)
+        log.info("state changed", src=src, dst=dst, trigger=event.event.name)
+        self.notifier.status(f"state {dst}")
+        self.emit(f"state {src} -> {dst} ({event.event.name})")
+
+    def _on_exception(self, event) -> None:
+        err = event.error
+        where = f"{event.event.name} in {self.state}"
+        self.gate.close_gate(f"internal error ({where})")
+        log.error("exception in a transition", trigger=event.event.name, state=self.state,
+                  error=repr(err), traceback="".join(traceback.format_exception(err)))
+        self.faults.add("internal", f"{type(err).__name__} during {where}: {err}",
+                        self.reactor.monotonic())
+        if self.state not in ("fault", "shutdown"):
+            self.machine.set_state("fault")
+            self.behaviors["fault"].enter(self.reactor.monotonic())
+            self.notifier.status("state fault")
+            self.emit(f"state -> fault (internal error during {where})")
+
+    def fire(self, event: str) -> bool:
+        """Give ``event`` to the machine; False (and nothing happens) when the current
+        state does not take it."""
+        if not self.may_trigger(event):
+            log.debug("event refused", event_name=event, state=self.state,
+                      why=self.refusal(event))
+            return False
+        self.trigger(event)
+        return True
+
+    def refusal(self, event: str) -> str:
+        return table.REFUSALS.get((self.state, event), "not in the table")
+
+    # --- the loop's callbacks -----------------------------------------------------------
+
+    def start(self) -> None:
+        """Enter boot and register the timers."""
+        now = self.reactor.monotonic()
+        self._due = {"tick": now - BASE_PERIOD_S, "camera": now - 1.0 / self.cfg.camera.fps}
+        structlog.contextvars.bind_contextvars(state="boot")
+        self.behaviors["boot"].enter(now)
+        self.notifier.status("state boot")
+        self._timers.append(self.reactor.register_timer(self.tick, now, "base tick"))
+        cam = self.ctx.camera
+        if cam is not None:
+            self._timers.append(self.reactor.register_timer(
+                self.camera_tick, now, "camera", budget_s=1.0 / self.cfg.camera.fps))
+        interval = self.notifier.watchdog_interval_s()
+        if interval:
+            self._timers.append(self.reactor.register_timer(
+                lambda t: (self.notifier.watchdog(), t + interval)[1], now, "watchdog"))
+
+    def _next(self, which: str, now: float, period: float) -> float:
+        """The next wake time on a fixed grid (no drift), restarting the grid from ``now``
+        after a stall longer than one period."""
+        nxt = self._due[which] + period
+        if nxt < now:
+            nxt = now + period
+        self._due[which] = nxt
+        return nxt
+
+    def inputs(self, now: float) -> Inputs:
+        fb = self.ctx.base.latest()
+        scan = self.ctx.laser.latest()
+        new_scan = None
+        if scan is not None and scan.t_s != self._scan_t:
+            self._scan_t = scan.t_s
+            new_scan = scan
+            self.counters["scans"] += 1
+        frame, self._new_frame = self._new_frame, None
+        return Inputs(now=now, state=self.state, feedback=fb, scan=new_scan, frame=frame,
+                      scan_age_s=now - scan.t_s if scan is not None else float("inf"),
+                      feedback_age_s=now - fb.t_s if fb is not None else float("inf"))
+
+    def tick(self, now: float) -> float:
+        """One base period; returns the next wake time."""
+        self.counters["ticks"] += 1
+        inputs = self.last_inputs = self.inputs(now)
+        if self.state == "shutdown":
+            self.gate.stop()
+            return self._next("tick", now, BASE_PERIOD_S)
+        if self.safety.check(inputs, booting=self.state == "boot"):
+            self.fire("fault")
+        if inputs.feedback is not None:
+            for name in self.debouncer.update(now, inputs.feedback.buttons):
+                self.button(name)
+        path = self.state.split(".")
+        for k in range(1, len(path) + 1):
+            state = ".".join(path[:k])
+            event = self.behaviors[state].tick(now, inputs)
+            if event is not None:
+                self.fire(event)
+                break
+        return self._next("tick", now, BASE_PERIOD_S)
+
+    def camera_tick(self, now: float) -> float:
+        """Take the camera's newest frame for the next base tick; frames it skipped are
+        counted as dropped."""
+        frame = self.ctx.camera.latest()
+        if frame is not None and frame.index != self._frame_index:
+            if self._frame_index is not None and frame.index > self._frame_index + 1:
+                self.counters["frames_dropped"] += frame.index - self._frame_index - 1
+            self._frame_index = frame.index
+            self._new_frame = frame
+            self.counters["frames"] += 1
+        return self._next("camera", now, 1.0 / self.cfg.camera.fps)
+
+    def button(self, name: str) -> None:
+        """A debounced press of ``name``: its configured event, acknowledged by a sound."""
+        self.counters["button_presses"] += 1
+        action = getattr(self.cfg.buttons, name)
+        if action == "none":
+            return
+        if action == "mapping_toggle":
+            action = "mapping_stop" if self.state == "teleop.mapping" else "mapping_start"
+        if action == "stop":
+            self.emergency_stop("button " + name)
+            taken = True
+        elif action == "reset":
+            taken = self.try_reset()[0]
+        else:
+            taken = self.fire(action)
+        self.ctx.base.sound("button" if taken else "error")
+        outcome = "done" if taken else "refused: " + self.refusal(action)
+        self.emit(f"button {name}: {action} {outcome}")
+
+    def callback_failed(self, name: str, exc: BaseException) -> None:
+        """The reactor's error hook: any exception in a callback stops the motors and puts
+        the robot in fault (the traceback is already logged)."""
+        self.gate.close_gate(f"internal error in {name}")
+        self.faults.add("internal", f"{type(exc).__name__} in {name}: {exc}",
+                        self.reactor.monotonic())
+        if self.state not in ("fault", "shutdown"):
+            self.fire("fault")
+
+    # --- operator actions ---------------------------------------------------------------
+
+    def emergency_stop(self, who: str) -> None:
+        """Zero the motors now (any thread may call this part) and go to fault."""
+        self.gate.close_gate(f"STOP ({who})")
+        self.faults.add("stop", f"STOP from {who}", self.reactor.monotonic())
+        self.fire("fault")
+
+    def try_reset(self) -> tuple[bool, str]:
+        """RESET: (done, why not)."""
+        if self.state != "fault":
+            return False, self.refusal("reset")
+        remaining = self.faults.remaining(self.last_inputs)
+        if remaining:
+            return False, "; ".join(f"{f.kind}: {f.message}" for f in remaining)
+        self.gate.open_gate()
+        self.fire("reset")
+        return self.state != "fault", "a cause came back"
+
+    def request_exit(self) -> None:
+        self.exit_requested = True
+        self.reactor.end()
+
+    def handle_line(self, now: float, raw: bytes) -> str:
+        """Answer one line from the port (or a test); the reply goes to the listeners."""
+        self.counters["lines"] += 1
+        t0 = time.perf_counter()
+        reply = self.dispatcher.handle(raw)
+        log.info("command", line=raw[:80].decode("utf-8", "replace"), reply=reply[:120],
+                 ms=round(1000 * (time.perf_counter() - t0), 2))
+        for write in self.listeners:
+            write(reply)
+        return reply
+
+    def emit(self, text: str) -> None:
+        """An asynchronous ``// `` line to every listener (and the log)."""
+        log.info("event", text=text)
+        for write in self.listeners:
+            write("// " + " ".join(text.split()))
+
+    def status(self) -> dict[str, Any]:
+        inp = self.last_inputs
+        fb = inp.feedback
+        pose = self.pose()
+        store = self.ctx.extra.get("store")
+        return {
+            "state": self.state,
+            "pose": None if pose is None else {"x": round(pose.x, 4), "y": round(pose.y, 4),
+                                               "theta": round(pose.theta, 4)},
+            "battery_v": None if fb is None else round(fb.battery_v, 2),
+            "faults": [f.to_json() for f in self.faults.active],
+            "loop": self.reactor.stats.percentiles_ms() | {
+                "over_budget": self.reactor.stats.over_budget,
+                "errors": self.reactor.stats.errors},
+            "maps": len(self.ctx.state_dir.map_names()),
+            "tags": 0 if store is None else sum(o.tag is not None for o in store.objects()),
+            "probes": self.ctx.state_dir.probe_count(),
+            "current_map": self.ctx.current_map_name if self.ctx.current_map is not None
+            else None,
+            "drivers": {"base": self.ctx.base.fault, "laser": self.ctx.laser.fault,
+                        "camera": None if self.ctx.camera is None else self.ctx.camera.fault},
+            "command": list(self.gate.command),
+            "counters": dict(self.counters),
+            "uptime_s": round(self.reactor.monotonic() - self.started_s, 3),
+        }
+
+    def pose(self) -> Pose2D | None:
+        """The robot's pose in the map frame (m, rad): the map offset after odometry."""
+        fb = self.last_inputs.feedback
+        if fb is None:
+            return None
+        return compose(self.ctx.pose_offset, fb.odometry)
+
+    def stop_timers(self) -> None:
+        for t in self._timers:
+            self.reactor.unregister_timer(t)
+        self._timers.clear()
