@@ -32,6 +32,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/mapping_bench.py
 	$(BIN)/python bench/scene_bench.py
 	$(BIN)/python bench/sim_bench.py
+	$(BIN)/python bench/process_bench.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check robot_app drivers sim behaviors tests bench
