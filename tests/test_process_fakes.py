@@ -10,6 +10,7 @@ import pytest
 from behaviors.teleop import Manual
 from robot_app.process.reactor import WallTime
 from tests.process_helpers import fake_config, fake_process, run_for, run_until, send, status
+from tests.test_kobuki_driver import wait_for
 
 
 @pytest.fixture
@@ -207,7 +208,7 @@ def test_stop_during_a_slow_planner_call_zeroes_the_motors_at_once(tmp_path, mon
     runner = threading.Thread(target=proc.serve, daemon=True)
     runner.start()
     try:
-        assert run_until_wall(lambda: proc.robot.state == "idle")
+        assert wait_for(lambda: proc.robot.state == "idle")
         slow = threading.Event()
 
         def planner(self, now, inputs):
@@ -216,20 +217,20 @@ def test_stop_during_a_slow_planner_call_zeroes_the_motors_at_once(tmp_path, mon
             return None
 
         proc.reactor.post(lambda now: send(proc, "DRIVE V=0.2 W=0 T=10"))
-        assert run_until_wall(lambda: proc.robot.state == "teleop.manual")
-        assert run_until_wall(lambda: proc.base.cmd == (0.2, 0.0))
+        assert wait_for(lambda: proc.robot.state == "teleop.manual")
+        assert wait_for(lambda: proc.base.cmd == (0.2, 0.0))
         monkeypatch.setattr(Manual, "tick", planner)
         assert slow.wait(2.0)
         t_sent = time.monotonic()
         import os
         fd = os.open(proc.state.tty, os.O_RDWR | os.O_NOCTTY)
         os.write(fd, b"STOP\n")
-        assert run_until_wall(lambda: proc.base.cmd == (0.0, 0.0), 0.5)
+        assert wait_for(lambda: proc.base.cmd == (0.0, 0.0), 0.5)
         stopped = [t for t, v, w in proc.base.log if t >= t_sent and (v, w) == (0.0, 0.0)]
         busy_until = t_sent + 0.5
         assert stopped and stopped[0] < busy_until       # while the planner still ran
         monkeypatch.undo()
-        assert run_until_wall(lambda: proc.robot.state == "fault", 3.0)
+        assert wait_for(lambda: proc.robot.state == "fault", 3.0)
         os.close(fd)
     finally:
         proc.reactor.post(lambda now: proc.robot.fire("shutdown"))
@@ -237,10 +238,19 @@ def test_stop_during_a_slow_planner_call_zeroes_the_motors_at_once(tmp_path, mon
     assert not runner.is_alive()
 
 
-def run_until_wall(cond, timeout=5.0):
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if cond():
-            return True
-        time.sleep(0.005)
-    return cond()
+
+def test_an_exception_while_entering_a_state_goes_to_fault(proc, monkeypatch):
+    """A failing on_enter runs inside the machine's transition: on_exception catches it."""
+    from behaviors.mapping import Mapping
+    run_until(proc, lambda: proc.robot.state == "idle")
+
+    def broken(self, now):
+        raise RuntimeError("mapper would not start")
+
+    monkeypatch.setattr(Mapping, "enter", broken)
+    send(proc, "MAPPING START")
+    run_for(proc, 0.1)
+    assert proc.robot.state == "fault" and proc.base.cmd == (0.0, 0.0)
+    f = status(proc)["faults"][0]
+    assert f["kind"] == "internal" and "mapper would not start" in f["message"]
+    assert proc.reactor.stats.errors == 0          # handled by the machine, not the loop
