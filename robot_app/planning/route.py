@@ -1,7 +1,11 @@
 """Routes on the navigation graph (SPEC section 8): start cell -> its node (down ``MP``),
 the cheapest node path over the graph, node -> goal cell; then line-of-sight shortcuts
 (:mod:`robot_app.planning.smoothing`) so the robot does not drive the medial axis's
-zig-zags. The time estimate integrates ``mc`` along the returned path."""
+zig-zags. The time estimate integrates ``mc`` along the returned path.
+
+A start or goal outside the reachable area, or a goal no path leads to, raises
+:class:`Unreachable`; callers catch that type (its ``point`` says which end, or None for
+no path), never the message text."""
 
 from __future__ import annotations
 
@@ -15,6 +19,17 @@ from robot_app.errors import PlanningError
 from robot_app.planning.grid import CellState
 from robot_app.planning.navgraph import NavGraph
 from robot_app.planning.smoothing import shortcut
+
+
+class Unreachable(PlanningError):
+    """The robot cannot get there: ``point`` is ``"start"`` or ``"goal"`` when that end
+    lies outside the reachable area (outside the map, in an obstacle or unknown space,
+    closer than r_rob to an obstacle, or cut off from the graph), None when both ends are
+    fine but no path joins them. The message names the point and why."""
+
+    def __init__(self, message: str, point: str | None = None):
+        super().__init__(message)
+        self.point = point
 
 
 @dataclass(frozen=True)
@@ -33,7 +48,8 @@ class Route:
 
 
 def check_point(nav: NavGraph, name: str, x: float, y: float) -> tuple[int, int]:
-    """The cell of a start or goal point, or a :class:`PlanningError` saying what is wrong."""
+    """The cell of a start or goal point; :class:`Unreachable` (``point=name``) when it
+    lies outside the reachable area, :class:`PlanningError` for non-finite coordinates."""
     grid = nav.grid
     where = f"{name} ({x:g}, {y:g})"
     if not (math.isfinite(x) and math.isfinite(y)):
@@ -41,20 +57,28 @@ def check_point(nav: NavGraph, name: str, x: float, y: float) -> tuple[int, int]
     r, c = (int(v) for v in grid.world_to_cell(x, y))
     if not grid.contains(r, c):
         x0, y0, x1, y1 = grid.extent()
-        raise PlanningError(f"{where} is outside the map {grid.source} (x {x0:g}..{x1:g}, "
-                            f"y {y0:g}..{y1:g} m)")
+        raise Unreachable(f"{where} is outside the map {grid.source} (x {x0:g}..{x1:g}, "
+                          f"y {y0:g}..{y1:g} m)", point=name)
     state = grid.state[r, c]
     if state == CellState.OCCUPIED:
-        raise PlanningError(f"{where} is inside an obstacle (cell row {r}, col {c})")
+        raise Unreachable(f"{where} is inside an obstacle (cell row {r}, col {c})",
+                          point=name)
     if state == CellState.UNKNOWN:
-        raise PlanningError(f"{where} is in unknown space (cell row {r}, col {c})")
+        raise Unreachable(f"{where} is in unknown space (cell row {r}, col {c})",
+                          point=name)
     md = float(nav.md[r, c])
     if md < nav.params.radius_m:
-        raise PlanningError(f"{where} is {md:.3f} m from an obstacle, closer than the robot "
-                            f"radius r_rob = {nav.params.radius_m:g} m")
+        raise Unreachable(f"{where} is {md:.3f} m from an obstacle, closer than the robot "
+                          f"radius r_rob = {nav.params.radius_m:g} m", point=name)
     if nav.regions.region[r, c] < 0:
-        raise PlanningError(f"{where} is not connected to the navigation graph")
+        raise Unreachable(f"{where} is not connected to the navigation graph", point=name)
     return r, c
+
+
+def no_path_message(start, goal, extra: str = "") -> str:
+    """Why no route joins two valid points (for :class:`Unreachable` with no ``point``)."""
+    return (f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
+            f"({start[0]:g}, {start[1]:g}): they lie in separate free areas{extra}")
 
 
 def graph_path(nav: NavGraph, source: int, target: int) -> list[int] | None:
@@ -79,16 +103,15 @@ def graph_path(nav: NavGraph, source: int, target: int) -> list[int] | None:
 
 
 def route(nav: NavGraph, start: tuple[float, float], goal: tuple[float, float]) -> Route:
-    """Plan from ``start`` to ``goal`` (world m); raises :class:`PlanningError`."""
+    """Plan from ``start`` to ``goal`` (world m); raises :class:`Unreachable` (a bad
+    end, or no path) or :class:`PlanningError` (non-finite coordinates)."""
     sr, sc = check_point(nav, "start", *start)
     gr, gc = check_point(nav, "goal", *goal)
     reg = nav.regions
     ns, ng = int(reg.region[sr, sc]), int(reg.region[gr, gc])
     nodes = graph_path(nav, ns, ng)
     if nodes is None:
-        raise PlanningError(f"goal ({goal[0]:g}, {goal[1]:g}) is not reachable from start "
-                            f"({start[0]:g}, {start[1]:g}): they lie in separate free "
-                            f"areas")
+        raise Unreachable(no_path_message(start, goal))
     down_s, down_g = reg.descend(sr, sc), reg.descend(gr, gc)
     if ns == ng:
         # both ends in one region: the two descents meet in the predecessor tree;
