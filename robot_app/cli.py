@@ -141,15 +141,17 @@ def cmd_plan(args: argparse.Namespace, cfg: Config) -> int:
     obstacles = hp.load_objects(args.objects)
     grid = load_any(args.map, cfg.map.bare_resolution_m, cfg.map.bare_free_min_gray)
     params = GraphParams.from_config(cfg, radius_m=args.radius)
-    doc, nav, gh = hp.plan(grid, obstacles, tuple(args.start), tuple(args.goal), params)
+    planner = hp.Planner(grid, obstacles, params)
+    start, goal = tuple(args.start), tuple(args.goal)
+    # typed plans (None: no path joins the points); a bad start or goal is an error
+    visual = hp.plan_or_none(planner, start, goal, "visual")
+    haptic = hp.plan_or_none(planner, start, goal, "haptic")
+    nav, gh = planner.nav, planner.haptic_graph
     out = Path(args.out)
-    write_png(out / "plan.png", plan_picture(nav, gh, doc))
-    pushed = {st["object"] for st in (doc["haptic"] or {}).get("steps", [])
-              if st["kind"] == "push"}
-    for oid in sorted(pushed):
+    write_png(out / "plan.png", plan_picture(nav, gh, haptic))
+    for oid in sorted({st.object_id for st in (haptic.push_steps if haptic else ())}):
         write_png(out / f"push_{oid}.png", push_picture(nav, gh, oid))
-    haptic = doc["haptic"] and {k: doc["haptic"][k] for k in ("length_m", "time_s", "steps")}
-    print(json.dumps({"visual": doc["visual"], "haptic": haptic, "benefit_s": doc["benefit_s"]}))
+    print(json.dumps(hp.plan_doc(visual, haptic, planner.benefits())))
     return 0
 
 

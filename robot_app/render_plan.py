@@ -8,13 +8,14 @@ import numpy as np
 
 from robot_app.planning.haptic_graph import HapticGraph, ManipulationParams
 from robot_app.planning.navgraph import NavGraph
+from robot_app.planning.planner import NavigateStep, Plan
 from robot_app.planning.push import m_goal, prepare
 from robot_app.render import cell_px, draw_graph, map_image, scale_for
 
 
-def plan_picture(nav: NavGraph, gh: HapticGraph, doc: dict) -> np.ndarray:
-    """Graph, manipulation nodes (blue rings), visual route (green), haptic route
-    (magenta) with its pushes (arrows)."""
+def plan_picture(nav: NavGraph, gh: HapticGraph, haptic: Plan | None) -> np.ndarray:
+    """Graph, manipulation nodes (blue rings) with their links, and the haptic plan
+    (magenta) with its pushes (arrows, contact -> target)."""
     img = map_image(nav)
     s = scale_for(nav.grid.shape)
     draw_graph(img, nav, s, skeleton=False)
@@ -31,15 +32,14 @@ def plan_picture(nav: NavGraph, gh: HapticGraph, doc: dict) -> np.ndarray:
         for k in mn.neighbours:
             (a, b), = px([[nav.graph.nodes[k]["x"], nav.graph.nodes[k]["y"]]])
             cv2.line(img, (int(x), int(y)), (int(a), int(b)), (220, 150, 60), 1, cv2.LINE_AA)
-    if doc.get("haptic"):
-        for st in doc["haptic"]["steps"]:
-            if st["kind"] == "navigate":
-                cv2.polylines(img, [px(st["polyline"])], False, (200, 0, 200), max(2, s // 2),
-                              cv2.LINE_AA)
-            else:
-                (a, b), (c, d) = px([st["contact"], st["target"]])
-                cv2.arrowedLine(img, (int(a), int(b)), (int(c), int(d)), (200, 90, 0),
-                                max(2, s // 2), cv2.LINE_AA, tipLength=0.3)
+    for st in haptic.steps if haptic is not None else ():
+        if isinstance(st, NavigateStep):
+            cv2.polylines(img, [px(st.route_xy)], False, (200, 0, 200), max(2, s // 2),
+                          cv2.LINE_AA)
+        else:
+            (a, b), (c, d) = px([st.contact_xy, st.target_xy])
+            cv2.arrowedLine(img, (int(a), int(b)), (int(c), int(d)), (200, 90, 0),
+                            max(2, s // 2), cv2.LINE_AA, tipLength=0.3)
     return img
 
 

@@ -1,5 +1,7 @@
-"""Plans over the visuo-haptic graph: objects from a JSON file, the visual route, and the
-haptic route as steps (navigate, push, navigate, ...). Their pictures are drawn by
+"""Plans over the visuo-haptic graph for the command line: objects from a JSON file, and
+the one-shot :func:`plan` (a thin wrapper over :class:`~robot_app.planning.planner.
+Planner`) giving the visual route, the haptic route as steps (navigate, push, navigate,
+...) and the benefits as the documented JSON. Their pictures are drawn by
 :mod:`robot_app.render_plan`.
 
 OBJECTS.json is a list of ``{"id": str, "polygon": [[x, y], ...]}`` or ``{"id": str,
@@ -15,7 +17,7 @@ import os
 
 import numpy as np
 
-from robot_app.errors import PlanningError, RobotAppError
+from robot_app.errors import RobotAppError
 from robot_app.files import read_json
 from robot_app.haptic_tag import HapticTag
 from robot_app.planning.grid import CellState, OccupancyGrid
@@ -24,11 +26,15 @@ from robot_app.planning.haptic_graph import (
     ManipulationParams,
     Obstacle,
     build_haptic_graph,
-    node_path,
 )
-from robot_app.planning.navgraph import GraphParams, NavGraph, build_nav_graph
+from robot_app.planning.navgraph import GraphParams, NavGraph
+from robot_app.planning.planner import PRIOR, Plan, Planner, with_objects
 from robot_app.planning.push import footprint_mask
-from robot_app.planning.route import check_point, route
+from robot_app.planning.route import Unreachable
+
+__all__ = ["PRIOR", "ObjectsError", "Plan", "Planner", "Unreachable", "benefits",
+           "benefits_json", "load_objects", "map_after", "plan", "plan_doc", "plan_or_none",
+           "with_objects"]
 
 
 class ObjectsError(RobotAppError):
@@ -83,102 +89,55 @@ def load_objects(path: str | os.PathLike[str]) -> list[Obstacle]:
     return out
 
 
-def with_objects(grid: OccupancyGrid, obstacles: list[Obstacle]) -> OccupancyGrid:
-    """The map with every object's footprint occupied."""
-    state = grid.state.copy()
-    for ob in obstacles:
-        state[footprint_mask(grid, ob.polygon)] = CellState.OCCUPIED
-    return OccupancyGrid.from_state(state, grid.resolution, grid.origin, grid.source)
-
-
-def _xy(nav: NavGraph, cells: np.ndarray) -> list[list[float]]:
-    xs, ys = nav.grid.cell_to_world(cells[:, 0], cells[:, 1])
-    return [[round(float(x), 3), round(float(y), 3)] for x, y in zip(xs, ys, strict=True)]
-
-
-def haptic_route(gh: HapticGraph, start, goal) -> dict | None:
-    """The cheapest route through G_H as steps, or None when there is none."""
-    nav = gh.nav
-    sr, sc = check_point(nav, "start", *start)
-    gr, gc = check_point(nav, "goal", *goal)
-    ns, ng = int(nav.regions.region[sr, sc]), int(nav.regions.region[gr, gc])
-    found = node_path(gh.graph, ns, ng)
-    if found is None:
+def plan_or_none(planner: Planner, start, goal, mode: str = "haptic",
+                 objective: str = "time") -> Plan | None:
+    """:meth:`Planner.plan`, or None when no path joins the two points; a start or goal
+    outside the reachable area still raises :class:`Unreachable`."""
+    try:
+        return planner.plan(start, goal, mode=mode, objective=objective)
+    except Unreachable as exc:
+        if exc.point is not None:
+            raise
         return None
-    path, cost = found
-    by_node = {mn.id: mn for mn in gh.manipulation.values()}
-    steps: list[dict] = []
-    pts = [list(start)] + _xy(nav, nav.regions.descend(sr, sc))
-    for u, v in zip(path[:-1], path[1:], strict=True):
-        if v in by_node:                      # drive to the contact, push, carry on
-            mn = by_node[v]
-            pts.append([round(mn.push.contact[0], 3), round(mn.push.contact[1], 3)])
-            steps.append({"kind": "navigate", "polyline": pts})
-            steps.append({"kind": "push", "object": mn.obstacle.id,
-                          "contact": list(mn.push.contact), "target": list(mn.push.target),
-                          "t_mani_s": round(mn.t_mani_s, 3)})
-            pts = [[round(mn.obstacle.polygon[:, 0].mean(), 3),
-                    round(mn.obstacle.polygon[:, 1].mean(), 3)]]
-        elif u in by_node:
-            pts.append([nav.graph.nodes[v]["x"], nav.graph.nodes[v]["y"]])
-        else:
-            pts += _xy(nav, nav.edge_cells(u, v))[1:]
-    pts += _xy(nav, nav.regions.descend(gr, gc)[::-1]) + [list(goal)]
-    steps.append({"kind": "navigate", "polyline": pts})
-    length = 0.0
-    for st in steps:
-        if st["kind"] == "navigate":
-            p = np.array(st["polyline"], dtype=float)
-            length += float(np.hypot(*np.diff(p, axis=0).T).sum())
-        else:
-            length += float(np.hypot(*np.subtract(st["target"], st["contact"])))
-    time_s = float(nav.regions.potential[sr, sc] + cost + nav.regions.potential[gr, gc])
-    return {"length_m": round(length, 3), "time_s": round(time_s, 3), "steps": steps,
-            "nodes": [int(n) for n in path]}
+
+
+def benefits_json(benefit_s: dict[str, float]) -> dict[str, float | None]:
+    """Benefits as the JSON has them: rounded to ms, None for an unbounded gain."""
+    return {k: round(b, 3) if math.isfinite(b) else None for k, b in benefit_s.items()}
+
+
+def plan_doc(visual: Plan | None, haptic: Plan | None, benefit_s: dict[str, float]) -> dict:
+    """The documented plan JSON: ``{"visual": {length_m, time_s} | null, "haptic":
+    {length_m, time_s, steps} | null, "benefit_s": {id: s | null}}``."""
+    v = visual and visual.to_json()
+    return {"visual": v and {"length_m": v["length_m"], "time_s": v["time_s"]},
+            "haptic": haptic and haptic.to_json(), "benefit_s": benefits_json(benefit_s)}
 
 
 def plan(grid: OccupancyGrid, obstacles: list[Obstacle], start, goal,
          params: GraphParams, mp: ManipulationParams | None = None
          ) -> tuple[dict, NavGraph, HapticGraph]:
-    """The documented plan JSON: visual route (or None), haptic route, benefits."""
-    nav = build_nav_graph(with_objects(grid, obstacles), params)
-    gh = build_haptic_graph(nav, obstacles, mp)
-    try:
-        v = route(nav, start, goal)
-        visual = {"length_m": round(v.length_m, 3), "time_s": round(v.time_s, 3)}
-    except PlanningError as exc:
-        if "not reachable" not in str(exc):
-            raise
-        visual = None
-    haptic = haptic_route(gh, start, goal)
-    doc = {"visual": visual, "haptic": haptic, "benefit_s": benefits(nav, gh, obstacles, mp)}
-    if visual is not None and haptic is not None and haptic["time_s"] >= visual["time_s"]:
-        # the visual route is the plan: no push pays off
-        doc["haptic"] = {**visual, "steps": [{"kind": "navigate", "polyline": [
-            [round(float(x), 3), round(float(y), 3)] for x, y in v.polyline]}],
-            "nodes": v.nodes}
-    return doc, nav, gh
-
-
-#: what an unexplored object is assumed to be when ranking it for exploration: a light,
-#: movable object probed once (Eqn. 6 then says what pushing it could gain)
-PRIOR = HapticTag(static_friction_n=5.0, dynamic_friction_n=4.5, fixed=False, fall=False,
-                  explorations=1)
+    """One-shot: the documented plan JSON (:func:`plan_doc`: visual route or None, haptic
+    route or None, benefits), G and G_H, from a :class:`Planner` built for this call.
+    A running robot keeps a :class:`Planner` instead, which builds the graphs once."""
+    planner = Planner(grid, obstacles, params, mp)
+    visual = plan_or_none(planner, start, goal, "visual")
+    haptic = plan_or_none(planner, start, goal, "haptic")
+    return plan_doc(visual, haptic, planner.benefits()), planner.nav, planner.haptic_graph
 
 
 def benefits(nav: NavGraph, gh: HapticGraph, obstacles: list[Obstacle],
              mp: ManipulationParams | None = None) -> dict[str, float | None]:
-    """Eqn. 6 for every object (s): from G_H for movable ones, 0 for fixed or falling
-    ones, and with :data:`PRIOR` for unexplored ones (what probing them could gain).
-    None stands for an unbounded gain (a blockade that only a push opens)."""
+    """Eqn. 6 for every object (s, rounded; None = unbounded) from given graphs: from G_H
+    for movable ones, 0 for fixed or falling ones, and with :data:`PRIOR` for unexplored
+    ones. :meth:`Planner.benefits` does the same from its cached graphs."""
     unknown = [Obstacle(o.id, o.polygon, PRIOR) for o in obstacles if o.tag is None]
     guess = build_haptic_graph(nav, unknown, mp).manipulation if unknown else {}
-    out: dict[str, float | None] = {}
+    out: dict[str, float] = {}
     for o in obstacles:
         m = gh.manipulation.get(o.id) or guess.get(o.id)
-        b = m.benefit_s if m is not None else 0.0
-        out[o.id] = round(b, 3) if math.isfinite(b) else None
-    return out
+        out[o.id] = m.benefit_s if m is not None else 0.0
+    return benefits_json(out)
 
 
 def map_after(grid: OccupancyGrid, gh: HapticGraph, obstacles: list[Obstacle]

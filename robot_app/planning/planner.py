@@ -1,0 +1,542 @@
+"""Planning for a running robot (SPEC sections 8-11): typed plans from graphs built once.
+
+A :class:`Planner` holds one map and its objects, builds the navigation graph G and the
+visuo-haptic graph G_H when first needed, and answers :meth:`Planner.plan` queries from
+them until the map or the tags change. A behaviour calls it synchronously each tick, so
+queries never rebuild a graph; the calls that change the world say what they rebuild.
+
+A :class:`Plan` is a tuple of steps, each a frozen dataclass: :class:`NavigateStep`
+(drive along a polyline) and :class:`PushStep` (push an object from a contact point to a
+target). ``Plan.to_json()`` is the documented ``robot-app plan`` form. A start or goal
+outside the reachable area, or a goal that no path (with or without pushes) reaches,
+raises :class:`~robot_app.planning.route.Unreachable`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from robot_app.haptic_tag import HapticTag
+from robot_app.planning.grid import CellState, OccupancyGrid
+from robot_app.planning.haptic_graph import (
+    OBJECTIVES,
+    HapticGraph,
+    ManipulationNode,
+    ManipulationParams,
+    Obstacle,
+    after_failed_push,
+    after_push,
+    build_haptic_graph,
+    exploration_order,
+    node_path,
+    weighted,
+)
+from robot_app.planning.navgraph import GraphParams, NavGraph, build_nav_graph
+from robot_app.planning.push import footprint_mask
+from robot_app.planning.route import Route, Unreachable, check_point, no_path_message, route
+
+__all__ = ["MODES", "OBJECTIVES", "PRIOR", "NavigateStep", "Plan", "Planner", "PushStep",
+           "Step", "Unreachable", "with_objects"]
+
+MODES = ("haptic", "visual")
+
+#: what an unexplored object is assumed to be when ranking it for exploration: a light,
+#: movable object probed once (Eqn. 6 then says what pushing it could gain)
+PRIOR = HapticTag(static_friction_n=5.0, dynamic_friction_n=4.5, fixed=False, fall=False,
+                  explorations=1)
+
+
+def _r(v: float) -> float:
+    return round(float(v), 3)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    a = np.array(a, dtype=float)
+    a.flags.writeable = False
+    return a
+
+
+@dataclass(frozen=True, eq=False)
+class NavigateStep:
+    """Drive along ``route_xy`` (N, 2), world m, read-only: ``length_m`` long, taking
+    ``time_s`` (cost map time, s). ``nodes`` are the navigation-graph nodes it passes
+    (the high-level tasks for a local planner), in order."""
+
+    route_xy: np.ndarray
+    length_m: float
+    time_s: float
+    nodes: tuple[int, ...] = ()
+
+    kind = "navigate"
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, NavigateStep):
+            return NotImplemented
+        return (np.array_equal(self.route_xy, other.route_xy)
+                and (self.length_m, self.time_s, self.nodes)
+                == (other.length_m, other.time_s, other.nodes))
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def to_json(self) -> dict:
+        return {"kind": "navigate", "polyline": [[_r(x), _r(y)] for x, y in self.route_xy]}
+
+
+@dataclass(frozen=True)
+class PushStep:
+    """Push ``object_id`` (SPEC section 10): stand at ``contact_xy`` (m), drive straight
+    along ``push_line`` (start = the contact, end = where the robot stops; the line runs
+    through the object's centre) for ``push_length_m`` until the object's centre is at
+    ``target_xy`` (m). ``expected_force_n`` is the tag's dynamic friction, else its static
+    friction; ``t_mani_s`` the manipulation time (setup + push + failure penalty)."""
+
+    object_id: str
+    contact_xy: tuple[float, float]
+    target_xy: tuple[float, float]
+    push_line: tuple[tuple[float, float], tuple[float, float]]
+    push_length_m: float
+    expected_force_n: float
+    t_mani_s: float
+
+    kind = "push"
+
+    @property
+    def time_s(self) -> float:
+        return self.t_mani_s
+
+    def to_json(self) -> dict:
+        # contact and target unrounded, as the CLI has always printed them
+        return {"kind": "push", "object": self.object_id,
+                "contact": [float(v) for v in self.contact_xy],
+                "target": [float(v) for v in self.target_xy], "t_mani_s": _r(self.t_mani_s)}
+
+
+Step = NavigateStep | PushStep
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A plan: its steps in order; ``length_m`` is the drive along the navigate steps plus,
+    per push, contact -> target; ``time_s`` the sum of the steps' times (s); ``pushes``
+    the number of push steps; ``mode`` the mode asked for ("haptic" plans may push,
+    "visual" ones never do; a haptic plan without a push means the detour is better);
+    ``objective`` the side condition ("time", "fewest_pushes", "most_reliable");
+    ``nodes`` the node path (G_H ids; manipulation nodes included)."""
+
+    steps: tuple[Step, ...]
+    length_m: float
+    time_s: float
+    pushes: int
+    mode: str
+    objective: str
+    nodes: tuple[int, ...] = ()
+
+    @property
+    def push_steps(self) -> tuple[PushStep, ...]:
+        return tuple(s for s in self.steps if isinstance(s, PushStep))
+
+    def to_json(self) -> dict:
+        """The documented JSON (``robot-app plan``'s "haptic" entry): length_m, time_s
+        and the steps (navigate: polyline; push: object, contact, target, t_mani_s);
+        lengths, times and polyline points rounded to mm and ms."""
+        return {"length_m": _r(self.length_m), "time_s": _r(self.time_s),
+                "steps": [s.to_json() for s in self.steps]}
+
+
+def with_objects(grid: OccupancyGrid, obstacles: Iterable[Obstacle]) -> OccupancyGrid:
+    """The map with every object's footprint occupied."""
+    state = grid.state.copy()
+    for ob in obstacles:
+        state[footprint_mask(grid, ob.polygon)] = CellState.OCCUPIED
+    return OccupancyGrid.from_state(state, grid.resolution, grid.origin, grid.source)
+
+
+def _world(nav: NavGraph, cells: np.ndarray) -> np.ndarray:
+    xs, ys = nav.grid.cell_to_world(cells[:, 0], cells[:, 1])
+    return np.stack([xs, ys], axis=1).reshape(-1, 2)
+
+
+def _navigate(pieces: list[np.ndarray], time_s: float, nodes: list[int]) -> NavigateStep:
+    pts = np.concatenate([np.asarray(p, dtype=float).reshape(-1, 2) for p in pieces])
+    keep = np.r_[True, np.any(np.diff(pts, axis=0) != 0, axis=1)]   # no repeated points
+    pts = pts[keep]
+    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    return NavigateStep(_readonly(pts), length, float(time_s), tuple(int(n) for n in nodes))
+
+
+def _push_step(mn: ManipulationNode) -> PushStep:
+    tag = mn.obstacle.tag
+    force = tag.dynamic_friction_n if tag.dynamic_friction_n is not None \
+        else tag.static_friction_n
+    c, u, length = mn.push.contact, mn.push.direction, mn.push.push_length_m
+    end = (c[0] + length * u[0], c[1] + length * u[1])
+    return PushStep(mn.obstacle.id, tuple(c), tuple(mn.push.target), (tuple(c), end),
+                    float(length), float(force), float(mn.t_mani_s))
+
+
+def _plan_of(steps: list[Step], mode: str, objective: str, nodes) -> Plan:
+    length = sum(s.length_m if isinstance(s, NavigateStep)
+                 else math.dist(s.contact_xy, s.target_xy) for s in steps)
+    return Plan(tuple(steps), float(length), float(sum(s.time_s for s in steps)),
+                sum(isinstance(s, PushStep) for s in steps), mode, objective,
+                tuple(int(n) for n in nodes))
+
+
+def _visual_plan(r: Route, mode: str, objective: str) -> Plan:
+    step = NavigateStep(_readonly(r.polyline), float(r.length_m), float(r.time_s),
+                        tuple(r.nodes))
+    return _plan_of([step], mode, objective, r.nodes)
+
+
+def _haptic_plan(gh: HapticGraph, start, goal, ends, path: list[int], objective: str
+                 ) -> Plan:
+    """Steps along a G_H node path: drive to a contact, push, carry on from the object's
+    old place. Navigate times are the path's edge costs without the t_mani / 2 terms (the
+    push step carries t_mani), plus the potentials MP at both ends."""
+    nav, g = gh.nav, gh.graph
+    (sr, sc), (gr, gc) = ends
+    by_node = {mn.id: mn for mn in gh.manipulation.values()}
+    steps: list[Step] = []
+    pieces = [np.array([start], dtype=float), _world(nav, nav.regions.descend(sr, sc))]
+    t = float(nav.regions.potential[sr, sc])
+    on_g = [path[0]]
+    for u, v in zip(path[:-1], path[1:], strict=True):
+        cost = float(g.edges[u, v]["cost_s"])
+        if v in by_node:                      # drive to the contact, push, carry on
+            mn = by_node[v]
+            pieces.append(np.array([mn.push.contact]))
+            steps.append(_navigate(pieces, t + cost - 0.5 * mn.t_mani_s, on_g))
+            steps.append(_push_step(mn))
+            pieces, t, on_g = [mn.obstacle.polygon.mean(axis=0)[None]], 0.0, []
+            continue
+        t += cost - (0.5 * by_node[u].t_mani_s if u in by_node else 0.0)
+        if nav.graph.has_edge(u, v):
+            pieces.append(_world(nav, nav.edge_cells(u, v))[1:])
+        else:       # to or from a node G does not have (a manipulation node, or a pushed one)
+            pieces.append(np.array([[g.nodes[v]["x"], g.nodes[v]["y"]]]))
+        if v in nav.graph:
+            on_g.append(v)
+    t += float(nav.regions.potential[gr, gc])
+    pieces += [_world(nav, nav.regions.descend(gr, gc)[::-1]), np.array([goal], dtype=float)]
+    steps.append(_navigate(pieces, t, on_g))
+    return _plan_of(steps, "haptic", objective, path)
+
+
+class Planner:
+    """Plans over one map and its objects, with G and G_H built once and reused.
+
+    ``Planner(grid, obstacles, params, mp=None)``: ``grid`` is the map (the objects need
+    not be drawn in it: their footprints are made occupied), ``obstacles`` the objects
+    with their tags (None = unexplored, never pushed), ``params`` the graph parameters,
+    ``mp`` the manipulation constants. Not thread-safe: one owner calls it.
+
+    What each call costs (G = :func:`build_nav_graph`: distance map, cost map, skeleton,
+    graph, simplification, regions -- the expensive part, seconds on a building's map;
+    G_H = :func:`build_haptic_graph`: per movable object a push plan and local searches
+    in a window around it, tens of ms each). Graphs are built lazily, on the first call
+    that needs them, and ``builds`` counts the builds:
+
+    - ``Planner(...)``: draws the footprints into a copy of the map; builds nothing.
+    - :meth:`warm`: builds whatever is missing (G, then G_H), so a tick never has to.
+    - :meth:`plan` ``mode="visual"``: G only: two point checks, one Dijkstra over G's
+      cost matrix, line-of-sight shortcutting. Never rebuilds.
+    - :meth:`plan` ``mode="haptic"``: the visual query plus one Dijkstra over G_H; the
+      re-weighted copy of G_H for "fewest_pushes" / "most_reliable" is made once per
+      change of G_H. Never rebuilds.
+    - :meth:`benefits`, :meth:`exploration_order`: read G_H's manipulation nodes; for
+      unexplored objects one extra G_H build over those objects only, with
+      :data:`PRIOR` tags, cached like G_H.
+    - :meth:`update_tags`: keeps the map and G; G_H (and the prior graph when the set of
+      unexplored objects changed) is rebuilt on next use. No tag changed: nothing.
+    - :meth:`pushed`: keeps the map and G; G_H is edited (:func:`after_push`: a graph
+      copy, no search): the object's node becomes a navigation node without t_mani.
+    - :meth:`failed_push`: keeps the map and G; G_H is edited (:func:`after_failed_push`:
+      the object's edges cost infinity) and stays so across rebuilds until
+      :meth:`forget_failures` or :meth:`moved` of that object.
+    - :meth:`moved`: the map changes (the object's old cells free, its new ones
+      occupied), so G, G_H and the prior graph are all rebuilt on next use.
+    - :meth:`update_map`: a new map (say from SLAM): everything rebuilt on next use.
+    - :meth:`forget_failures`: G_H rebuilt on next use (G kept).
+    """
+
+    def __init__(self, grid: OccupancyGrid, obstacles: Iterable[Obstacle],
+                 params: GraphParams, mp: ManipulationParams | None = None):
+        self.params = params
+        self.mp = mp or ManipulationParams()
+        self._obstacles = self._by_id(obstacles)
+        self._grid = with_objects(grid, self._obstacles.values())
+        self._nav: NavGraph | None = None
+        self._gh: HapticGraph | None = None
+        self._prior: dict[str, ManipulationNode] | None = None
+        self._weighted: dict[str, nx.Graph] = {}
+        self._pushed: list[str] = []          # pushed, the map not yet updated (moved)
+        self._failed: set[str] = set()
+        #: how many times each graph was built (G, G_H, the prior G_H for benefits)
+        self.builds = {"nav": 0, "haptic": 0, "prior": 0}
+        #: seconds the last build of each took
+        self.build_s = {"nav": 0.0, "haptic": 0.0, "prior": 0.0}
+
+    @staticmethod
+    def _by_id(obstacles: Iterable[Obstacle]) -> dict[str, Obstacle]:
+        out: dict[str, Obstacle] = {}
+        for ob in obstacles:
+            if ob.id in out:
+                raise ValueError(f"object id {ob.id!r} is used twice")
+            out[ob.id] = Obstacle(ob.id, np.asarray(ob.polygon, dtype=float), ob.tag)
+        return out
+
+    def _object(self, object_id: str) -> Obstacle:
+        try:
+            return self._obstacles[object_id]
+        except KeyError:
+            raise ValueError(f"no object {object_id!r} (known: "
+                             f"{', '.join(self._obstacles) or 'none'})") from None
+
+    # --- the cached state --------------------------------------------------------------
+
+    @property
+    def grid(self) -> OccupancyGrid:
+        """The current map, every object's footprint occupied (what G is built from)."""
+        return self._grid
+
+    @property
+    def obstacles(self) -> tuple[Obstacle, ...]:
+        """The objects at their current places with their current tags."""
+        return tuple(self._obstacles.values())
+
+    @property
+    def nav(self) -> NavGraph:
+        """G, the navigation graph of :attr:`grid` (built on first use)."""
+        if self._nav is None:
+            t0 = time.perf_counter()
+            self._nav = build_nav_graph(self._grid, self.params)
+            self.build_s["nav"] = time.perf_counter() - t0
+            self.builds["nav"] += 1
+        return self._nav
+
+    @property
+    def haptic_graph(self) -> HapticGraph:
+        """G_H with the pushes and failed pushes so far applied (built on first use)."""
+        if self._gh is None:
+            nav = self.nav
+            t0 = time.perf_counter()
+            gh = build_haptic_graph(nav, list(self._obstacles.values()), self.mp)
+            self.build_s["haptic"] = time.perf_counter() - t0
+            self.builds["haptic"] += 1
+            for oid in self._pushed:
+                if oid in gh.manipulation:
+                    gh = after_push(gh, oid)
+            for oid in sorted(self._failed):
+                if oid in gh.manipulation:
+                    gh = after_failed_push(gh, oid)
+            self._gh = gh
+            self._weighted.clear()
+        return self._gh
+
+    @property
+    def failed(self) -> frozenset[str]:
+        """Objects whose push failed (never pushed again until :meth:`forget_failures`)."""
+        return frozenset(self._failed)
+
+    def warm(self) -> Planner:
+        """Build G and G_H now if they are missing (say while the robot rests)."""
+        _ = self.haptic_graph
+        return self
+
+    def _invalidate(self, nav: bool) -> None:
+        if nav:
+            self._nav = None
+            self._prior = None
+        self._gh = None
+        self._weighted.clear()
+
+    # --- queries -------------------------------------------------------------------------
+
+    def plan(self, start: tuple[float, float], goal: tuple[float, float],
+             mode: str = "haptic", objective: str = "time") -> Plan:
+        """Plan from ``start`` to ``goal`` (world m).
+
+        ``visual``: on G, every object fixed. ``haptic``: on G_H, cheapest by
+        ``objective`` (``time``; ``fewest_pushes``: any number of drive seconds before
+        one push more; ``most_reliable``: pushes also cost their failure chance); the
+        visual route is the plan when no push pays off by that measure.
+
+        Raises :class:`Unreachable` (``point`` "start"/"goal": that end is outside the
+        reachable area; None: no path joins them, in haptic mode not even by pushing)
+        and :class:`~robot_app.errors.PlanningError` for non-finite coordinates;
+        ``ValueError`` for an unknown mode or objective.
+        """
+        if mode not in MODES:
+            raise ValueError(f"mode {mode!r}: one of {', '.join(MODES)}")
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective {objective!r}: one of {', '.join(OBJECTIVES)}")
+        start = (float(start[0]), float(start[1]))
+        goal = (float(goal[0]), float(goal[1]))
+        nav = self.nav
+        ends = check_point(nav, "start", *start), check_point(nav, "goal", *goal)
+        try:
+            visual: Route | None = route(nav, start, goal)
+        except Unreachable as exc:
+            if exc.point is not None:
+                raise
+            visual = None
+        if mode == "visual":
+            if visual is None:
+                raise Unreachable(no_path_message(start, goal, " (every object fixed)"))
+            return _visual_plan(visual, mode, objective)
+        gh = self.haptic_graph
+        if gh.graph.number_of_nodes() == nav.graph.number_of_nodes():
+            found = None                       # G_H adds nothing to G
+        else:
+            (sr, sc), (gr, gc) = ends
+            ns, ng = int(nav.regions.region[sr, sc]), int(nav.regions.region[gr, gc])
+            found = node_path(self._weighted_graph(objective), ns, ng)
+            if found is not None and not math.isfinite(found[1]):
+                found = None                   # only through failed pushes
+        if found is None:
+            if visual is None:
+                raise Unreachable(no_path_message(
+                    start, goal, ", and no push of a movable object joins them"))
+            return _visual_plan(visual, mode, objective)
+        path, cost = found
+        cost += float(nav.regions.potential[ends[0]] + nav.regions.potential[ends[1]])
+        if visual is not None and (visual.time_s <= cost or all(n in nav.graph for n in path)):
+            return _visual_plan(visual, mode, objective)     # no push pays off
+        return _haptic_plan(gh, start, goal, ends, path, objective)
+
+    def _weighted_graph(self, objective: str) -> nx.Graph:
+        gh = self.haptic_graph
+        if objective == "time":
+            return gh.graph
+        if objective not in self._weighted:
+            self._weighted[objective] = weighted(gh, objective)
+        return self._weighted[objective]
+
+    def benefits(self) -> dict[str, float]:
+        """Eqn. 6 per object (s), from the cached graphs: from G_H for movable ones, with
+        :data:`PRIOR` for unexplored ones (what probing them could gain), 0 for the rest
+        (fixed, falling, pushed, failed, or pushing them shortens nothing). ``inf`` is an
+        unbounded gain: a blockade only a push opens."""
+        gh = self.haptic_graph
+        if self._prior is None:
+            unknown = [Obstacle(o.id, o.polygon, PRIOR) for o in self._obstacles.values()
+                       if o.tag is None]
+            self._prior = {}
+            if unknown:
+                t0 = time.perf_counter()
+                self._prior = build_haptic_graph(self.nav, unknown, self.mp).manipulation
+                self.build_s["prior"] = time.perf_counter() - t0
+                self.builds["prior"] += 1
+        out: dict[str, float] = {}
+        for o in self._obstacles.values():
+            m = gh.manipulation.get(o.id) or self._prior.get(o.id)
+            out[o.id] = float(m.benefit_s) if m is not None else 0.0
+        return out
+
+    def exploration_order(self, robot_xy: tuple[float, float],
+                          candidates: Iterable[str] | None = None) -> list[str]:
+        """Which objects to probe first (SPEC section 11), by Eqn.-6 benefit and
+        proximity from ``robot_xy``; ``candidates`` are object ids (default: the
+        unexplored objects)."""
+        ids = [o.id for o in self._obstacles.values() if o.tag is None] \
+            if candidates is None else list(candidates)
+        return exploration_order(self.nav, robot_xy, [self._object(i) for i in ids],
+                                 self.benefits())
+
+    # --- changes -------------------------------------------------------------------------
+
+    def update_tags(self, obstacles: Iterable[Obstacle]) -> None:
+        """New tags for some or all objects (same ids and footprints; a moved object goes
+        through :meth:`moved`, new objects through :meth:`update_map`). Keeps the map and
+        G; G_H is rebuilt on next use, the prior graph only when the set of unexplored
+        objects changed; nothing is rebuilt when no tag changed."""
+        changed = {}
+        for ob in obstacles:
+            old = self._object(ob.id)
+            poly = np.asarray(ob.polygon, dtype=float)
+            if poly.shape != old.polygon.shape or not np.allclose(poly, old.polygon):
+                raise ValueError(f"update_tags: the footprint of {ob.id!r} changed; use "
+                                 f"moved() or update_map()")
+            if ob.tag != old.tag:
+                changed[ob.id] = Obstacle(ob.id, old.polygon, ob.tag)
+        if not changed:
+            return
+        unknown_before = {o.id for o in self._obstacles.values() if o.tag is None}
+        self._obstacles.update(changed)
+        if {o.id for o in self._obstacles.values() if o.tag is None} != unknown_before:
+            self._prior = None
+        self._invalidate(nav=False)
+
+    def pushed(self, object_id: str) -> None:
+        """The push of ``object_id`` succeeded (:func:`after_push`): its manipulation
+        node becomes a navigation node without t_mani, so plans pass where it stood.
+        Keeps the map and G (call :meth:`moved` once its new place is known); edits G_H
+        (a graph copy). ``ValueError`` when the object has no manipulation node."""
+        self._object(object_id)
+        gh = self.haptic_graph
+        if object_id not in gh.manipulation:
+            raise ValueError(f"{object_id!r} has no manipulation node to push ("
+                             f"{gh.skipped.get(object_id, 'already pushed')})")
+        self._pushed.append(object_id)
+        self._gh = after_push(gh, object_id)
+        self._weighted.clear()
+
+    def failed_push(self, object_id: str) -> None:
+        """Pushing ``object_id`` failed (:func:`after_failed_push`): its G_H edges cost
+        infinity, so the next haptic plan does not push it (it stays so across G_H
+        rebuilds until :meth:`forget_failures` or :meth:`moved`). Keeps the map and G;
+        edits G_H (a graph copy) when it is built."""
+        self._object(object_id)
+        self._failed.add(object_id)
+        if self._gh is not None and object_id in self._gh.manipulation:
+            self._gh = after_failed_push(self._gh, object_id)
+            self._weighted.clear()
+
+    def forget_failures(self) -> None:
+        """Allow pushing the objects whose push failed again (say after probing them
+        anew). G kept; G_H rebuilt on next use."""
+        if self._failed:
+            self._failed.clear()
+            self._invalidate(nav=False)
+
+    def moved(self, object_id: str, new_footprint: np.ndarray) -> None:
+        """``object_id`` now stands at ``new_footprint`` (world polygon (k, 2), m), after
+        a push: the cells of its old footprint become free, those of the new one (and of
+        every other object, should they overlap) occupied. Its pushed and failed marks are
+        dropped. The map changed, so G, G_H and the prior graph are all rebuilt on next
+        use (the cost of a new map)."""
+        old = self._object(object_id)
+        poly = np.asarray(new_footprint, dtype=float)
+        if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3 \
+                or not np.isfinite(poly).all():
+            raise ValueError(f"moved({object_id!r}): the footprint must be 3 or more "
+                             f"finite [x, y] points")
+        grid = self._grid
+        state = grid.state.copy()
+        state[footprint_mask(grid, old.polygon)] = CellState.FREE
+        self._obstacles[object_id] = Obstacle(object_id, poly, old.tag)
+        for ob in self._obstacles.values():
+            state[footprint_mask(grid, ob.polygon)] = CellState.OCCUPIED
+        self._grid = OccupancyGrid.from_state(state, grid.resolution, grid.origin,
+                                              grid.source)
+        self._pushed = [o for o in self._pushed if o != object_id]
+        self._failed.discard(object_id)
+        self._invalidate(nav=True)
+
+    def update_map(self, grid: OccupancyGrid,
+                   obstacles: Iterable[Obstacle] | None = None) -> None:
+        """A new map (and objects, if given; else the current ones are drawn into it).
+        Pushed marks are dropped (the map knows where things are), failed marks kept for
+        the objects still there. Everything is rebuilt on next use."""
+        if obstacles is not None:
+            self._obstacles = self._by_id(obstacles)
+        self._grid = with_objects(grid, self._obstacles.values())
+        self._pushed = []
+        self._failed &= set(self._obstacles)
+        self._invalidate(nav=True)
