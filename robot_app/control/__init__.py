@@ -1,0 +1,1 @@
+"""Control: following a route with the base (pure, synchronous, SI units)."""

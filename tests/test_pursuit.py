@@ -1,0 +1,65 @@
+"""Pure pursuit: a unicycle reaches the end of a route, keeps to it, obeys the speed the
+cost map allows and stands when the stop zone ahead has a return."""
+
+import math
+
+import numpy as np
+
+from drivers.interfaces import Pose2D, advance
+from robot_app.control.pursuit import PurePursuit, PursuitParams
+
+
+def _drive(pp, pose, steps=3000, dt=0.02, limit=None, scan=(None, None)):
+    path = [pose]
+    for _ in range(steps):
+        cmd = pp.step(pose, limit, *scan)
+        if cmd.done or cmd.blocked:
+            return pose, path, cmd
+        pose = advance(pose, cmd.v_m_s * dt, cmd.omega_rad_s * dt)
+        path.append(pose)
+    return pose, path, cmd
+
+
+def _route_distance(route, xy):
+    best = np.inf
+    for a, b in zip(route[:-1], route[1:], strict=True):
+        d = b - a
+        u = np.clip(np.dot(xy - a, d) / np.dot(d, d), 0, 1)
+        best = min(best, float(np.hypot(*(a + u * d - xy))))
+    return best
+
+
+def test_an_l_shaped_route_is_followed_to_its_end():
+    route = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.5]])
+    pp = PurePursuit(route)
+    end, path, cmd = _drive(pp, Pose2D(0.0, 0.0, 0.0))
+    assert cmd.done and math.hypot(end.x - 2.0, end.y - 1.5) <= 0.08
+    worst = max(_route_distance(route, np.array([p.x, p.y])) for p in path)
+    assert worst < 0.2                      # the corner is cut by less than a lookahead
+
+
+def test_a_robot_facing_away_turns_in_place_first():
+    pp = PurePursuit(np.array([[0.0, 0.0], [1.0, 0.0]]))
+    cmd = pp.step(Pose2D(0.0, 0.0, math.pi))
+    assert cmd.v_m_s == 0.0 and abs(cmd.omega_rad_s) > 0
+
+
+def test_the_cost_maps_speed_limit_is_obeyed():
+    pp = PurePursuit(np.array([[0.0, 0.0], [3.0, 0.0]]), PursuitParams(v_max_m_s=0.3))
+    assert pp.step(Pose2D(), 0.1).v_m_s == 0.1
+    assert pp.step(Pose2D(), 0.01).v_m_s == 0.05          # never below the crawl speed
+    assert pp.step(Pose2D(), None).v_m_s == 0.3
+
+
+def test_a_return_in_the_stop_zone_stops_the_robot():
+    pp = PurePursuit(np.array([[0.0, 0.0], [3.0, 0.0]]))
+    angles = np.linspace(-2.0, 2.0, 401)
+    far = np.full(401, 4.0)
+    near = far.copy()
+    near[200] = 0.25                 # 0.1 m mount + 0.25 m: 0.17 m past the front
+    assert not pp.step(Pose2D(), None, far, angles).blocked
+    cmd = pp.step(Pose2D(), None, near, angles)
+    assert cmd.blocked and cmd.v_m_s == 0.0
+    side = far.copy()
+    side[0] = 0.3                    # beside, not ahead
+    assert not pp.step(Pose2D(), None, side, angles).blocked
