@@ -1,4 +1,4 @@
-"""Benchmark of the simulator (simulator issue, section 7). Run: make bench.
+"""Benchmark of the simulator. Run: make bench.
 
 Simulated seconds per wall-clock second on the office scene while the robot drives about
 (physics at 240 Hz, base feedback at 50 Hz, the laser at 10 Hz), with the camera at 30 Hz
@@ -37,23 +37,23 @@ def run(seconds: float, camera_scale: float | None, laser: bool = True) -> float
     scene = load_sim_scene(SCENE)
     world = World(load_foam(DEFAULT_FOAM), scene.objects, scene.walls, start=scene.start)
     base, las, clock = SimBase(world), SimLaser(world), SimClock(world)
+    base.open()
+    if laser:
+        las.open()              # it scans every 0.1 s of simulated time from here
     cam = None
     if camera_scale is not None:
         cam = SimCamera(world, load_camera(DEFAULT_CAMERA).scaled(camera_scale), scene.looks,
-                        Scene(noise_sigma=4.0))
-        cam.read()      # the camera's static layers are built once per camera: not timed
+                        Scene(noise_sigma=4.0), fps=30.0)
+        cam.open()
+        cam.latest()    # the camera's static layers are built once per camera: not timed
     t0 = time.perf_counter()
-    next_scan = next_frame = 0.0
     while world.t < seconds:
         base.drive(0.3, 0.4 * ((int(world.t) % 4) - 1.5))
         clock.advance(0.02)
-        base.feedback()
-        if laser and world.t >= next_scan:
-            las.scan()
-            next_scan += 0.1
-        if cam is not None and world.t >= next_frame:
-            cam.read()
-            next_frame += 1 / 30
+        base.latest()
+        las.latest()
+        if cam is not None:
+            cam.latest()        # renders once per 1/30 s period, when first read
     return world.t / (time.perf_counter() - t0)
 
 

@@ -16,7 +16,7 @@ from typing import Any, Protocol
 from drivers.camera.driver import UsbCamera
 from drivers.fakes import FakeBase, FakeCamera, FakeLaser
 from drivers.hokuyo.driver import HokuyoLaser
-from drivers.interfaces import DriverError
+from drivers.interfaces import BaseError, CameraError, DriverError, LaserError
 from drivers.kobuki.driver import KobukiBase
 from drivers.sections import BaseSection, CameraSection, LaserSection
 
@@ -42,41 +42,44 @@ def _unknown(name: str, driver: str, choices: str, error: type[DriverError]) -> 
 
 def make_base(section: BaseSection, clock: Clock = time.monotonic,
               sim: SimProvider | None = None):
-    """The base ``section.driver`` names: kobuki, fake or sim (from ``sim``)."""
+    """The base ``section.driver`` names: kobuki, fake or sim (from ``sim``); not yet
+    open. Raises :class:`BaseError` (a :class:`DriverError`) for sim without ``sim``."""
     if section.driver == "kobuki":
         return KobukiBase(section, clock)
     if section.driver == "fake":
         return FakeBase(clock, section.cmd_timeout_s)
     if section.driver == "sim":
         if sim is None:
-            raise _sim_only("base", DriverError)
+            raise _sim_only("base", BaseError)
         return sim.base(section)
-    raise _unknown("base", section.driver, "kobuki, fake, sim", DriverError)
+    raise _unknown("base", section.driver, "kobuki, fake, sim", BaseError)
 
 
 def make_laser(section: LaserSection, clock: Clock = time.monotonic,
                sim: SimProvider | None = None):
-    """The laser ``section.driver`` names: hokuyo, fake or sim (from ``sim``)."""
+    """The laser ``section.driver`` names: hokuyo, fake or sim (from ``sim``); not yet
+    open. Raises :class:`LaserError` for sim without ``sim``."""
     if section.driver == "hokuyo":
         return HokuyoLaser(section, clock)
     if section.driver == "fake":
         return FakeLaser(clock)
     if section.driver == "sim":
         if sim is None:
-            raise _sim_only("laser", DriverError)
+            raise _sim_only("laser", LaserError)
         return sim.laser(section)
-    raise _unknown("laser", section.driver, "hokuyo, fake, sim", DriverError)
+    raise _unknown("laser", section.driver, "hokuyo, fake, sim", LaserError)
 
 
 def make_camera(section: CameraSection, clock: Clock = time.monotonic,
                 sim: SimProvider | None = None, frames: Iterable = ()):
-    """The camera ``section.driver`` names: usb, fake (showing ``frames``) or sim."""
+    """The camera ``section.driver`` names: usb, fake (showing ``frames`` at ``[camera]
+    fps``) or sim; not yet open. Raises :class:`CameraError` for sim without ``sim``."""
     if section.driver == "usb":
         return UsbCamera(section, clock)
     if section.driver == "fake":
-        return FakeCamera(clock, frames)
+        return FakeCamera(clock, frames, section.fps)
     if section.driver == "sim":
         if sim is None:
-            raise _sim_only("camera", DriverError)
+            raise _sim_only("camera", CameraError)
         return sim.camera(section)
-    raise _unknown("camera", section.driver, "usb, fake, sim", DriverError)
+    raise _unknown("camera", section.driver, "usb, fake, sim", CameraError)

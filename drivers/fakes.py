@@ -1,25 +1,29 @@
 """In-process fakes of the base, the laser and the camera, for behaviour tests: they
-implement the interfaces, run on an injectable clock and take faults on request."""
+implement the interfaces (open, close, latest, fault), run on an injectable clock and
+take faults on request: while a test sets ``fault``, ``latest()`` gives None."""
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+import threading
+from collections.abc import Callable, Iterable
 
 import numpy as np
 
-from drivers.camera.driver import CameraError
-from drivers.hokuyo.driver import LaserError
 from drivers.interfaces import BaseFeedback, CameraFrame, LaserScan, Pose2D, advance
-from drivers.kobuki.protocol import WHEEL_BASE_M
+from drivers.kobuki import protocol as kp
 
 URG_STEPS = np.arange(44, 726)
 URG_ANGLES = (URG_STEPS - 384) * (2 * math.pi / 1024)
+LASER_PERIOD_S = 0.1             # the URG-04LX scans at 10 Hz
+_EPS = 1e-6                      # clock readings a hair short of a period count as in it
 
 
 class FakeBase:
     """A unicycle following (v, omega) with the host-side command timeout; bumpers,
-    cliffs, wheel drops and buttons are set by the test; ``fault`` makes it silent."""
+    cliffs, wheel drops and buttons are set by the test; ``fault`` makes it silent.
+    Sounds played and LED colours set are recorded in ``sounds`` and ``leds``; every
+    command in ``log``."""
 
     def __init__(self, clock: Callable[[], float], cmd_timeout_s: float = 0.6) -> None:
         self.clock = clock
@@ -35,14 +39,36 @@ class FakeBase:
         self.battery_v = 16.0
         self.fault: str | None = None
         self.log: list[tuple[float, float, float]] = []
+        self.sounds: list[str] = []
+        self.leds: dict[str, str] = {}
+        self.opened = self.closed = False
+        self._lock = threading.Lock()        # drive() and stop() come from any thread
+
+    def open(self) -> None:
+        self.opened = True
+
+    def close(self) -> None:
+        """Zero velocity; idempotent."""
+        if not self.closed:
+            self.stop()
+            self.closed = True
 
     def drive(self, v_m_s: float, omega_rad_s: float) -> None:
-        self._advance()
-        self.cmd, self.cmd_t = (float(v_m_s), float(omega_rad_s)), self.clock()
-        self.log.append((self.cmd_t, *self.cmd))
+        with self._lock:
+            self._advance()
+            self.cmd, self.cmd_t = (float(v_m_s), float(omega_rad_s)), self.clock()
+            self.log.append((self.cmd_t, *self.cmd))
 
     def stop(self) -> None:
         self.drive(0.0, 0.0)
+
+    def sound(self, name: str) -> None:
+        kp.sound_sequence(name)                  # ValueError for a name the base lacks
+        self.sounds.append(name)
+
+    def led(self, which: str, colour: str) -> None:
+        kp.check_led(which, colour)
+        self.leds[which] = colour
 
     def _advance(self) -> None:
         now = self.clock()
@@ -62,57 +88,96 @@ class FakeBase:
             return 0.0, 0.0
         return self.cmd
 
-    def feedback(self) -> BaseFeedback | None:
+    def latest(self) -> BaseFeedback | None:
+        """The base's state at the clock's time (its motion integrated up to now)."""
         if self.fault:
             return None
-        self._advance()
-        v, w = self.current()
-        half = 0.5 * WHEEL_BASE_M * w
-        return BaseFeedback(t_s=self.t, stamp_s=self.t % 65.536, odometry=self.pose,
+        with self._lock:
+            self._advance()
+            v, w = self.current()
+            pose, t = self.pose, self.t
+        half = 0.5 * kp.WHEEL_BASE_M * w
+        return BaseFeedback(t_s=t, stamp_s=t % 65.536, odometry=pose,
                             wheel_speed_m_s=(v - half, v + half),
-                            gyro_heading_rad=self.pose.theta, gyro_rate_rad_s=w,
+                            gyro_heading_rad=pose.theta, gyro_rate_rad_s=w,
                             bumpers=frozenset(self.bumpers), cliffs=frozenset(self.cliffs),
                             wheel_drops=frozenset(self.wheel_drops),
                             buttons=frozenset(self.buttons), battery_v=self.battery_v)
 
 
 class FakeLaser:
-    """Scans of a fixed profile (m per beam, URG-04LX geometry); ``fault`` makes scan()
-    fail as a stalled scanner would."""
+    """Scans of a fixed profile (m per beam, URG-04LX geometry), a new one in each 0.1 s
+    period of the clock, made when first read in it: stamped with the clock then and
+    holding the profile of that moment. ``fault`` silences it as a stalled scanner
+    would."""
 
     def __init__(self, clock: Callable[[], float], ranges_m: np.ndarray | None = None) -> None:
         self.clock = clock
         self.ranges = np.full(len(URG_STEPS), 3.0) if ranges_m is None else np.asarray(
             ranges_m, dtype=float)
         self.fault: str | None = None
+        self.opened = self.closed = False
+        self._scan: LaserScan | None = None
+        self._period: int | None = None
 
-    def scan(self) -> LaserScan:
+    def open(self) -> None:
+        self.opened = True
+
+    def close(self) -> None:
+        self.closed = True
+
+    def latest(self) -> LaserScan | None:
         if self.fault:
-            raise LaserError(f"fake laser: {self.fault}")
-        valid = np.isfinite(self.ranges) & (self.ranges >= 0.02)
-        t = self.clock()
-        return LaserScan(ranges_m=np.where(valid, self.ranges, np.nan), angles_rad=URG_ANGLES,
-                         t_s=t, stamp_s=t, valid=valid)
+            return None
+        k = math.floor(self.clock() / LASER_PERIOD_S + _EPS)
+        if k != self._period:
+            r = np.array(self.ranges, dtype=float)
+            valid = np.isfinite(r) & (r >= 0.02)
+            t = self.clock()
+            self._scan = LaserScan(ranges_m=np.where(valid, r, np.nan), angles_rad=URG_ANGLES,
+                                   t_s=t, stamp_s=t, valid=valid)
+            self._period = k
+        return self._scan
 
 
 class FakeCamera:
-    """Frames from a list or an iterator; ``fault`` makes read() time out."""
+    """Frames from a list or an iterator, moving on one frame per 1/fps of the clock
+    from when it was opened (a reader that waits skips frames, and ``index`` shows it),
+    stamped with the clock when read; at the end of the frames ``fault`` says so.
+    ``fault`` set by a test silences it."""
 
-    def __init__(self, clock: Callable[[], float], frames: list[np.ndarray] | Iterator) -> None:
+    def __init__(self, clock: Callable[[], float], frames: Iterable[np.ndarray],
+                 fps: float = 30.0) -> None:
         self.clock = clock
+        self.fps = fps
         self._frames = iter(frames)
+        self._t0 = clock()
         self._n = 0
+        self._frame: CameraFrame | None = None
         self.fault: str | None = None
+        self.opened = self.closed = False
 
-    def read(self) -> CameraFrame:
+    def open(self) -> None:
+        if not self.opened:
+            self.opened = True
+            self._t0 = self.clock()
+
+    def close(self) -> None:
+        self.closed = True
+
+    def latest(self) -> CameraFrame | None:
         if self.fault:
-            raise CameraError(f"fake camera: {self.fault}")
-        try:
-            img = next(self._frames)
-        except StopIteration:
-            raise CameraError("fake camera: no more frames") from None
-        self._n += 1
-        return CameraFrame(image=img, t_s=self.clock(), index=self._n)
+            return None
+        due = math.floor((self.clock() - self._t0) * self.fps + _EPS) + 1
+        while self._n < due:
+            try:
+                img = next(self._frames)
+            except StopIteration:
+                self.fault = "fake camera: no more frames"
+                return None
+            self._n += 1
+            self._frame = CameraFrame(image=img, t_s=self.clock(), index=self._n)
+        return self._frame
 
 
 __all__ = ["FakeBase", "FakeLaser", "FakeCamera"]

@@ -1,6 +1,12 @@
 """What behaviors use: small typed interfaces that real drivers, fakes and the simulator
 all implement. SI units and ROS REP-103 frames (x forward, y left, z up,
-counter-clockwise positive) inside; conversions happen at the driver edge."""
+counter-clockwise positive) inside; conversions happen at the driver edge.
+
+Every driver has one life cycle, made for a single-threaded event loop: ``open()``
+starts it, ``latest()`` hands out the newest data and never blocks, ``fault`` says what
+is wrong (None while data flows), ``close()`` stops it and may be called again. The
+real drivers read in a thread of their own and connect and reconnect by themselves, so
+a missing device is a fault to report, not an exception to catch."""
 
 from __future__ import annotations
 
@@ -14,6 +20,18 @@ import numpy as np
 class DriverError(RuntimeError):
     """A driver cannot be built or cannot deliver as configured; the message names the
     device or the config section and says what is wrong."""
+
+
+class BaseError(DriverError):
+    """The base cannot be built or driven as configured."""
+
+
+class LaserError(DriverError):
+    """The scanner cannot deliver (not connected, error status, timeout)."""
+
+
+class CameraError(DriverError):
+    """The camera cannot deliver as configured (no such device, file or folder)."""
 
 
 @dataclass(frozen=True)
@@ -91,22 +109,52 @@ class LaserScan:
 
 @dataclass(frozen=True)
 class CameraFrame:
-    """The newest frame (H, W, 3) BGR uint8 and its capture time (monotonic s)."""
+    """A frame (H, W, 3) BGR uint8, its capture time (monotonic s) and its number in the
+    stream (increasing; a gap is frames the reader skipped)."""
 
     image: np.ndarray
     t_s: float
     index: int = 0
 
 
-class Base(Protocol):
+class Driver(Protocol):
+    """What every driver shares (see the module's docstring)."""
+
+    #: what is wrong, in words naming the device; None while data flows
+    fault: str | None
+
+    def open(self) -> None:
+        """Start delivering: the reader thread, the connection (retried by itself)."""
+
+    def close(self) -> None:
+        """Stop delivering and release the device; idempotent."""
+
+
+class Base(Driver, Protocol):
+    """The mobile base. ``drive`` and ``stop`` may be called from any thread (an
+    emergency stop comes from a reader thread); a command holds for the base's command
+    timeout, so a caller refreshes it faster than that."""
+
     def drive(self, v_m_s: float, omega_rad_s: float) -> None: ...
     def stop(self) -> None: ...
-    def feedback(self) -> BaseFeedback | None: ...
+
+    def latest(self) -> BaseFeedback | None:
+        """The newest feedback (None before the first); never blocks."""
+
+    def sound(self, name: str) -> None:
+        """Play one of ``drivers.kobuki.protocol.SOUND_SEQUENCES``."""
+
+    def led(self, which: str, colour: str) -> None:
+        """Set ``led1`` or ``led2`` to off, red, green or orange."""
 
 
-class Laser(Protocol):
-    def scan(self) -> LaserScan: ...
+class Laser(Driver, Protocol):
+    def latest(self) -> LaserScan | None:
+        """The newest scan (None before the first); never blocks. A reader compares
+        ``t_s`` to tell a new scan from one it has seen."""
 
 
-class Camera(Protocol):
-    def read(self) -> CameraFrame: ...
+class Camera(Driver, Protocol):
+    def latest(self) -> CameraFrame | None:
+        """The newest frame (None before the first); never blocks. Frames carry an
+        increasing ``index``, so a reader counts the frames it skipped."""

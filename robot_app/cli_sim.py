@@ -6,8 +6,9 @@ its camera frames (frames/), its laser scans (scans.csv: t_s, the odometry pose,
 
 ``sim-probe SCENE OBJECT_ID`` drives straight at an object, pushes it until a stop
 condition (densification, the push capability, farther than the rod's width past
-contact), waits, backs off, and writes a probe recording (the scene-tracking issue's
-folder layout) with the physics' own values beside it (true_tag.json).
+contact), waits, backs off, and writes a probe recording (the folder ``robot-app tag``
+replays, :mod:`robot_app.perception.probe`) with the physics' own values beside it
+(true_tag.json).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import csv
 import json
 import math
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import cv2
@@ -36,8 +38,7 @@ from sim.sim_drivers import SimClock
 from sim.sim_scene import SimScene, load_sim_scene
 from sim.world import RobotSpec, World
 
-CONTROL_S = 0.02            # commands and odometry at 50 Hz
-LASER_S = 0.1               # scans at 10 Hz
+CONTROL_S = 0.02            # the loop: commands at 50 Hz (the base's feedback rate)
 
 
 def parse_drive(text: str) -> list[tuple[float, float, float]]:
@@ -79,10 +80,11 @@ def parse_presses(items: list[str]) -> list[tuple[str, float]]:
     return out
 
 
-def build(scene: SimScene, cfg, camera_path: str | None, seed: int, start: Pose2D | None = None):
-    """World, base, laser and camera of a scene (the robot's radius and the drivers'
-    sections from the configuration; the camera and foam files from the command line or
-    the defaults)."""
+def build(scene: SimScene, cfg, camera_path: str | None, seed: int, fps: float,
+          start: Pose2D | None = None):
+    """World, base, laser and camera of a scene, not yet open (the robot's radius and the
+    drivers' sections from the configuration, the camera's rate from ``fps``, no camera
+    when it is 0; the camera and foam files from the command line or the defaults)."""
     from robot_app.cli_sensor import DEFAULT_CAMERA, DEFAULT_FOAM
     foam = load_foam(DEFAULT_FOAM)
     world = World(foam, scene.objects, scene.walls,
@@ -91,8 +93,10 @@ def build(scene: SimScene, cfg, camera_path: str | None, seed: int, start: Pose2
     if scene.map_path is not None:
         world.add_map_walls(load_map(scene.map_path))
     sims = SimDrivers(world, load_camera(camera_path or DEFAULT_CAMERA), scene.looks,
-                      seed=seed, scene=Scene(noise_sigma=4.0))
-    return world, sims.base(cfg.base), sims.laser(cfg.laser), sims.camera(cfg.camera)
+                      seed=seed, fps=fps if fps > 0 else cfg.camera.fps,
+                      scene=Scene(noise_sigma=4.0))
+    cam = sims.camera(replace(cfg.camera, fps=fps)) if fps > 0 else None
+    return world, sims.base(cfg.base), sims.laser(cfg.laser), cam
 
 
 def topdown(world: World, path: list[Pose2D], scale_px_m: float = 100.0) -> np.ndarray:
@@ -142,45 +146,60 @@ def cmd_sim(args: argparse.Namespace, cfg) -> int:
     segments = parse_drive(args.drive)
     presses = parse_presses(args.press)
     scene = load_sim_scene(args.scene)
-    world, base, laser, cam = build(scene, cfg, args.camera, args.seed)
+    world, base, laser, cam = build(scene, cfg, args.camera, args.seed, args.fps)
     clock = SimClock(world, real_time=args.real_time)
     out = Path(args.out)
     (out / "frames").mkdir(parents=True, exist_ok=True)
+
+    def press(w: World) -> None:
+        # before the base's own hook, so the feedback of that very step has the press
+        base.buttons = {n for n, at in presses if at <= w.t + 1e-9 < at + PRESS_S}
+    world.add_step_hook(press)
+    for driver in (base, laser, cam):
+        if driver is not None:
+            driver.open()
     safety: dict[str, float] = {}            # the first time each safety flag came up
     total = sum(s for _, _, s in segments)
-    path, rows, n_frames = [world.robot_pose], [], 0
-    next_scan = next_frame = 0.0
+    path, rows, frames = [world.robot_pose], [], []       # scan times, frame indices
+    last: dict[str, object] = {"scan": None, "frame": None}
     with open(out / "scans.csv", "w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(["t_s", "x_m", "y_m", "theta_rad"] + [f"r{k:03d}" for k in range(682)])
+
+        def sample() -> None:
+            """What the drivers hold now: safety flags, a new scan with the newest
+            feedback (every fifth feedback is sampled in the scan's own step: 20 ms and
+            0.1 s from the same start), a new frame."""
+            fb = base.latest()
+            for kind, names in (("bumper", fb.bumpers), ("cliff", fb.cliffs),
+                                ("wheel drop", fb.wheel_drops), ("button", fb.buttons)):
+                for n in names:
+                    safety.setdefault(f"{kind} {n}", fb.t_s)
+            s = laser.latest()
+            if s is not last["scan"]:
+                last["scan"] = s
+                o = fb.odometry
+                wr.writerow([f"{s.t_s:.3f}", f"{o.x:.4f}", f"{o.y:.4f}", f"{o.theta:.5f}"]
+                            + ["" if not np.isfinite(r) else f"{r:.3f}" for r in s.ranges_m])
+                rows.append(s.t_s)
+            f = cam.latest() if cam is not None else None
+            if f is not None and f is not last["frame"]:
+                last["frame"] = f
+                cv2.imwrite(str(out / "frames" / f"frame{len(frames):06d}.png"), f.image)
+                frames.append(f.index)
+                if sys.stderr.isatty():
+                    sys.stderr.write(f"\rsim {world.t:5.1f}/{total:.1f} s")
+
+        sample()
         t_end = 0.0
         for v, w, secs in segments:
             t_end += secs
             while world.t < t_end - 1e-9:
                 base.drive(v, w)
                 clock.advance(CONTROL_S)
-                base.buttons = {n for n, at in presses if at <= world.t < at + PRESS_S}
-                fb = base.feedback()
                 path.append(world.robot_pose)
-                for kind, names in (("bumper", fb.bumpers), ("cliff", fb.cliffs),
-                                    ("wheel drop", fb.wheel_drops), ("button", fb.buttons)):
-                    for n in names:
-                        safety.setdefault(f"{kind} {n}", world.t)
-                if world.t >= next_scan - 1e-9:
-                    s = laser.scan()
-                    o = fb.odometry
-                    wr.writerow([f"{s.t_s:.3f}", f"{o.x:.4f}", f"{o.y:.4f}", f"{o.theta:.5f}"]
-                                + ["" if not np.isfinite(r) else f"{r:.3f}"
-                                   for r in s.ranges_m])
-                    rows.append(s.t_s)
-                    next_scan += LASER_S
-                if args.fps > 0 and world.t >= next_frame - 1e-9:
-                    f = cam.read()
-                    cv2.imwrite(str(out / "frames" / f"frame{n_frames:06d}.png"), f.image)
-                    n_frames += 1
-                    next_frame += 1.0 / args.fps
-                    if sys.stderr.isatty():
-                        sys.stderr.write(f"\rsim {world.t:5.1f}/{total:.1f} s")
+                sample()
+    n_frames = len(frames)
     write_png(out / "topdown.png", topdown(world, path))
     if sys.stderr.isatty():
         sys.stderr.write("\n")
@@ -214,9 +233,13 @@ def probe_start(scene: SimScene, object_id: str, world_radius: float, gap_m: flo
 
 
 def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
+    if not args.fps > 0:
+        raise RobotAppError(f"--fps {args.fps:g}: must be above 0 (the recording's frames)")
     scene = load_sim_scene(args.scene)
     start = probe_start(scene, args.object, cfg.robot.radius_m, args.gap)
-    world, base, _, cam = build(scene, cfg, args.camera, args.seed, start)
+    world, base, _, cam = build(scene, cfg, args.camera, args.seed, args.fps, start)
+    base.open()
+    cam.open()
     clock = SimClock(world)
     foam = world.foam
     capability = args.capability
@@ -231,14 +254,14 @@ def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
     turn_from = turn_to = None   # (object's angle, platform pose) as (b) begins and ends
     sliding = []
     last_move_t = None
-    next_frame = 0.0
+    last_frame = None
     phase = "push"
     t_phase = 0.0
     while world.t < args.max_s:
         v = {"push": args.speed, "wait": 0.0, "back": -args.speed}[phase]
         base.drive(v, 0.0)
         clock.advance(CONTROL_S)
-        fb = base.feedback()
+        fb = base.latest()
         odo.append((fb.t_s, fb.odometry.x, fb.odometry.y, fb.odometry.theta))
         f = world.reading.force_n.get(args.object, 0.0)
         pos = obj.body.position
@@ -272,10 +295,11 @@ def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
             phase, t_phase = "back", world.t
         elif phase == "back" and world.t - t_phase >= 0.1 / args.speed:
             break
-        if world.t >= next_frame - 1e-9:
-            frames.append(cam.read().image)
-            times.append(world.t)
-            next_frame += 1.0 / args.fps
+        frame = cam.latest()
+        if frame is not last_frame:              # a new camera period began
+            last_frame = frame
+            frames.append(frame.image)
+            times.append(frame.t_s)
     if contact_x is None:
         raise RobotAppError(f"sim-probe: the robot never touched {args.object!r} within "
                             f"{args.max_s} s")

@@ -43,4 +43,4 @@ class SimDrivers:
     def camera(self, section: CameraSection) -> SimCamera:
         """The camera (the scene's camera model; ``[camera] fps``, capped by ``fps``)."""
         return SimCamera(self.world, self.camera_model, self.looks, self.scene,
-                         seed=self.seed)
+                         seed=self.seed, fps=min(section.fps, self.fps))

@@ -1,7 +1,14 @@
-"""The simulated camera (the simulator issue, section 2): the sensor issue's renderer fed
-from the world. The floor's texture is fixed in the world, the objects are drawn where the
-physics has them (in the foam frame of the moment), and the rod is drawn deformed by the
-contact the physics computed, not by a separate solve."""
+"""The simulated camera: the foam renderer fed from the world. The floor's texture is
+fixed in the world, the objects are drawn where the physics has them (in the foam frame
+of the moment), and the rod is drawn deformed by the contact the physics computed, not
+by a separate solve.
+
+Frames follow simulated time at ``fps``: :meth:`SimCamera.latest` gives the frame of
+the newest period that began, rendered when it is first asked for (a render costs about
+12 ms at 1600x896, so nothing renders when nobody reads) and at most once a period. The
+frame's ``index`` is the period's number, so a reader sees the frames it skipped, and
+its noise is seeded by it: the same run gives the same bytes.
+"""
 
 from __future__ import annotations
 
@@ -17,19 +24,44 @@ from sim.world import World
 
 VIEW_M = 0.6          # objects farther than this from the rod are not drawn
 FALL_S = 0.3          # a toppling object is seen going over for this long
+_EPS = 1e-6           # a time a hair short of a period's start counts as in it
 
 
 class SimCamera:
-    """The Camera interface on the simulated robot: ``read()`` renders the world now."""
+    """The Camera interface on the simulated robot."""
 
     def __init__(self, world: World, camera: Camera, looks: dict[str, dict] | None = None,
-                 scene: Scene | None = None, seed: int = 0) -> None:
+                 scene: Scene | None = None, seed: int = 0, fps: float = 30.0) -> None:
+        if not fps > 0:
+            raise ValueError(f"SimCamera: fps = {fps}: must be above 0")
         self.world = world
         self.camera = camera
         self.looks = looks or {}
         self.scene = scene or Scene()
         self.seed = seed
-        self.index = 0
+        self.fps = fps
+        self.fault: str | None = "not open"
+        self.renders = 0                 # frames rendered so far
+        self._frame: CameraFrame | None = None
+        self._open = False
+
+    def open(self) -> None:
+        self._open = True
+        self.fault = None
+
+    def close(self) -> None:
+        """Stop delivering; idempotent."""
+        self._open = False
+
+    def latest(self) -> CameraFrame | None:
+        """The frame of the newest 1/fps period of simulated time that began (None
+        before :meth:`open`): rendered now if this period has none yet."""
+        if not self._open:
+            return None
+        period = math.floor(self.world.t * self.fps + _EPS)
+        if self._frame is None or self._frame.index != period:
+            self._frame = self._render(period)
+        return self._frame
 
     def objects_in_view(self) -> tuple[SceneObject, ...]:
         fp = self.world.foam_pose()
@@ -68,13 +100,12 @@ class SimCamera:
         moved = seen.moved(reach * (c * tx + s * ty), reach * (-s * tx + c * ty))
         return replace(moved, opacity=1.0 - going, blur_px=0.5 + 6.0 * going)
 
-    def read(self) -> CameraFrame:
+    def _render(self, index: int) -> CameraFrame:
         fp = self.world.foam_pose()
         r = self.world.reading
         truth = Truth(r.s_m, np.asarray(r.delta_m, float))
         sc = replace(self.scene, objects=self.objects_in_view(),
-                     floor_pose=(fp.x, fp.y, fp.theta), seed=self.seed + self.index)
+                     floor_pose=(fp.x, fp.y, fp.theta), seed=self.seed + index)
         img, _ = render(self.camera, self.world.foam, sc, truth)
-        frame = CameraFrame(img, self.world.t, self.index)
-        self.index += 1
-        return frame
+        self.renders += 1
+        return CameraFrame(img, self.world.t, index)

@@ -1,7 +1,13 @@
-"""Simulated drivers (the simulator issue, section 2) on a :class:`~sim.world.World`:
-the base and the laser implement the drivers' interfaces, so behaviours cannot tell them
-from the Kobuki and the URG-04LX. Time is a simulated clock stepped deterministically;
-every random number comes from one seeded generator per driver.
+"""Simulated drivers on a :class:`~sim.world.World`: the base and the laser implement
+the drivers' interfaces, so behaviours cannot tell them from the Kobuki and the
+URG-04LX. Time is a simulated clock stepped deterministically; every random number
+comes from one seeded generator per driver.
+
+Both sample the world in a step hook once opened, at the real devices' rates in
+simulated time: feedback every 20 ms, a scan every 0.1 s. ``latest()`` only hands out
+what was sampled, so reading is free of side effects and the same scene, seed and
+commands give the same data however often it is read. ``drive`` and ``stop`` may come
+from another thread while the main thread steps the world: they only set its command.
 
 - :class:`SimBase`: odometry from the wheels' rolling (which slips where the body cannot
   follow their traction) with a scale error and noise per metre, a gyro with a slow
@@ -10,12 +16,13 @@ every random number comes from one seeded generator per driver.
   injected by tests or the CLI, a slowly falling battery, and the host-side command
   timeout of the real driver.
 - :class:`SimLaser`: URG-04LX geometry (682 beams over 240 deg, 20 mm to 5.6 m) ray-cast
-  against the walls and objects, with range noise, a scan every 0.1 s.
+  against the walls and objects, with range noise.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -25,7 +32,12 @@ import pymunk
 
 from drivers.fakes import URG_ANGLES
 from drivers.interfaces import BaseFeedback, LaserScan, Pose2D, advance, wrap_angle
+from drivers.kobuki import protocol as kp
 from sim.world import WHEEL_Y_M, World
+
+FEEDBACK_S = 0.02        # the Kobuki's feedback period (50 Hz)
+SCAN_S = 0.1             # the URG-04LX's scan period (10 Hz)
+_EPS = 1e-9              # a step this close to a period's start counts as in it
 
 
 class SimClock:
@@ -72,8 +84,42 @@ class BaseNoise:
     gyro_drift_rad_s: float = 0.0005
 
 
+def bumpers(world: World) -> frozenset[str]:
+    """Which of the Kobuki's three bumper segments the ring touches (by the contact's
+    bearing from the front: centre within 30 deg, left and right to 100 deg)."""
+    hit: set[str] = set()
+    r = world.robot_pose
+    for info in world.space.shape_query(world.ring):
+        for p in info.contact_point_set.points:
+            b = wrap_angle(math.atan2(p.point_a.y - r.y, p.point_a.x - r.x) - r.theta)
+            if abs(b) <= math.radians(30):
+                hit.add("centre")
+            elif math.radians(30) < b <= math.radians(100):
+                hit.add("left")
+            elif -math.radians(100) <= b < -math.radians(30):
+                hit.add("right")
+    return frozenset(hit)
+
+
+class _Periodic:
+    """Due times ``start + k period`` in simulated time, counted (not summed) so they do
+    not drift."""
+
+    def __init__(self, start: float, period: float) -> None:
+        self.start, self.period, self.k = start, period, 0
+
+    def due(self, t: float) -> bool:
+        """True once for each period whose start ``t`` has reached."""
+        if t < self.start + self.k * self.period - _EPS:
+            return False
+        while self.start + self.k * self.period <= t + _EPS:
+            self.k += 1
+        return True
+
+
 class SimBase:
-    """The Kobuki's interface on the simulated robot."""
+    """The Kobuki's interface on the simulated robot. Sounds played and LED colours set
+    are recorded in ``sounds`` and ``leds``; ``buttons`` is set by a test or the CLI."""
 
     def __init__(self, world: World, noise: BaseNoise | None = None, seed: int = 0,
                  cmd_timeout_s: float = 0.6) -> None:
@@ -85,36 +131,72 @@ class SimBase:
         self.buttons: set[str] = set()
         self.battery_v = 16.5
         self.odometry = Pose2D()
+        self.fault: str | None = "not open"
+        self.sounds: list[str] = []
+        self.leds: dict[str, str] = {}
+        self._latest: BaseFeedback | None = None
         self._wheels_last = world.wheel_m
         self._gyro_bias = 0.0
         self._t_last = world.t
+        self._clock: _Periodic | None = None
+        self._lock = threading.Lock()          # the command against the timeout
+        self._closed = False
+
+    # --- the Base interface -------------------------------------------------------------
+
+    def open(self) -> None:
+        """Start sampling (the first feedback at once, then every 20 ms)."""
+        if self._clock is not None or self._closed:
+            return
+        w = self.world
+        self._wheels_last, self._t_last = w.wheel_m, w.t
+        self._clock = _Periodic(w.t, FEEDBACK_S)
+        w.add_step_hook(self._on_step)
+        self._on_step(w)
+        self.fault = None
+
+    def close(self) -> None:
+        """Zero velocity, stop sampling; idempotent."""
+        if self._closed:
+            return
+        self.stop()
+        self.world.remove_step_hook(self._on_step)
+        self._closed = True
 
     def drive(self, v_m_s: float, omega_rad_s: float) -> None:
-        self.cmd_t = self.world.t
-        self.world.drive(v_m_s, omega_rad_s)
+        with self._lock:
+            self.cmd_t = self.world.t
+            self.world.drive(v_m_s, omega_rad_s)
 
     def stop(self) -> None:
         self.drive(0.0, 0.0)
 
-    def bumpers(self) -> frozenset[str]:
-        """Which of the three bumper segments the ring touches (by contact bearing)."""
-        hit: set[str] = set()
-        r = self.world.robot_pose
-        for info in self.world.space.shape_query(self.world.ring):
-            for p in info.contact_point_set.points:
-                b = wrap_angle(math.atan2(p.point_a.y - r.y, p.point_a.x - r.x) - r.theta)
-                if abs(b) <= math.radians(30):
-                    hit.add("centre")
-                elif math.radians(30) < b <= math.radians(100):
-                    hit.add("left")
-                elif -math.radians(100) <= b < -math.radians(30):
-                    hit.add("right")
-        return frozenset(hit)
+    def latest(self) -> BaseFeedback | None:
+        """The newest feedback (None before :meth:`open`); reading changes nothing."""
+        return self._latest
 
-    def feedback(self) -> BaseFeedback:
-        w = self.world
-        if w.t - self.cmd_t > self.cmd_timeout_s:
-            w.drive(0.0, 0.0)                    # the base stops on a stale command
+    def sound(self, name: str) -> None:
+        kp.sound_sequence(name)                  # ValueError for a name the base lacks
+        self.sounds.append(name)
+
+    def led(self, which: str, colour: str) -> None:
+        kp.check_led(which, colour)
+        self.leds[which] = colour
+
+    def bumpers(self) -> frozenset[str]:
+        """Which of the three bumper segments the ring touches now."""
+        return bumpers(self.world)
+
+    # --- simulated time -------------------------------------------------------------------
+
+    def _on_step(self, w: World) -> None:
+        with self._lock:
+            if w.t - self.cmd_t > self.cmd_timeout_s and w.cmd != (0.0, 0.0):
+                w.drive(0.0, 0.0)                # the base stops on a stale command
+        if self._clock.due(w.t):
+            self._latest = self._measure(w)
+
+    def _measure(self, w: World) -> BaseFeedback:
         now = w.robot_pose
         # odometry counts the wheels: where they slip (a wall, a heavy push past their
         # traction) it runs on while the robot stands
@@ -135,16 +217,16 @@ class SimBase:
         return BaseFeedback(t_s=w.t, stamp_s=w.t % 65.536, odometry=self.odometry,
                             wheel_speed_m_s=(v - half, v + half),
                             gyro_heading_rad=wrap_angle(now.theta + self._gyro_bias),
-                            gyro_rate_rad_s=om, bumpers=self.bumpers(), cliffs=w.cliffs(),
+                            gyro_rate_rad_s=om, bumpers=bumpers(w), cliffs=w.cliffs(),
                             wheel_drops=w.wheel_drops(), buttons=frozenset(self.buttons),
                             battery_v=self.battery_v)
 
 
 class SimLaser:
-    """The URG-04LX's interface: a scan of the world from the laser's mount."""
+    """The URG-04LX's interface: a scan of the world from the laser's mount, every 0.1 s
+    of simulated time once opened."""
 
     MIN_M = 0.02
-    PERIOD_S = 0.1
 
     def __init__(self, world: World, mount_x_m: float = 0.1, noise_m: float = 0.01,
                  seed: int = 0, max_range_m: float = 5.6) -> None:
@@ -153,7 +235,33 @@ class SimLaser:
         self.max_range_m = max_range_m
         self.noise_m = noise_m
         self.rng = np.random.default_rng(seed)
+        self.fault: str | None = "not open"
         self._filter = pymunk.ShapeFilter(group=1)
+        self._latest: LaserScan | None = None
+        self._clock: _Periodic | None = None
+        self._closed = False
+
+    def open(self) -> None:
+        """Start scanning (the first scan at once, then every 0.1 s)."""
+        if self._clock is not None or self._closed:
+            return
+        self._clock = _Periodic(self.world.t, SCAN_S)
+        self.world.add_step_hook(self._on_step)
+        self._on_step(self.world)
+        self.fault = None
+
+    def close(self) -> None:
+        """Stop scanning; idempotent."""
+        self.world.remove_step_hook(self._on_step)
+        self._closed = True
+
+    def latest(self) -> LaserScan | None:
+        """The newest scan (None before :meth:`open`); reading changes nothing."""
+        return self._latest
+
+    def _on_step(self, w: World) -> None:
+        if self._clock.due(w.t):
+            self._latest = self._measure()
 
     def ranges_at(self, pose: Pose2D) -> np.ndarray:
         """True ranges (m, inf for no return) from a robot pose."""
@@ -168,7 +276,7 @@ class SimLaser:
                 out[k] = hit.alpha * reach
         return out
 
-    def scan(self) -> LaserScan:
+    def _measure(self) -> LaserScan:
         r = self.ranges_at(self.world.robot_pose)
         r = r + self.rng.normal(0, self.noise_m, len(r))
         valid = np.isfinite(r) & (r >= self.MIN_M) & (r <= self.max_range_m)

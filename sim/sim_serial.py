@@ -1,5 +1,5 @@
 """The simulated base and laser served through the protocol emulators over a pty, so the
-real Kobuki and URG-04LX drivers drive the simulated robot (simulator issue, section 2).
+real Kobuki and URG-04LX drivers drive the simulated robot.
 
 The Kobuki emulator's own integration is replaced by the world: each 20 ms period the
 Base Control command (speed, radius) becomes (v, omega) for the physics, the world steps,
@@ -21,7 +21,7 @@ from drivers.hokuyo.emulator import STEPS, HokuyoEmulator
 from drivers.kobuki.emulator import KobukiEmulator, wheel_speeds
 from drivers.kobuki.odometry import WHEEL_BASE_M
 from drivers.kobuki.protocol import BUMPER_BITS, CLIFF_BITS, WHEEL_DROP_BITS, bits_of
-from sim.sim_drivers import SimBase, SimLaser
+from sim.sim_drivers import SimLaser, bumpers
 from sim.world import World
 
 FIRST_STEP = 44                   # URG-04LX: steps 44 .. 725 measure
@@ -35,7 +35,6 @@ class SimKobukiEmulator(KobukiEmulator):
         super().__init__(path, real_time)
         self.world = world
         self.world_lock = lock
-        self._sim_base = SimBase(world)
         self._wheels = world.wheel_m
 
     def _integrate(self, dt: float) -> None:
@@ -46,7 +45,7 @@ class SimKobukiEmulator(KobukiEmulator):
             self.world.drive(v, w)
             self.world.run(dt)
             now = self.world.robot_pose
-            bumpers = self._sim_base.bumpers()
+            touched = bumpers(self.world)
             cliffs, drops = self.world.cliffs(), self.world.wheel_drops()
         # the encoders count the wheels' rolling, which slips where the robot cannot follow
         (l0, r0), (l1, r1) = self._wheels, self.world.wheel_m
@@ -55,7 +54,7 @@ class SimKobukiEmulator(KobukiEmulator):
         st.right_m += r1 - r0
         st.wheel_speeds = ((l1 - l0) / dt, (r1 - r0) / dt)
         st.x, st.y, st.theta = now.x, now.y, now.theta
-        st.bumper = bits_of(bumpers, BUMPER_BITS)
+        st.bumper = bits_of(touched, BUMPER_BITS)
         st.cliff = bits_of(cliffs, CLIFF_BITS)
         st.wheel_drop = bits_of(drops, WHEEL_DROP_BITS)
         st.stamp_ms = (st.stamp_ms + int(round(dt * 1000))) & 0xFFFF

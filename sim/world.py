@@ -27,6 +27,7 @@ Units: m, kg, s, N, rad; the world frame's x, y on the floor.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -122,7 +123,9 @@ class FoamReading:
 
 class World:
     """Build with walls, objects and a robot; :meth:`drive` sets (v, omega), :meth:`step`
-    advances the physics by ``dt_s``."""
+    advances the physics by ``dt_s``. Step hooks (:meth:`add_step_hook`) run after each
+    step: that is where the simulated sensors sample the world, so their data follows
+    simulated time and reading it changes nothing."""
 
     def __init__(self, foam: Foam, objects: list[ObjectSpec],
                  walls: list[tuple[float, float, float, float]] = (),
@@ -158,6 +161,17 @@ class World:
         self.vel = (0.0, 0.0)
         self.s = np.arange(-foam.length_m / 2, foam.length_m / 2 + 1e-9, FOAM_SPACING_M)
         self.reading = FoamReading(self.s, np.zeros(len(self.s)))
+        self._step_hooks: list[Callable[[World], None]] = []
+
+    # -- hooks
+    def add_step_hook(self, hook: Callable[[World], None]) -> None:
+        """Call ``hook(world)`` after every physics step (in the order added)."""
+        self._step_hooks.append(hook)
+
+    def remove_step_hook(self, hook: Callable[[World], None]) -> None:
+        """Stop calling ``hook``; one that is not there is ignored."""
+        if hook in self._step_hooks:
+            self._step_hooks.remove(hook)
 
     # -- building
     def _add_object(self, o: ObjectSpec) -> SimObject:
@@ -300,6 +314,8 @@ class World:
                         self.wheel_m[1] + (v + w * WHEEL_Y_M) * dt)
         if self.drops and not self.stuck and self._over_drop(self._wheel_points()).any():
             self.stuck = True           # a wheel fell in: no traction from here on
+        for hook in tuple(self._step_hooks):
+            hook(self)
 
     def _foam_forces(self) -> None:
         """Each rod sample's spring on the object it touches, and back on the robot."""

@@ -6,8 +6,10 @@ import cv2
 import numpy as np
 import pytest
 
-from drivers.camera.driver import CameraError, UsbCamera
+from drivers.camera.driver import UsbCamera
+from drivers.interfaces import CameraError
 from drivers.sections import CameraSection
+from tests.test_kobuki_driver import wait_for
 
 
 def numbered(i, w=160, h=90):
@@ -26,29 +28,55 @@ def folder(tmp_path):
     return d
 
 
+def opened(device, width=160, height=90, pace_fps=None, **section) -> UsbCamera:
+    cam = UsbCamera(CameraSection(device=str(device), width=width, height=height, **section),
+                    pace_fps=pace_fps)
+    cam.open()
+    return cam
+
+
+def next_frame(cam, after=None, timeout=2.0):
+    """The first frame newer than ``after``, polled as an event loop would."""
+    assert wait_for(lambda: cam.latest() is not None and cam.latest() is not after, timeout)
+    return cam.latest()
+
+
 def test_folder_frames_in_order_with_timestamps(folder):
-    cam = UsbCamera(CameraSection(device=str(folder), width=160, height=90), pace_fps=200).open()
-    frames = [cam.read(timeout=2) for _ in range(3)]
-    assert [f.index for f in frames] == sorted({f.index for f in frames})
+    cam = opened(folder, pace_fps=200)
+    frames = [next_frame(cam)]
+    for _ in range(2):
+        frames.append(next_frame(cam, frames[-1]))
+    assert frames[0].index < frames[1].index < frames[2].index
     assert frames[0].t_s < frames[1].t_s < frames[2].t_s
+    assert cam.fault is None
     cam.close()
+    cam.close()                                   # idempotent
 
 
 def test_newest_frame_only(folder):
-    cam = UsbCamera(CameraSection(device=str(folder), width=160, height=90), pace_fps=100).open()
-    a = cam.read(timeout=2)
+    cam = opened(folder, pace_fps=100)
+    a = next_frame(cam)
     time.sleep(0.15)                              # a slow consumer skips frames
-    b = cam.read(timeout=2)
-    assert b.index >= a.index + 3
+    b = cam.latest()
+    assert b.index >= a.index + 3                 # and can count them
     assert int(b.image[0, 0, 0]) == b.index - 1   # the frame is the newest one delivered
     cam.close()
 
 
-def test_source_end_and_timeout_are_errors_naming_the_device(folder):
-    cam = UsbCamera(CameraSection(device=str(folder), width=160, height=90)).open()
-    with pytest.raises(CameraError, match=f"camera {folder}: the source ended"):
-        for _ in range(100):
-            cam.read(timeout=0.5)
+def test_latest_never_blocks(folder):
+    cam = opened(folder, pace_fps=1)
+    t0 = time.monotonic()
+    for _ in range(1000):
+        cam.latest()
+    assert time.monotonic() - t0 < 0.1
+    cam.close()
+
+
+def test_source_end_is_a_fault_naming_the_device(folder):
+    cam = opened(folder)
+    assert wait_for(lambda: cam.fault is not None)
+    assert cam.fault == f"camera {folder}: the source ended" and cam.ended
+    assert int(cam.latest().image[0, 0, 0]) == 29     # the last frame stays readable
     cam.close()
 
 
@@ -58,15 +86,16 @@ def test_video_file(tmp_path):
     for i in range(20):
         wr.write(numbered(i))
     wr.release()
-    cam = UsbCamera(CameraSection(device=str(path), width=160, height=90), pace_fps=100).open()
-    assert cam.kind == "file" and cam.read(timeout=2).image.shape == (90, 160, 3)
+    cam = opened(path, pace_fps=100)
+    assert cam.kind == "file" and next_frame(cam).image.shape == (90, 160, 3)
     cam.close()
 
 
 def test_wrong_size_names_the_setting(folder):
-    cam = UsbCamera(CameraSection(device=str(folder), width=1600, height=896)).open()
-    with pytest.raises(CameraError, match=r"width x height = 160x90, configured 1600x896"):
-        cam.read(timeout=2)
+    cam = opened(folder, width=1600, height=896, pace_fps=100)
+    assert wait_for(lambda: cam.fault is not None and "width x height" in cam.fault)
+    assert cam.fault.endswith("width x height = 160x90, configured 1600x896")
+    assert cam.latest() is None                   # such frames are not handed out
     cam.close()
 
 
@@ -100,8 +129,9 @@ def test_a_refused_setting_names_device_and_setting():
 
 
 def test_frame_timeout_names_the_device(folder):
-    cam = UsbCamera(CameraSection(device=str(folder), width=160, height=90), pace_fps=1).open()
-    cam.read(timeout=2)
-    with pytest.raises(CameraError, match=rf"camera {folder}: no frame within 0.2 s"):
-        cam.read(timeout=0.2)
+    cam = opened(folder, pace_fps=1, timeout_s=0.2)
+    next_frame(cam)
+    assert wait_for(lambda: cam.fault is not None)
+    assert cam.fault == f"camera {folder}: no frame within 0.2 s"
+    assert wait_for(lambda: cam.fault is None, timeout=2)    # the next frame clears it
     cam.close()

@@ -1,5 +1,6 @@
 """The Kobuki driver against the emulator over a real pseudo-terminal."""
 
+import threading
 import time
 
 import pytest
@@ -18,11 +19,17 @@ def wait_for(cond, timeout=4.0):
     return False
 
 
+def opened(port: str) -> KobukiBase:
+    base = KobukiBase(BaseSection(port=port))
+    base.open()
+    return base
+
+
 @pytest.fixture
 def rig(tmp_path):
     emu = KobukiEmulator(str(tmp_path / "kobuki")).start()
-    base = KobukiBase(BaseSection(port=emu.path)).start()
-    assert wait_for(lambda: base.connected and base.feedback() is not None)
+    base = opened(emu.path)
+    assert wait_for(lambda: base.connected and base.latest() is not None)
     yield emu, base
     base.close()
     emu.stop()
@@ -34,7 +41,7 @@ def test_connect_versions_and_gains(rig):
     assert base.versions["hardware"] == "1.0.4" and base.versions["firmware"] == "1.2.0"
     assert base.versions["udid"] == "97713968-842422349-1361404194"
     assert base.gains == {"type": "factory", "p": 100.0, "i": 0.1, "d": 2.0}
-    fb = base.feedback()
+    fb = base.latest()
     assert fb.battery_v == 15.7 and not fb.safety_stop
 
 
@@ -45,11 +52,11 @@ def test_drive_round_trip_odometry_and_watchdog(rig):
     for _ in range(20):                         # keep commanding for about 0.4 s
         base.drive(0.2, 0.0)
         time.sleep(0.02)
-    assert wait_for(lambda: base.feedback().odometry.x > 0.03)
+    assert wait_for(lambda: base.latest().odometry.x > 0.03)
     # no more commands: the host side zeroes the velocity after 0.6 s
     assert wait_for(lambda: emu.state.speed_mm_s == 0)
     x = emu.state.x
-    assert base.feedback().odometry.x == pytest.approx(x, abs=0.02)
+    assert base.latest().odometry.x == pytest.approx(x, abs=0.02)
     base.drive(0.0, 1.0)
     assert wait_for(lambda: (emu.state.speed_mm_s, emu.state.radius_mm) == (115, 1))
     base.stop()
@@ -61,8 +68,8 @@ def test_bumper_stops_the_base_until_a_new_command(rig):
     base.drive(0.1, 0.0)
     assert wait_for(lambda: emu.state.speed_mm_s == 100)
     emu.state.bumper = 0x02
-    assert wait_for(lambda: base.feedback().safety_stop and emu.state.speed_mm_s == 0)
-    assert base.feedback().bumpers == {"centre"}
+    assert wait_for(lambda: base.latest().safety_stop and emu.state.speed_mm_s == 0)
+    assert base.latest().bumpers == {"centre"}
     emu.state.bumper = 0
     base.drive(-0.05, 0.0)                     # back off: a new command after it cleared
     assert wait_for(lambda: emu.state.speed_mm_s == -50)
@@ -105,27 +112,53 @@ def test_unplug_reports_and_reconnects(rig):
 
 def test_close_sends_zero(tmp_path):
     emu = KobukiEmulator(str(tmp_path / "k")).start()
-    base = KobukiBase(BaseSection(port=emu.path)).start()
+    base = opened(emu.path)
     assert wait_for(lambda: base.connected)
     base.drive(0.15, 0.0)
     assert wait_for(lambda: emu.state.speed_mm_s == 150)
     base.close()
     assert wait_for(lambda: emu.state.speed_mm_s == 0)
+    base.close()                               # idempotent
     emu.stop()
 
 
 def test_missing_port_is_a_fault_not_a_crash(tmp_path):
-    base = KobukiBase(BaseSection(port=str(tmp_path / "nothing"))).start()
+    base = opened(str(tmp_path / "nothing"))
     assert wait_for(lambda: base.fault and "cannot open" in base.fault)
     base.drive(0.1, 0.0)                       # no port: ignored, no exception
-    assert base.feedback() is None
+    assert base.latest() is None
     base.close()
 
 
 def test_sounds_and_leds_go_out_with_the_next_frame(rig):
-    from drivers.kobuki import protocol as kp
     emu, base = rig
-    base.send(kp.sound_sequence("button"))
-    base.send(kp.outputs(led1="green"))
+    base.sound("button")
+    base.led("led1", "green")
     assert wait_for(lambda: bytes.fromhex("04 01 03") in emu.state.commands
                     and bytes.fromhex("0C 02 F0 02") in emu.state.commands)
+    base.led("led2", "red")                    # the register holds both: led1 stays green
+    assert wait_for(lambda: bytes.fromhex("0C 02 F0 06") in emu.state.commands)
+    with pytest.raises(ValueError, match="sound sequence 'beep'"):
+        base.sound("beep")
+    with pytest.raises(ValueError, match="led3"):
+        base.led("led3", "green")
+
+
+def test_commands_from_several_threads_go_out_as_whole_frames(rig):
+    emu, base = rig
+
+    def hammer():
+        for _ in range(50):
+            base.drive(0.2, 0.0)
+            time.sleep(0.001)
+    threads = [threading.Thread(target=hammer) for _ in range(4)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert wait_for(lambda: emu.state.speed_mm_s == 200)
+    stopper = threading.Thread(target=base.stop)     # an emergency stop from a reader
+    stopper.start()
+    stopper.join()
+    assert wait_for(lambda: emu.state.speed_mm_s == 0)
+    assert emu.state.bad_frames == 0 and base.connected

@@ -1,12 +1,13 @@
 """Live mapping through the drivers' interfaces: a fake base with drifting odometry and a
-fake laser ray-cast in a simulated room, polled at their own rates on a manual clock."""
+fake laser ray-cast in a simulated room, polled every 20 ms on a manual clock (the
+base's feedback each time, a scan when the laser has a new one)."""
 
 import math
 
 import numpy as np
 import pytest
 
-from drivers.fakes import URG_ANGLES, FakeBase, FakeLaser
+from drivers.fakes import LASER_PERIOD_S, URG_ANGLES, FakeBase, FakeLaser
 from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
 from robot_app.mapping.live import LiveMapper, OdometryTrack
@@ -35,8 +36,8 @@ class DriftingBase(FakeBase):
         self._true_last = Pose2D()
         self._odom = Pose2D()
 
-    def feedback(self):
-        fb = super().feedback()
+    def latest(self):
+        fb = super().latest()
         d = between(self._true_last, self.pose)
         step = math.hypot(d.x, d.y)
         self._odom = compose(self._odom, Pose2D(1.04 * d.x, 1.04 * d.y,
@@ -47,21 +48,22 @@ class DriftingBase(FakeBase):
 
 def drive_room(mapper: LiveMapper, base: FakeBase, laser: FakeLaser, clock: Clock,
                segments: list[tuple[float, float, float]]) -> list[Pose2D]:
-    """Run (v m/s, omega rad/s, seconds) segments: base at 50 Hz, laser at 10 Hz; the
-    true pose of every mapped scan."""
-    truth, tick = [], 0
+    """Run (v m/s, omega rad/s, seconds) segments, polling at 50 Hz; the laser's view is
+    ray-cast as each of its 10 Hz periods begins. The true pose of every mapped scan."""
+    truth, period = [], None
     for v, w, secs in segments:
         for _ in range(int(round(secs / 0.02))):
             base.drive(v, w)
             clock.t += 0.02
-            tick += 1
-            mapper.poll_base()
-            if tick % 5 == 0:
+            began = math.floor(clock.t / LASER_PERIOD_S + 1e-6) != period
+            if began:
+                period = math.floor(clock.t / LASER_PERIOD_S + 1e-6)
                 laser_pose = compose(compose(START, base.pose), Pose2D(MOUNT, 0, 0))
                 laser.ranges = ray_cast(laser_pose, ROOM, angles=URG_ANGLES).ranges_m
                 laser.ranges[laser.ranges > 5.6] = np.nan
-                if mapper.poll():
-                    truth.append(base.pose)
+            if mapper.poll():
+                assert began                        # one scan per laser period, mapped once
+                truth.append(base.pose)
     return truth
 
 
@@ -100,11 +102,16 @@ def test_laser_faults_and_scans_without_odometry_are_skipped():
     base.fault = "silent"
     mapper = LiveMapper(laser, base, mount_x_m=MOUNT, max_range_m=5.6)
     assert not mapper.poll() and mapper.dropped == 1          # no odometry yet
+    assert not mapper.poll() and mapper.dropped == 1          # the same scan: counted once
     base.fault = None
     laser.fault = "stalled"
     assert not mapper.poll() and mapper.dropped == 2          # the laser failed
+    assert not mapper.poll() and mapper.dropped == 2          # the same fault: counted once
     laser.fault = None
-    assert mapper.poll() and len(mapper.scans) == 1
+    assert mapper.poll() and len(mapper.scans) == 1           # odometry covers it now
+    assert not mapper.poll() and len(mapper.scans) == 1       # nothing newer: not again
+    clock.t = 0.1
+    assert mapper.poll() and len(mapper.scans) == 2           # the next period's scan
     with pytest.raises(RobotAppError, match="no scan yet"):
         LiveMapper(laser, base, MOUNT, 5.6).save("/tmp/never")
 
@@ -131,3 +138,12 @@ def test_odometry_track_interpolates_across_the_angle_wrap():
     assert track.at(0.2) is None and track.at(-0.01) is None
     track.add(2.0, Pose2D())
     assert track.at(0.05) is None                              # beyond the horizon
+
+
+def test_a_caller_holding_the_feedback_feeds_it_and_maps_a_scan_it_holds():
+    clock = Clock()
+    base, laser = FakeBase(clock), FakeLaser(clock)
+    mapper = LiveMapper(laser, base, mount_x_m=MOUNT, max_range_m=5.6)
+    mapper.add_feedback(base.latest())
+    assert mapper.odometry.at(0.0) == Pose2D()
+    assert mapper.add(laser.latest()) and len(mapper.scans) == 1

@@ -1,5 +1,6 @@
 """The simulated camera: frames rendered from the world's physics, read by the real foam
-tracker, give the force the physics applies (simulator issue, section 6)."""
+tracker, give the force the physics applies; frames follow simulated time and are
+rendered only when read."""
 
 import numpy as np
 
@@ -20,8 +21,9 @@ def test_frames_show_the_force_the_physics_applies():
                                   fixed=True)])
     sc = SimCamera(w, cam, {"box": {"colour": (40, 90, 160), "height_m": 0.12}},
                    Scene(**NOISE))
+    sc.open()
     clock = SimClock(w)
-    first = sc.read()
+    first = sc.latest()
     assert first.index == 0 and first.image.shape == (cam.height, cam.width, 3)
     tr = FoamTracker(cam, foam())
     tr.initialise(first.image)
@@ -31,7 +33,7 @@ def test_frames_show_the_force_the_physics_applies():
         clock.advance(0.05)
         f = w.reading.force_n.get("box", 0.0)
         if 1.0 < f < 20.0:
-            m = tr.track(sc.read().image)
+            m = tr.track(sc.latest().image)
             pairs.append((f, sum(c.force_n for c in m.contacts)))
     assert len(pairs) >= 5
     truth, seen = np.array(pairs).T
@@ -42,12 +44,36 @@ def test_the_camera_sees_the_floor_move_with_the_robot():
     cam = camera().scaled(0.25)
     w = World(foam(), [])
     sc = SimCamera(w, cam, scene=Scene(noise_sigma=0.0))
-    a = sc.read().image
+    sc.open()
+    a = sc.latest().image
     w.drive(0.2, 0.0)
     SimClock(w).advance(0.5)
-    b = sc.read().image
-    assert np.abs(a.astype(int) - b.astype(int)).mean() > 1.0
-    assert b.shape == a.shape and sc.index == 2
+    b = sc.latest()
+    assert np.abs(a.astype(int) - b.image.astype(int)).mean() > 1.0
+    assert b.image.shape == a.shape and b.index == 15           # 0.5 s at 30 Hz
+    assert sc.renders == 2                                      # only the frames read
+
+
+def test_frames_follow_simulated_time_rendered_at_most_once_a_period():
+    cam = camera().scaled(0.25)
+    w = World(foam(), [])
+    sc = SimCamera(w, cam, scene=Scene(noise_sigma=2.0), seed=3, fps=10.0)
+    assert sc.latest() is None                                  # not open yet
+    sc.open()
+    clock = SimClock(w)
+    first = sc.latest()
+    clock.advance(0.05)
+    assert sc.latest() is first and sc.renders == 1             # the same period
+    clock.advance(0.3)                                          # t = 0.35: period 3
+    third = sc.latest()
+    assert third.index == 3 and third.t_s == w.t and sc.renders == 2
+    assert sc.latest() is third and sc.renders == 2
+    # the same world, seed and reads give the same bytes
+    w2 = World(foam(), [])
+    sc2 = SimCamera(w2, cam, scene=Scene(noise_sigma=2.0), seed=3, fps=10.0)
+    sc2.open()
+    SimClock(w2).advance(0.35)
+    assert sc2.latest().image.tobytes() == third.image.tobytes()
 
 
 

@@ -1,6 +1,6 @@
-"""The simulated base and laser (simulator issue, section 2): laser ranges against known
-geometry and a map's walls, odometry with its errors, bumpers, the command timeout, and
-determinism under a seed."""
+"""The simulated base and laser: laser ranges against known geometry and a map's walls,
+odometry with its errors, bumpers, the command timeout, data that follows simulated time
+and reading that changes nothing, and determinism under a seed."""
 
 import math
 
@@ -25,6 +25,7 @@ def test_laser_ranges_against_a_wall_and_a_post():
     post = ObjectSpec("post", Pose2D(1.0, 0.5, 0.0), radius_m=0.1, fixed=True)
     w = World(foam(), [post], walls=WALL)
     laser = SimLaser(w, mount_x_m=0.1, noise_m=0.0)
+    laser.open()
     r = laser.ranges_at(w.robot_pose)
     face = 2.0 - 0.01 - 0.1                 # a wall segment is 2 cm thick; the mount 0.1 m
     assert r[beam(0)] == pytest.approx(face, abs=1e-3)
@@ -33,7 +34,7 @@ def test_laser_ranges_against_a_wall_and_a_post():
     bearing = math.atan2(0.5, 0.9)
     k = beam(math.degrees(bearing))
     assert r[k] == pytest.approx(math.hypot(0.9, 0.5) - 0.1, abs=0.01)
-    scan = laser.scan()
+    scan = laser.latest()
     assert len(scan.ranges_m) == 682
     assert scan.angles_rad[0] == pytest.approx(math.radians(-119.5), abs=0.01)
     assert np.isnan(scan.ranges_m[beam(119)])                     # nothing within 5.6 m behind
@@ -52,11 +53,12 @@ def test_laser_sees_a_maps_walls():
 def test_odometry_follows_the_wheels_with_its_errors():
     w = World(foam(), [])
     base = SimBase(w, BaseNoise(scale=0.02, per_m=0.0, per_rad=0.0), seed=1)
+    base.open()
     clock = SimClock(w)
     for _ in range(40):
         base.drive(0.25, 0.0)
         clock.advance(0.1)
-        fb = base.feedback()
+        fb = base.latest()
     true = w.robot_pose.x
     assert true > 0.8
     # the scale error (the body lags its wheels by a millimetre as it sets off)
@@ -67,17 +69,18 @@ def test_odometry_follows_the_wheels_with_its_errors():
 def test_a_wall_presses_the_centre_bumper_and_a_stale_command_stops():
     w = World(foam(), [], walls=WALL)
     base, clock = SimBase(w, seed=2), SimClock(w)
+    base.open()
     for _ in range(80):
         base.drive(0.3, 0.0)
         clock.advance(0.1)
-    assert "centre" in base.feedback().bumpers
+    assert "centre" in base.latest().bumpers
     w2 = World(foam(), [])
     b2, c2 = SimBase(w2), SimClock(w2)
+    b2.open()
     b2.drive(0.3, 0.0)
     c2.advance(0.5)
-    b2.feedback()
-    c2.advance(0.5)
-    b2.feedback()                     # 1 s without a command: the base stops
+    assert w2.cmd == (0.3, 0.0)       # within the timeout the command holds
+    c2.advance(0.5)                   # 1 s without a command: the base stops, unread
     c2.advance(1.0)
     assert abs(w2.vel[0]) < 1e-6
 
@@ -85,7 +88,9 @@ def test_a_wall_presses_the_centre_bumper_and_a_stale_command_stops():
 def test_same_seed_same_scans_other_seed_other_noise():
     def scans(seed):
         w = World(foam(), [], walls=WALL)
-        return SimLaser(w, seed=seed).scan().ranges_m
+        laser = SimLaser(w, seed=seed)
+        laser.open()
+        return laser.latest().ranges_m
     a, b, c = scans(5), scans(5), scans(6)
     assert np.array_equal(a, b, equal_nan=True)
     assert not np.array_equal(a, c, equal_nan=True)
@@ -94,11 +99,12 @@ def test_same_seed_same_scans_other_seed_other_noise():
 def test_the_base_reports_cliffs_and_wheel_drops():
     w = World(foam(), [], drops=[[(0.3, -0.5), (1.0, -0.5), (1.0, 0.5), (0.3, 0.5)]])
     base, clock = SimBase(w), SimClock(w)
+    base.open()
     seen = []
     while w.t < 4.0:
         base.drive(0.2, 0.0)
         clock.advance(0.02)
-        fb = base.feedback()
+        fb = base.latest()
         seen.append((fb.cliffs, fb.wheel_drops, fb.safety_stop))
     first = next(k for k, s in enumerate(seen) if s[0])
     dropped = next(k for k, s in enumerate(seen) if s[1])
@@ -144,11 +150,98 @@ def test_real_time_pacing_waits_for_the_wall_clock_and_headless_never_waits():
 def test_wheels_slip_against_a_wall_and_odometry_runs_on():
     w = World(foam(), [], walls=[(0.5, -1.0, 0.5, 1.0)])
     base = SimBase(w, BaseNoise(scale=0.0, per_m=0.0, per_rad=0.0, gyro_drift_rad_s=0.0))
+    base.open()
     clock = SimClock(w)
     for _ in range(100):                       # 2 s at 0.3 m/s: a wall after about 0.3 m
         base.drive(0.3, 0.0)
         clock.advance(0.02)
-        fb = base.feedback()
+        fb = base.latest()
     assert w.robot_pose.x == pytest.approx(0.5 - 0.01 - 0.18, abs=0.01)
     assert fb.odometry.x > w.robot_pose.x + 0.2               # the wheels spun on
     assert fb.gyro_heading_rad == pytest.approx(w.robot_pose.theta, abs=1e-3)
+
+
+def test_feedback_and_scans_follow_simulated_time_and_reading_changes_nothing():
+    w = World(foam(), [], walls=WALL)
+    base, laser = SimBase(w, seed=4), SimLaser(w, seed=4)
+    assert base.latest() is None and laser.latest() is None     # not open yet
+    base.open()
+    laser.open()
+    feedback, scans = [], []
+
+    def record(world):
+        fb, s = base.latest(), laser.latest()
+        if not feedback or fb is not feedback[-1]:
+            feedback.append(fb)
+        if not scans or s is not scans[-1]:
+            scans.append(s)
+    w.add_step_hook(record)
+    base.drive(0.2, 0.1)
+    SimClock(w).advance(1.0)
+    # 50 Hz feedback and 10 Hz scans in simulated time, from t = 0
+    assert [round(f.t_s / 0.02) for f in feedback] == list(range(51))
+    assert [round(s.t_s / 0.1) for s in scans] == list(range(11))
+    assert all(abs(f.t_s - round(f.t_s / 0.02) * 0.02) < w.dt for f in feedback)
+    # reading, however often, draws no noise and moves no odometry
+    state = (base.rng.bit_generator.state, laser.rng.bit_generator.state, base.odometry)
+    for _ in range(100):
+        assert base.latest() is feedback[-1] and laser.latest() is scans[-1]
+    assert (base.rng.bit_generator.state, laser.rng.bit_generator.state,
+            base.odometry) == state
+
+
+def test_same_commands_same_data_however_often_it_is_read():
+    def run(reads_per_tick):
+        w = World(foam(), [], walls=WALL)
+        base, laser = SimBase(w, seed=9), SimLaser(w, seed=9)
+        base.open()
+        laser.open()
+        clock = SimClock(w)
+        out = []
+        for k in range(60):
+            base.drive(0.25, 0.3 * (k % 3 - 1))
+            clock.advance(0.02)
+            for _ in range(reads_per_tick):
+                fb, s = base.latest(), laser.latest()
+            out.append((fb.odometry, fb.gyro_heading_rad, s.ranges_m.tobytes()))
+        return out
+    assert run(1) == run(7)
+
+
+def test_drive_and_stop_from_another_thread_while_the_world_steps():
+    import threading
+    w = World(foam(), [])
+    base = SimBase(w)
+    base.open()
+    clock = SimClock(w)
+    done = threading.Event()
+
+    def commands():
+        while not done.is_set():
+            base.drive(0.2, 0.0)
+        base.stop()
+    t = threading.Thread(target=commands)
+    t.start()
+    for _ in range(50):
+        clock.advance(0.02)
+    done.set()
+    t.join()
+    assert w.robot_pose.x > 0.05 and w.cmd == (0.0, 0.0)
+
+
+def test_the_base_records_sounds_and_leds_and_close_stops_it():
+    w = World(foam(), [])
+    base = SimBase(w)
+    base.open()
+    base.sound("error")
+    base.led("led1", "red")
+    assert base.sounds == ["error"] and base.leds == {"led1": "red"}
+    with pytest.raises(ValueError):
+        base.led("led1", "blue")
+    base.drive(0.3, 0.0)
+    base.close()
+    base.close()
+    assert w.cmd == (0.0, 0.0)
+    last = base.latest()
+    SimClock(w).advance(0.1)
+    assert base.latest() is last                                   # no longer sampled

@@ -1,8 +1,9 @@
 """The real Kobuki and URG-04LX drivers drive the simulated robot through the protocol
-emulators over pseudo-terminals (simulator issue, section 2)."""
+emulators over pseudo-terminals."""
 
 import math
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -21,22 +22,26 @@ def test_real_drivers_drive_the_simulated_robot_to_a_wall(tmp_path):
     lock = threading.Lock()
     kob = SimKobukiEmulator(str(tmp_path / "kobuki"), world, lock).start()
     urg = SimHokuyoEmulator(str(tmp_path / "hokuyo"), world, lock).start()
-    base = KobukiBase(BaseSection(port=kob.path)).start()
+    base = KobukiBase(BaseSection(port=kob.path))
     laser = HokuyoLaser(LaserSection(port=urg.path))
-    laser.connect()
+    base.open()
+    laser.open()
     try:
-        assert wait_for(lambda: base.connected and base.feedback() is not None)
-        scan = laser.scan()
+        assert wait_for(lambda: base.connected and base.latest() is not None)
+        assert wait_for(lambda: laser.latest() is not None)
+        scan = laser.latest()
         ahead = scan.ranges_m[np.argmin(np.abs(scan.angles_rad))]
         assert ahead == pytest.approx(0.6 - 0.01 - 0.1, abs=0.01)     # wall face, mount
         # drive until the bumper: the wheels stop where the wall is
-        assert wait_for(lambda: (base.drive(0.2, 0.0), "centre" in base.feedback().bumpers)[1],
+        assert wait_for(lambda: (base.drive(0.2, 0.0), "centre" in base.latest().bumpers)[1],
                         timeout=8.0)
         base.stop()
-        fb = base.feedback()
+        fb = base.latest()
         assert world.robot_pose.x == pytest.approx(0.6 - 0.01 - 0.18, abs=0.02)
         assert fb.odometry.x == pytest.approx(world.robot_pose.x, abs=0.02)
-        later = laser.scan()
+        stopped = time.monotonic()
+        assert wait_for(lambda: laser.latest().t_s > stopped)        # a scan from there
+        later = laser.latest()
         near = later.ranges_m[np.argmin(np.abs(later.angles_rad))]
         assert near < ahead - 0.3 and math.isfinite(near)
     finally:
@@ -50,15 +55,16 @@ def test_the_real_driver_reads_the_simulated_cliffs_and_wheel_drops(tmp_path):
     world = World(foam(), [], drops=[[(0.35, -1.0), (1.5, -1.0), (1.5, 1.0), (0.35, 1.0)]])
     lock = threading.Lock()
     kob = SimKobukiEmulator(str(tmp_path / "kobuki"), world, lock).start()
-    base = KobukiBase(BaseSection(port=kob.path)).start()
+    base = KobukiBase(BaseSection(port=kob.path))
+    base.open()
     try:
-        assert wait_for(lambda: base.connected and base.feedback() is not None)
-        assert wait_for(lambda: (base.drive(0.2, 0.0), "centre" in base.feedback().cliffs)[1],
+        assert wait_for(lambda: base.connected and base.latest() is not None)
+        assert wait_for(lambda: (base.drive(0.2, 0.0), "centre" in base.latest().cliffs)[1],
                         timeout=8.0)
         assert world.robot_pose.x == pytest.approx(0.35 - 0.85 * 0.18, abs=0.03)
-        assert wait_for(lambda: (base.drive(0.2, 0.0), base.feedback().wheel_drops)[1],
+        assert wait_for(lambda: (base.drive(0.2, 0.0), base.latest().wheel_drops)[1],
                         timeout=8.0)
-        assert base.feedback().wheel_drops == {"left", "right"} and world.stuck
+        assert base.latest().wheel_drops == {"left", "right"} and world.stuck
     finally:
         base.close()
         kob.stop()

@@ -1,6 +1,6 @@
-"""Physics sanity of the simulator's world (simulator issue, section 6): friction needs
-mu m g, an off-centre push turns, a door wing swings on, a tall light object tips, walls
-stop the robot, and the same commands give the same world."""
+"""Physics sanity of the simulator's world: friction needs mu m g, an off-centre push
+turns, a door wing swings on, a tall light object tips, walls stop the robot, the same
+commands give the same world, and step hooks run after each step."""
 
 import math
 
@@ -177,3 +177,24 @@ def test_lifted_wheels_report_and_the_robot_does_not_drive():
         w.drive(0.3, 0.0)
         w.step()
     assert w.robot_pose.x > 0.05 and not w.wheel_drops()
+
+
+def test_step_hooks_run_after_each_step_in_order_until_removed():
+    w = World(foam(), [])
+    seen = []
+
+    def first(world):
+        seen.append(("first", world.t))
+
+    def second(world):
+        seen.append(("second", world.t))
+    w.add_step_hook(first)
+    w.add_step_hook(second)
+    w.run(3 * w.dt)
+    assert [name for name, _ in seen] == ["first", "second"] * 3
+    assert [t for _, t in seen[::2]] == pytest.approx([w.dt, 2 * w.dt, 3 * w.dt])
+    w.remove_step_hook(first)
+    w.remove_step_hook(first)                   # not there any more: ignored
+    seen.clear()
+    w.step()
+    assert seen == [("second", pytest.approx(4 * w.dt))]

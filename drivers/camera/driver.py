@@ -1,12 +1,14 @@
 """USB camera driver: OpenCV on V4L2, MJPG at the configured size, fixed focus and
 exposure, the newest frame only.
 
-A reader thread grabs continuously and keeps the latest frame (a camera's driver queue
-would otherwise hand out stale frames). ``device`` is a V4L2 device (``/dev/video0``,
-``/dev/robot-camera`` or an index), a video file, or a folder of images read in name
-order; the same code serves all three, so the driver is tested without a camera. A
-missing device, a setting the device refuses and a frame timeout are errors that name
-the device and the setting.
+:meth:`UsbCamera.open` opens and configures the source and starts a reader thread that
+grabs continuously and keeps the latest frame (a camera's driver queue would otherwise
+hand out stale frames); :meth:`~UsbCamera.latest` never blocks. ``device`` is a V4L2
+device (``/dev/video0``, ``/dev/robot-camera`` or an index), a video file, or a folder of
+images read in name order; the same code serves all three, so the driver is tested
+without a camera. A missing device and a setting the device refuses are errors from
+``open()`` naming the device and the setting; frames of the wrong size, the end of a
+file or folder and no frame for ``timeout_s`` are reported in ``fault``.
 """
 
 from __future__ import annotations
@@ -20,15 +22,11 @@ import cv2
 import numpy as np
 import structlog
 
-from drivers.interfaces import CameraFrame
+from drivers.interfaces import CameraError, CameraFrame
 from drivers.sections import CameraSection
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm")
 FOURCC = "MJPG"          # what a USB camera streams Full HD at 30 Hz in
-
-
-class CameraError(RuntimeError):
-    """The camera cannot deliver as configured."""
 
 
 class _Folder:
@@ -72,14 +70,34 @@ class UsbCamera:
         self._cap = None
         self._latest: CameraFrame | None = None
         self._count = 0
-        self._read_index = 0
-        self._cond = threading.Condition()
+        self._fault: str | None = "not open"
+        self._last_frame_t = 0.0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._closed = False
         self.ended = False
 
-    def open(self) -> UsbCamera:
-        """Open and configure the source, start the reader; raises :class:`CameraError`."""
+    @property
+    def fault(self) -> str | None:
+        """What is wrong: not open, the source ended, frames of the wrong size, or no
+        frame for ``timeout_s``; None while frames flow."""
+        if self._fault is not None:
+            return self._fault
+        quiet = self.clock() - self._last_frame_t
+        if quiet > self.section.timeout_s:
+            return f"camera {self.section.device}: no frame within {self.section.timeout_s} s"
+        return None
+
+    def latest(self) -> CameraFrame | None:
+        """The newest frame of the configured size (None before the first); never
+        blocks. ``index`` counts the frames the camera delivered."""
+        return self._latest
+
+    def open(self) -> None:
+        """Open and configure the source, start the reader; raises :class:`CameraError`
+        for a device, file or folder that does not exist or refuses a setting."""
+        if self._thread is not None or self._closed:
+            return
         dev = self.section.device
         p = Path(dev)
         if p.is_dir():
@@ -98,9 +116,10 @@ class UsbCamera:
             raise CameraError(f"camera {dev}: cannot be opened (no frames, or not a camera)")
         if self.kind == "device":
             self._configure()
+        self._last_frame_t = self.clock()
+        self._fault = None
         self._thread = threading.Thread(target=self._run, name="camera-reader", daemon=True)
         self._thread.start()
-        return self
 
     def _set(self, prop: int, value: float, name: str, tolerance: float = 0.5) -> None:
         self._cap.set(prop, value)
@@ -127,48 +146,38 @@ class UsbCamera:
     def _run(self) -> None:
         period = 1.0 / self.pace_fps if self.pace_fps and self.kind != "device" else 0
         next_t = self.clock()
+        c = self.section
         while not self._stop.is_set():
             ok, img = self._cap.read()
             t = self.clock()
             if not ok or img is None:
                 if self.kind != "device":
                     self.ended = True
-                    with self._cond:
-                        self._cond.notify_all()
+                    self._fault = f"camera {c.device}: the source ended"
+                    self.log.info("camera source ended")
                     return
                 time.sleep(0.005)
                 continue
-            if (img.shape[1], img.shape[0]) != (self.section.width, self.section.height):
-                self.log.warning("frame of unexpected size", size=f"{img.shape[1]}x"
-                                 f"{img.shape[0]}")
-            with self._cond:
-                self._count += 1
+            self._count += 1
+            if (img.shape[1], img.shape[0]) != (c.width, c.height):
+                why = (f"camera {c.device}: width x height = {img.shape[1]}x{img.shape[0]}, "
+                       f"configured {c.width}x{c.height}")
+                if why != self._fault:
+                    self.log.warning("frame of unexpected size", fault=why)
+                self._fault = why
+            else:
                 self._latest = CameraFrame(image=img, t_s=t, index=self._count)
-                self._cond.notify_all()
+                self._last_frame_t = t
+                self._fault = None
             if period:
                 next_t += period
                 self._stop.wait(max(0.0, next_t - self.clock()))
 
-    def read(self, timeout: float | None = None) -> CameraFrame:
-        """The newest frame not read before; waits for one up to ``timeout`` s."""
-        timeout = self.section.timeout_s if timeout is None else timeout
-        with self._cond:
-            last = self._read_index
-            self._cond.wait_for(lambda: (self._latest is not None and
-                                         self._latest.index != last) or self.ended
-                                or self._stop.is_set(), timeout)
-            f = self._latest
-            if f is None or f.index == last:
-                why = "the source ended" if self.ended else f"no frame within {timeout} s"
-                raise CameraError(f"camera {self.section.device}: {why}")
-            if (f.image.shape[1], f.image.shape[0]) != (self.section.width, self.section.height):
-                raise CameraError(f"camera {self.section.device}: width x height = "
-                                  f"{f.image.shape[1]}x{f.image.shape[0]}, configured "
-                                  f"{self.section.width}x{self.section.height}")
-            self._read_index = f.index
-            return f
-
     def close(self) -> None:
+        """Stop the reader and release the source; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2)

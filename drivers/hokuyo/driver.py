@@ -1,10 +1,11 @@
 """The Hokuyo URG-04LX driver (pyserial, SCIP 2.0).
 
-Connect: switch to SCIP 2.0, read VV, PP (the beam geometry) and II, switch the laser on.
-Then either single scans (``GD``) or a continuous stream (``MD``) read by a thread that
-keeps the newest scan. Every line's check character is verified; a corrupt reply is
-dropped and counted, a stalled stream is reset (QT, RS) and restarted, a lost port is a
-fault and is reopened when it returns.
+:meth:`HokuyoLaser.open` starts a reader thread that connects (switch to SCIP 2.0, read
+VV, PP (the beam geometry) and II, switch the laser on), starts the continuous ``MD``
+stream and keeps the newest scan for :meth:`~HokuyoLaser.latest`, which never blocks.
+Every line's check character is verified; a corrupt reply is dropped and counted, a
+stalled stream is reset (QT, RS) and restarted, a lost or absent port is a fault
+(``fault`` says which) and is reopened when it returns.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import serial
 import structlog
 
 from drivers.hokuyo.scip import (
+    STATUS,
     Reply,
     ScipError,
     SensorSpec,
@@ -28,17 +30,13 @@ from drivers.hokuyo.scip import (
     scan_command,
     split_replies,
 )
-from drivers.interfaces import LaserScan
+from drivers.interfaces import LaserError, LaserScan
 from drivers.sections import LaserSection
 
 BAUD = 115200              # the URG-04LX's USB link ignores it; RS-232 models use it
 CLUSTER = 1                # steps merged into one range (1: every step)
 REPLY_TIMEOUT_S = 1.0      # a request unanswered this long is an error (s)
 RECONNECT_S = 0.5          # pause between attempts to reopen a lost port (s)
-
-
-class LaserError(RuntimeError):
-    """The scanner cannot deliver (not connected, error status, timeout)."""
 
 
 class HokuyoLaser:
@@ -63,36 +61,29 @@ class HokuyoLaser:
         self._port: serial.Serial | None = None
         self._buf = bytearray()
         self._latest: LaserScan | None = None
-        self._cond = threading.Condition()
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
-        self._streaming = False
+        self._closed = False
 
-    # --- connection -----------------------------------------------------------------------
+    # --- the Laser interface ------------------------------------------------------------
 
-    def connect(self) -> None:
-        """Open the port and run the connect sequence; raises :class:`LaserError`."""
-        try:
-            self._port = serial.Serial(self.section.port, self.baud, timeout=0.05,
-                                       exclusive=True)
-        except (serial.SerialException, OSError, ValueError) as exc:
-            self.fault = f"cannot open {self.section.port}: {exc}"
-            raise LaserError(self.fault) from None
-        self._buf.clear()
-        self._request("SCIP2.0", allow_any=True)
-        self.info = self._request("VV").values()
-        self.spec = SensorSpec.from_pp(self._request("PP").values())
-        self.info.update(self._request("II").values())
-        self.laser(True)
-        self.fault = None
-        self.log.info("laser connected", model=self.spec.model)
+    def open(self) -> None:
+        """Start the reader thread: it connects, streams, and reconnects by itself; an
+        absent port is reported in ``fault``, never raised."""
+        if self._thread is not None or self._closed:
+            return
+        self._thread = threading.Thread(target=self._run, name="hokuyo-reader", daemon=True)
+        self._thread.start()
 
-    def laser(self, on: bool) -> None:
-        r = self._request("BM" if on else "QT")
-        if not r.ok():
-            raise LaserError(f"{r.command} failed with status {r.status}")
+    def latest(self) -> LaserScan | None:
+        """The newest streamed scan (None before the first); never blocks."""
+        return self._latest
 
     def close(self) -> None:
+        """Stop the reader, switch the laser off, close the port; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout=2)
@@ -103,6 +94,28 @@ class HokuyoLaser:
             except (serial.SerialException, OSError):
                 pass
         self._port = None
+
+    # --- connection (inside the reader thread) ------------------------------------------
+
+    def _connect(self) -> None:
+        """Open the port and run the connect sequence; raises :class:`LaserError`."""
+        port = self.section.port
+        try:
+            self._port = serial.Serial(port, self.baud, timeout=0.05, exclusive=True)
+        except (serial.SerialException, OSError, ValueError) as exc:
+            raise LaserError(f"cannot open {port}: {exc}") from None
+        self._buf.clear()
+        self._request("SCIP2.0", allow_any=True)
+        self.info = self._request("VV").values()
+        self.spec = SensorSpec.from_pp(self._request("PP").values())
+        self.info.update(self._request("II").values())
+        self._laser_on()
+        self.log.info("laser connected", model=self.spec.model)
+
+    def _laser_on(self) -> None:
+        r = self._request("BM")
+        if not r.ok():
+            raise LaserError(f"{self.section.port}: BM failed with status {r.status}")
 
     # --- request / reply ---------------------------------------------------------------
 
@@ -135,7 +148,7 @@ class HokuyoLaser:
             if allow_any and r.command == cmd[:2]:
                 return r
 
-    # --- single scans --------------------------------------------------------------------
+    # --- the stream ------------------------------------------------------------------------
 
     def _to_scan(self, r: Reply) -> LaserScan:
         s = parse_scan(r)
@@ -144,44 +157,21 @@ class HokuyoLaser:
         return LaserScan(ranges_m=rng, angles_rad=self.spec.angle(steps), t_s=self.clock(),
                          stamp_s=s.timestamp_ms / 1000.0, valid=valid)
 
-    def scan(self, timeout: float = 1.0) -> LaserScan:
-        """The newest streamed scan (waits for the next one), or a single GD scan."""
-        if self._streaming:
-            with self._cond:
-                last = self._latest
-                self._cond.wait_for(lambda: self._latest is not last or self._stop.is_set(),
-                                    timeout)
-                if self._latest is None or self._latest is last:
-                    raise LaserError(f"{self.section.port}: no scan within {timeout} s"
-                                     + (f" ({self.fault})" if self.fault else ""))
-                return self._latest
-        cmd = scan_command("GD", self.section.first_step, self.section.last_step, self.cluster)
-        r = self._request(cmd.decode().strip())
-        if r.status != "00":
-            raise LaserError(f"GD failed with status {r.status}")
-        self.counters["scans"] += 1
-        return self._to_scan(r)
-
-    # --- continuous scans --------------------------------------------------------------
-
-    def stream(self) -> HokuyoLaser:
-        """Start MD streaming in a reader thread (reconnecting and resetting as needed)."""
-        self._streaming = True
-        self._thread = threading.Thread(target=self._run, name="hokuyo-reader", daemon=True)
-        self._thread.start()
-        return self
-
     def _start_md(self) -> None:
         sec = self.section
-        cmd = scan_command("MD", sec.first_step, sec.last_step, self.cluster, 0, 0)
-        self._port.write(cmd)
+        self._port.write(scan_command("MD", sec.first_step, sec.last_step, self.cluster, 0, 0))
+
+    def _set_fault(self, why: str) -> None:
+        if why != self.fault:
+            self.log.warning("laser fault", fault=why)
+        self.fault = why
 
     def _run(self) -> None:
         last_scan = self.clock()
         while not self._stop.is_set():
             try:
                 if self._port is None:
-                    self.connect()
+                    self._connect()
                     self.counters["reconnects"] += 1
                     self._start_md()
                     last_scan = self.clock()
@@ -197,27 +187,30 @@ class HokuyoLaser:
                         self.counters["corrupt"] += 1
                         self.log.warning("corrupt scan line", error=str(exc))
                         continue
-                    if r.command == "MD" and r.status == "99":
-                        scan = self._to_scan(r)
-                        with self._cond:
-                            self._latest = scan
-                            self.counters["scans"] += 1
-                            self._cond.notify_all()
+                    if r.command != "MD":
+                        continue
+                    if r.status == "99":
+                        self._latest = self._to_scan(r)
+                        self.counters["scans"] += 1
                         last_scan = self.clock()
-                        self.fault = None
+                        if self.fault is not None:
+                            self.log.info("laser scans flowing", cleared=self.fault)
+                            self.fault = None
+                    elif r.status != "00":
+                        raise LaserError(f"{self.section.port}: MD failed with status "
+                                         f"{r.status} ({STATUS.get(r.status, 'unknown')})")
                 if self.clock() - last_scan > self.section.stall_s:
-                    self.fault = f"scan stream from {self.section.port} stalled"
-                    self.log.warning("stream stalled: reset", port=self.section.port)
+                    self._set_fault(f"scan stream from {self.section.port} stalled")
                     self.counters["resets"] += 1
                     self._port.write(command_line("QT") + command_line("RS"))
                     time.sleep(0.05)
                     self._buf.clear()
                     self._port.reset_input_buffer()
-                    self.laser(True)
+                    self._laser_on()
                     self._start_md()
                     last_scan = self.clock()
             except (LaserError, ScipError) as exc:
-                self.fault = str(exc)
+                self._set_fault(str(exc))
                 if self._port is not None:
                     try:
                         self._port.close()

@@ -1,11 +1,14 @@
 """The Kobuki base driver (pyserial): feedback in, Base Control out, safety on the host.
 
-A reader thread owns the port: it hunts frames, decodes them, integrates odometry and,
-as the reference driver does, sends the current Base Control after every feedback
-packet. Safety lives here, below the state machine: zero velocity when no command came
-for ``cmd_timeout_s`` (default 0.6 s), at once while a bumper, cliff or wheel drop is
-active (until the next command after it clears), and on :meth:`close`. A lost port is
-reported as a fault and reopened when it returns.
+:meth:`KobukiBase.open` starts a reader thread that owns the port: it opens it (and
+reopens it when it is lost, reporting the fault meanwhile), hunts frames, decodes them,
+integrates odometry and, as the reference driver does, sends the current Base Control
+after every feedback packet. :meth:`~KobukiBase.latest` hands out the newest feedback
+without blocking. Safety lives here, below the state machine: zero velocity when no
+command came for ``cmd_timeout_s`` (default 0.6 s), at once while a bumper, cliff or
+wheel drop is active (until the next command after it clears), and on :meth:`close`.
+:meth:`drive` and :meth:`stop` may be called from any thread; frames are written whole,
+one at a time.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from drivers.sections import BaseSection
 
 BAUD = 115200            # the Kobuki's fixed rate
 RESEND_S = 0.1           # the current command is sent again at least this often (s)
+WRITE_TIMEOUT_S = 0.2    # a frame that cannot be written this fast: the port is lost
 
 
 class KobukiBase:
@@ -52,9 +56,12 @@ class KobukiBase:
         self._last_rx = -1e9
         self._last_tx = -1e9
         self._extras: list[bytes] = []
-        self._lock = threading.Lock()
+        self._leds = {led: "off" for led in kp.LEDS}
+        self._lock = threading.Lock()            # the command, the feedback, the extras
+        self._tx_lock = threading.Lock()         # one frame on the wire at a time
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._closed = False
 
     # --- the Base interface -------------------------------------------------------------
 
@@ -72,9 +79,23 @@ class KobukiBase:
             self._cmd_t = self.clock()
         self._send_command()
 
-    def feedback(self) -> BaseFeedback | None:
+    def latest(self) -> BaseFeedback | None:
+        """The newest feedback (None before the first); never blocks."""
         with self._lock:
             return self._feedback
+
+    def sound(self, name: str) -> None:
+        """Play a sound sequence (``protocol.SOUND_SEQUENCES``) with the next frame."""
+        self.send(kp.sound_sequence(name))
+
+    def led(self, which: str, colour: str) -> None:
+        """Set ``led1`` or ``led2`` to off, red, green or orange (the other keeps its
+        colour: the register holds both)."""
+        kp.check_led(which, colour)
+        with self._lock:
+            self._leds[which] = colour
+            leds = dict(self._leds)
+        self.send(kp.outputs(**leds))
 
     @property
     def connected(self) -> bool:
@@ -89,15 +110,22 @@ class KobukiBase:
 
     # --- life cycle -------------------------------------------------------------------
 
-    def start(self) -> KobukiBase:
+    def open(self) -> None:
+        """Start the reader thread; it opens the port and reopens it when lost (``fault``
+        says why there is no feedback meanwhile). Never raises for an absent port."""
+        if self._thread is not None or self._closed:
+            return
         self._thread = threading.Thread(target=self._run, name="kobuki-reader", daemon=True)
         self._thread.start()
-        return self
 
     def close(self) -> None:
-        """Send zero velocity, stop the reader, close the port."""
+        """Send zero velocity, stop the reader, close the port; idempotent."""
+        if self._closed:
+            return
+        self._closed = True
         with self._lock:
             self._cmd = (0.0, 0.0)
+            self._cmd_t = self.clock()
         self._send_command(force=True)
         self._stop.set()
         if self._thread is not None:
@@ -133,7 +161,7 @@ class KobukiBase:
     def _open(self) -> bool:
         try:
             self._port = serial.Serial(self.section.port, self.baud, timeout=0.05,
-                                       exclusive=True)
+                                       write_timeout=WRITE_TIMEOUT_S, exclusive=True)
         except (serial.SerialException, OSError, ValueError) as exc:
             msg = f"cannot open {self.section.port}: {exc}"
             if self.fault != msg:
@@ -216,15 +244,19 @@ class KobukiBase:
             return self._cmd
 
     def _send_command(self, force: bool = False) -> None:
-        port = self._port
-        if port is None:
-            return
-        with self._lock:
-            extras, self._extras = self._extras, []
-        payload = kp.base_control(*self._current()) + b"".join(extras)
-        try:
-            port.write(kp.frame(payload))
-            self._last_tx = self.clock()
-        except (serial.SerialException, OSError, TypeError) as exc:
-            if not force:
-                self._lost(f"lost connection to {self.section.port}: {exc}")
+        """Write the current command (and queued extras) as one frame; from any thread."""
+        with self._tx_lock:
+            port = self._port
+            if port is None:
+                return
+            with self._lock:
+                extras, self._extras = self._extras, []
+            payload = kp.base_control(*self._current()) + b"".join(extras)
+            try:
+                port.write(kp.frame(payload))
+                self._last_tx = self.clock()
+                return
+            except (serial.SerialException, OSError, TypeError) as exc:
+                error = exc
+        if not force:
+            self._lost(f"lost connection to {self.section.port}: {error}")

@@ -98,7 +98,18 @@ def request_extra(*what: str) -> bytes:
 
 LED_BITS = {("led1", "red"): 0x0100, ("led1", "green"): 0x0200, ("led2", "red"): 0x0400,
             ("led2", "green"): 0x0800}
+LEDS = ("led1", "led2")
+LED_COLOURS = ("off", "red", "green", "orange")
 POWER_RAILS = 0x00F0
+
+
+def check_led(which: str, colour: str) -> None:
+    """Raise ValueError unless ``which`` is one of :data:`LEDS` and ``colour`` one of
+    :data:`LED_COLOURS`."""
+    if which not in LEDS:
+        raise ValueError(f"led {which!r}: one of {', '.join(LEDS)}")
+    if colour not in LED_COLOURS:
+        raise ValueError(f"{which} colour {colour!r}: off, red, green or orange")
 
 
 def outputs(digital: int = 0, power: int = POWER_RAILS, led1: str = "off",
@@ -109,8 +120,7 @@ def outputs(digital: int = 0, power: int = POWER_RAILS, led1: str = "off",
         raise ValueError("outputs: digital is 0-15, power a mask of 0x10..0x80")
     bits = digital | power
     for led, colour in (("led1", led1), ("led2", led2)):
-        if colour not in ("off", "red", "green", "orange"):
-            raise ValueError(f"{led} colour {colour!r}: off, red, green or orange")
+        check_led(led, colour)
         if colour in ("red", "orange"):
             bits |= LED_BITS[led, "red"]
         if colour in ("green", "orange"):

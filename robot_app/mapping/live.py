@@ -1,17 +1,18 @@
 """Live mapping: scans from the laser interface and odometry from the base interface into
 the same graph SLAM the logs go through. Each scan takes the odometry interpolated at its
-time, so a 10 Hz laser and a 50 Hz base need no common clock beyond the host's."""
+time, so a 10 Hz laser and a 50 Hz base need no common clock beyond the host's. Nothing
+here waits: :meth:`LiveMapper.poll` takes what the drivers hold now."""
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from pathlib import Path
 
 import numpy as np
 import structlog
 
-from drivers.hokuyo.driver import LaserError
-from drivers.interfaces import Base, Laser, LaserScan, Pose2D, wrap_angle
+from drivers.interfaces import Base, BaseFeedback, Laser, LaserScan, Pose2D, wrap_angle
 from robot_app.errors import RobotAppError
 from robot_app.mapping.export import write_mapping
 from robot_app.mapping.logs import LogScan
@@ -68,25 +69,42 @@ class LiveMapper:
         self.slam = slam or Slam()
         self.odometry = OdometryTrack()
         self.scans: list[LogScan] = []
-        self.dropped = 0            # scans without odometry around them, or laser faults
+        #: scans without odometry around them when they came (counted once each; a
+        #: later poll still maps one when the odometry catches up), and laser faults
+        #: (counted once each time one appears)
+        self.dropped = 0
+        self._mapped_t = -math.inf            # the newest scan mapped (host s)
+        self._missed_t: float | None = None   # the newest scan counted without odometry
+        self._laser_fault: str | None = None
 
-    def poll_base(self) -> None:
-        """Take the base's newest feedback into the odometry track (call it often)."""
-        fb = self.base.feedback()
-        if fb is not None:
-            self.odometry.add(fb.t_s, fb.odometry)
+    def add_feedback(self, fb: BaseFeedback) -> None:
+        """Take a feedback the caller already holds into the odometry track."""
+        self.odometry.add(fb.t_s, fb.odometry)
 
     def poll(self) -> bool:
-        """Read the base, then one scan; map it when odometry covers its time. A laser
-        fault or a scan without odometry is counted and skipped, never raised."""
-        self.poll_base()
-        try:
-            scan = self.laser.scan()
-        except LaserError as exc:
+        """Take the base's newest feedback, then map the laser's newest scan if it is
+        newer than the last one mapped; True when a scan was mapped. Never blocks; a
+        laser fault or a scan without odometry is counted and skipped, never raised."""
+        fb = self.base.latest()
+        if fb is not None:
+            self.add_feedback(fb)
+        fault = self.laser.fault
+        if fault and fault != self._laser_fault:
             self.dropped += 1
-            log.warning("mapping.laser_fault", error=str(exc))
+            log.warning("mapping.laser_fault", error=fault)
+        self._laser_fault = fault
+        scan = self.laser.latest()
+        if scan is None or scan.t_s <= self._mapped_t:
             return False
-        return self.add(scan)
+        odo = self.odometry.at(scan.t_s - self.latency_s)
+        if odo is None:
+            if scan.t_s != self._missed_t:
+                self._missed_t = scan.t_s
+                self.dropped += 1
+                log.warning("mapping.no_odometry", t_s=scan.t_s)
+            return False
+        self._map(scan, odo)
+        return True
 
     def add(self, scan: LaserScan) -> bool:
         """Map one scan (ranges m, angles rad, host time s); False when skipped."""
@@ -95,13 +113,17 @@ class LiveMapper:
             self.dropped += 1
             log.warning("mapping.no_odometry", t_s=scan.t_s)
             return False
+        self._map(scan, odo)
+        return True
+
+    def _map(self, scan: LaserScan, odo: Pose2D) -> None:
         r = np.asarray(scan.ranges_m, dtype=float)
         r = np.where(np.isfinite(r) & (r <= self.max_range_m), r, np.nan)
         s = LogScan(scan.t_s, r, np.asarray(scan.angles_rad, dtype=float), odo,
                     laser_offset_m=self.mount_x_m, max_range_m=self.max_range_m)
         self.slam.add(s)
         self.scans.append(s)
-        return True
+        self._mapped_t = max(self._mapped_t, scan.t_s)
 
     def pose(self) -> Pose2D | None:
         """The latest scan's optimised pose (m, rad), None before the first scan."""
