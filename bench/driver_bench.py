@@ -1,4 +1,4 @@
-"""Benchmark of the protocol decoders (drivers issue, section 8). Run: make bench.
+"""Benchmark of the protocol decoders (Kobuki frames, SCIP 2.0 scans). Run: make bench.
 
 Kobuki feedback frames found and decoded per second, against the 50 Hz the base
 streams; a full URG-04LX scan (682 steps, the 2134-byte GD reply) checked and decoded,

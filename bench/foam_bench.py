@@ -1,4 +1,4 @@
-"""Benchmark of the foam sensor (sensor issue, section 8). Run: make bench.
+"""Benchmark of the foam sensor (SPEC sections 2-5). Run: make bench.
 
 Per-frame time of tracking + forces (Eqn. 1) + primitives at 1600x896 on one core
 (median, p95), and in the same run the peer baseline, scikit-image's active_contour on

@@ -1,4 +1,4 @@
-"""Benchmark of the navigation graph (issue: foundation, section 5). Run: make bench.
+"""Benchmark of the navigation graph (SPEC section 8). Run: make bench.
 
 On willow_full and nav2_warehouse with r_rob = 0.18 m, pinned to one core:
 - the time of each build stage and the total (median of --builds runs);

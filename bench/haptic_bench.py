@@ -1,4 +1,4 @@
-"""Benchmark of the visuo-haptic graph (haptic-graph issue, section 7). Run: make bench.
+"""Benchmark of the visuo-haptic graph (SPEC section 9). Run: make bench.
 
 On willow_full (r_rob 0.18 m): building G_H with 20 manipulation nodes (object-sized
 candidates of the map with movable tags), and plan queries through G_H, with the

@@ -1,4 +1,4 @@
-"""Benchmark of the mapping front end (mapping issue, section 4). Run: make bench.
+"""Benchmark of the mapping front end (scan matching, graph SLAM). Run: make bench.
 
 Correlative scan matching of every scan on both real logs, against the log's own duration
 (real time) and against dead-reckoning mapping alone (ray casting without matching), both

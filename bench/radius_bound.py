@@ -1,5 +1,6 @@
 """How well any estimator can know a circle's radius from one frame of the foam contour
-(the sensor issue's "circle radius within 10 %"). Not a timing: a study, run by hand.
+(the accuracy target: every circle's radius within 10 %). Not a timing: a study, run
+by hand.
 
 The renderer's true contour of each test cylinder, with only the per-frame edge noise the
 accuracy tests prescribe (the foam's fuzzy edge: 0.1 mm at knots 1 mm apart, which gives

@@ -1,5 +1,5 @@
-"""Benchmark of the scene tracking and of the whole perception (scene-tracking issue,
-section 6). Run: make bench.
+"""Benchmark of the scene tracking and of the whole perception (SPEC sections 6 and 7).
+Run: make bench.
 
 Per-frame time at 1600x896 on one core, over a rendered probe (the robot drives at a
 stool and pushes it): the scene tracking alone (approach band with MOG2, floor features,

@@ -81,7 +81,8 @@ class SceneSection:
 
     approach_top: float = key("top of the band ahead watched for obstacles, as a fraction of "
                               "the image height (0 is the top row)", minval=0, maxval=1)
-    approach_bottom: float = key("bottom of that band (fraction of the image height)",
+    approach_bottom: float = key("bottom of that band (fraction of the image height); a "
+                                 "larger fraction than approach_top, the row lying below it",
                                  minval=0, maxval=1)
     approach_scale: float = key("the band is downscaled by this before the floor's "
                                 "background model", above=0, maxval=1)
@@ -91,7 +92,8 @@ class SceneSection:
     def check(self, where: str) -> None:
         if self.approach_bottom <= self.approach_top:
             raise ConfigError(f"{where} [scene] approach_bottom = {self.approach_bottom}: "
-                              f"must be below approach_top = {self.approach_top}")
+                              f"must be greater than approach_top = {self.approach_top} "
+                              f"(the band's bottom row lies below its top row)")
 
 
 #: What a base button may do: a machine event, or ``mapping_toggle`` (start mapping, or

@@ -1,5 +1,6 @@
 """Rendered probe sequences: the robot drives slowly straight at an object, pushes it,
-stops and waits, as the camera sees it (the scene-tracking issue, section 4).
+stops and waits, as the camera sees it, for testing the scene tracking and the tag
+segmenter on known phases.
 
 A scripted, quasi-static push (the simulator's rigid-body physics is another module):
 the foam's force is the rod physics of :mod:`sim.foam_rod` at each frame's

@@ -1,5 +1,4 @@
-"""The simulator's world (the simulator issue, section 1): top-down 2-D rigid-body physics
-with pymunk (Chipmunk2D).
+"""The simulator's world: top-down 2-D rigid-body physics with pymunk (Chipmunk2D).
 
 - Static walls: segments (2 cm thick about the line given), or the occupied cells of an
   occupancy map (map_server files).

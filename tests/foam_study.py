@@ -1,4 +1,4 @@
-"""The accuracy study of the sensor issue (like the paper's Fig. 7), shared by the tests
+"""The foam sensor's accuracy study (like the paper's Fig. 7), shared by the tests
 and the benchmark: objects pressed at forces from 0.5 N to 7 N, repeated frames."""
 
 from __future__ import annotations

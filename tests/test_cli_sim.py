@@ -1,5 +1,5 @@
-"""``robot-app sim`` and ``robot-app sim-probe`` on the shipped scenes, and scene-file
-errors (simulator issue, sections 4-6)."""
+"""``robot-app sim`` and ``robot-app sim-probe`` on the shipped scenes (every office object
+lands in its category), determinism, and scene-file errors."""
 
 import csv
 import json

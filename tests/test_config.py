@@ -140,8 +140,11 @@ def test_scene_band_is_checked_and_reaches_the_scene_tracking(tmp_path):
     sp = scene_params(cfg.scene)
     assert sp.approach_rows == (0.0, 0.3) and sp.floor_drop_m == 0.012
     p = write(tmp_path, GOOD.replace("approach_bottom = 0.3", "approach_bottom = 0.0"))
-    with pytest.raises(ConfigError, match=r"\[scene\] approach_bottom = 0.0: must be below"):
+    with pytest.raises(ConfigError) as e:
         load_config(p)
+    assert str(e.value) == ("config/robot.toml [scene] approach_bottom = 0.0: must be "
+                            "greater than approach_top = 0.0 (the band's bottom row lies "
+                            "below its top row)")
 
 
 def test_the_driver_sections_defaults_are_the_shipped_values():

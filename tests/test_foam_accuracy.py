@@ -1,4 +1,4 @@
-"""Accuracy on rendered frames, like the paper's Fig. 7 (sensor issue section 7).
+"""Accuracy on rendered frames, like the paper's Fig. 7.
 
 Objects: a large plate, cylinders of 4 and 12 cm diameter, a 4 cm plate, a box corner,
 pressed at 0.5 N to 7 N (the corner to 3 N: beyond, a 90-degree corner densifies the
@@ -55,7 +55,7 @@ def test_circle_radius_within_10_percent_from_3_n(kind):
 
 
 def test_circle_radius_over_the_whole_range():
-    """The issue asks for every circle within 10 %. Below 3 N the contact arc spans a
+    """The target is every circle within 10 %. Below 3 N the contact arc spans a
     few snake points and the 70 um noise moves the radius by 10-20 %: this
     implementation has 24 of 30 circle frames within 10 % and all within 25 % (see the
     closing note); from 3 N all are within 10 % (the test above)."""

@@ -1,4 +1,5 @@
-"""The tracker's robustness cases (sensor issue section 3)."""
+"""The tracker's robustness cases: an object of nearly the foam's colour, strong edges
+inside an object, weak edges, several objects at once, a lighting change, camera shake."""
 
 import numpy as np
 import pytest

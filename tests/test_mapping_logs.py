@@ -1,4 +1,5 @@
-"""Laser logs and occupancy mapping from known poses (the mapping issue's groundwork)."""
+"""Laser logs and occupancy mapping from known poses: the ground the live mapping and the
+scan matching stand on."""
 
 import gzip
 import math

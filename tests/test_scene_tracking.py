@@ -1,6 +1,6 @@
-"""Scene tracking on rendered sequences (scene-tracking issue, sections 1 and 5): the
-approach detector before contact and on a bare floor, its retraining after a floor change,
-and the platform's ego-motion from the floor beside the rod."""
+"""Scene tracking on rendered sequences (SPEC section 6): the approach detector before contact
+and on a bare floor, its retraining after a floor change, and the platform's ego-motion from
+the floor beside the rod."""
 
 import math
 

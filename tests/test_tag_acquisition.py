@@ -1,5 +1,5 @@
-"""Tag acquisition on rendered probes of objects like the paper's Table I (scene-tracking
-issue, section 5): the robot drives at each object, pushes, stops; the frames and the
+"""Tag acquisition on rendered probes of objects like the paper's Table I (SPEC section
+7): the robot drives at each object, pushes, stops; the frames and the
 odometry go through the foam tracker, the scene tracking and the segmenter. The camera is
 the shipped one read out at half resolution (the renderer's cost; the tracker is the same)."""
 

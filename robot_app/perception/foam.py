@@ -1,6 +1,6 @@
 """The foam rod: its geometry, its calibration f(strain) -> pressure, and Eqn. 1.
 
-Foam frame (SPEC section 4, sensor issue): origin at the middle of the rod's inner
+Foam frame (SPEC section 4): origin at the middle of the rod's inner
 (mounting) edge on its top surface, x out of the robot through the foam, y along the
 rod, z up. Idle, the rod's top surface spans x in [0, w], y in [-L/2, L/2]. A curved
 mounting plate is an arc of radius ``mounting_radius_m`` through the origin, bulging
