@@ -71,17 +71,38 @@ class LikelihoodField:
     """exp(-d²/2σ²) of the distance d (m) to the nearest reference point, on a grid."""
 
     def __init__(self, world_points: np.ndarray, cfg: MatchConfig) -> None:
-        self.res = cfg.resolution_m
+        res = cfg.resolution_m
         margin = cfg.window_xy_m + 3 * cfg.sigma_m + 0.5
-        self.x0, self.y0 = world_points.min(axis=0) - margin
+        x0, y0 = world_points.min(axis=0) - margin
         x1, y1 = world_points.max(axis=0) + margin
-        w = int(math.ceil((x1 - self.x0) / self.res)) + 1
-        h = int(math.ceil((y1 - self.y0) / self.res)) + 1
-        occ = np.ones((h, w), bool)
-        c = ((world_points[:, 0] - self.x0) / self.res).round().astype(int)
-        r = ((world_points[:, 1] - self.y0) / self.res).round().astype(int)
-        occ[r, c] = False
-        d = distance_transform_edt(occ) * self.res
+        w = int(math.ceil((x1 - x0) / res)) + 1
+        h = int(math.ceil((y1 - y0) / res)) + 1
+        free = np.ones((h, w), bool)
+        c = ((world_points[:, 0] - x0) / res).round().astype(int)
+        r = ((world_points[:, 1] - y0) / res).round().astype(int)
+        free[r, c] = False
+        self._build(free, float(x0), float(y0), cfg)
+
+    @classmethod
+    def from_cells(cls, occupied: np.ndarray, x0: float, y0: float,
+                   cfg: MatchConfig) -> LikelihoodField:
+        """The field on a grid's own cells, so that no point is rounded to a cell:
+        ``occupied`` (H, W) bool with cell (row, col) centred at (x0 + col res, y0 + row
+        res), rows growing with y, res = ``cfg.resolution_m``; framed by the margin the
+        points' constructor leaves."""
+        res = cfg.resolution_m
+        pad = int(math.ceil((cfg.window_xy_m + 3 * cfg.sigma_m + 0.5) / res))
+        free = ~np.pad(np.asarray(occupied, bool), pad)
+        field = cls.__new__(cls)
+        field._build(free, x0 - pad * res, y0 - pad * res, cfg)
+        return field
+
+    def _build(self, free: np.ndarray, x0: float, y0: float, cfg: MatchConfig) -> None:
+        """The field of the cells not ``free``, cell (0, 0) centred at (x0, y0)."""
+        self.res = cfg.resolution_m
+        self.x0, self.y0 = x0, y0
+        w = free.shape[1]
+        d = distance_transform_edt(free) * self.res
         self.field = np.exp(-(d ** 2) / (2 * cfg.sigma_m ** 2))
         # the coarse search steps by whole cells: a zero border wider than twice the window
         # lets a point clipped into it be shifted by any window offset and still read zero
