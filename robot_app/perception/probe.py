@@ -12,6 +12,8 @@ can write too::
 
 :func:`acquire` replays one through the foam tracker, the scene tracking and the tag
 segmenter; a malformed folder is a :class:`ProbeError` naming the file and the row.
+:class:`ProbeSession` is the same, one frame at a time, for a behaviour driving a probe
+live: each :class:`ProbeStep` says whether a stop condition holds.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from robot_app.calibfile import Fields, read_table, toml_value
 from robot_app.errors import RobotAppError
 from robot_app.haptic_tag import HapticTag
 from robot_app.perception.camera import Camera, load_camera, save_camera
-from robot_app.perception.foam import Foam, load_foam, save_foam
+from robot_app.perception.foam import Contact, Foam, load_foam, save_foam
 from robot_app.perception.primitives import best_primitive
 from robot_app.perception.scene_tracking import ObjectMotion, SceneParams
 from robot_app.perception.snake import FoamTracker
@@ -174,50 +176,131 @@ class Acquired:
     textureless: bool
 
 
-def acquire(cam: Camera, foam: Foam, frames, params: ProbeParams | None = None,
-            scene: SceneParams | None = None) -> Acquired:
-    """Replay ``frames``, an iterable of (t_s, BGR image, (x_m, y_m) odometry), the first
-    showing the idle rod, into a tag."""
-    params = params or ProbeParams(width_m=foam.width_m)
-    tracker = FoamTracker(cam, foam)
-    obj = ObjectMotion(cam, scene)
-    seg = TagSegmenter(params)
-    tl = Timeline()
-    start = None
-    obj_travel = 0.0
-    tracking = False
-    for t, img, xy in frames:
+@dataclass(frozen=True)
+class ProbeStep:
+    """What one frame of a probe gave: its time (s); the total force over the contacts
+    (N); the main (largest-force) contact's peak deformation (m, 0 without contact); the
+    contacts; the main contact's primitive kind (None without contact or fit); the events
+    fired so far, in order; ``stop``, the stop condition holding now
+    (:meth:`TagSegmenter.stop_reason`: "densification", "capability", "moved_past_width",
+    "fall" or None); the platform's distance from its start (m) and the object's tracked
+    travel (m)."""
+
+    t_s: float
+    force_n: float
+    delta_m: float
+    contacts: tuple[Contact, ...]
+    primitive: str | None
+    events: tuple[Event, ...]
+    stop: str | None
+    platform_m: float
+    object_m: float
+
+
+class ProbeSession:
+    """A probe, one frame at a time: the foam tracker, the object's scene tracking and the
+    tag segmenter. Feed :meth:`step` every camera frame, the first showing the idle rod;
+    a behaviour stops the platform when a step's ``stop`` is not None and ends with
+    :meth:`result`. :func:`acquire` is a loop over :meth:`step`."""
+
+    def __init__(self, cam: Camera, foam: Foam, params: ProbeParams | None = None,
+                 scene: SceneParams | None = None) -> None:
+        self.params = params or ProbeParams(width_m=foam.width_m)
+        self.foam = foam
+        self.tracker = FoamTracker(cam, foam)
+        self.objects = ObjectMotion(cam, scene)
+        self.segmenter = TagSegmenter(self.params)
+        self.timeline = Timeline()
+        self._start: tuple[float, float] | None = None
+        self._obj_travel = 0.0
+        self._tracking = False
+        self._last: ProbeStep | None = None
+
+    def step(self, t_s: float, image: np.ndarray,
+             odometry_xy: tuple[float, float]) -> ProbeStep:
+        """One frame: its time (s), the BGR image and the platform's odometry position
+        (m)."""
+        tracker, seg, tl = self.tracker, self.segmenter, self.timeline
         if tracker.t_idle is None:
-            tracker.initialise(img)
-            start = xy
-        m = tracker.track(img)
+            tracker.initialise(image)
+            self._start = odometry_xy
+        m = tracker.track(image)
         centres, prim, step = [], None, None
         for c in m.contacts:
             sl = slice(c.i0, c.i1 + 1)
             w = np.maximum(m.delta_m[sl], 0)
             centres.append(float(np.sum(m.s_m[sl] * w) / max(w.sum(), 1e-12)))
+        main = None
         if m.contacts:
             main = max(m.contacts, key=lambda c: c.force_n)
             sl = slice(main.i0, main.i1 + 1)
             p = best_primitive(m.contour_m[sl], m.delta_m[sl], tracker.normals[sl])
             prim = p.kind if p is not None else None
-            if not tracking and p is not None:
+            if not self._tracking and p is not None:
                 circle = ((*p.params["centre"], p.params["radius_m"])
                           if p.kind == "circle" else None)
-                obj.start(foam.width_m, main.s1_m, main.s2_m, circle)
-                tracking = True
-        if tracking:
-            step = obj.update(img)
+                self.objects.start(self.foam.width_m, main.s1_m, main.s2_m, circle)
+                self._tracking = True
+        if self._tracking:
+            step = self.objects.update(image)
             if step.motion is not None:
-                obj_travel += math.hypot(step.motion.dx_m, step.motion.dy_m)
-        seg.update(t, xy, m.contacts, centres, any(c.saturated for c in m.contacts), prim,
-                   step)
-        tl.t_s.append(t)
-        tl.force_n.append(sum(c.force_n for c in m.contacts))
+                self._obj_travel += math.hypot(step.motion.dx_m, step.motion.dy_m)
+        seg.update(t_s, odometry_xy, m.contacts, centres,
+                   any(c.saturated for c in m.contacts), prim, step)
+        force = sum(c.force_n for c in m.contacts)
+        platform = math.dist(self._start, odometry_xy)
+        tl.t_s.append(t_s)
+        tl.force_n.append(force)
         tl.delta_m.append(max((c.peak_delta_m for c in m.contacts), default=0.0))
-        tl.platform_m.append(math.dist(start, xy))
-        tl.object_m.append(obj_travel)
-    return Acquired(seg.tag(), seg.events, tl, seg.textureless)
+        tl.platform_m.append(platform)
+        tl.object_m.append(self._obj_travel)
+        self._last = ProbeStep(t_s, float(force), main.peak_delta_m if main else 0.0,
+                               tuple(m.contacts), prim, tuple(seg.events), seg.stop_reason(),
+                               platform, self._obj_travel)
+        return self._last
+
+    def result(self) -> Acquired:
+        """The probe so far: its tag, events, timeline and whether it was textureless."""
+        seg, tl = self.segmenter, self.timeline
+        return Acquired(seg.tag(), list(seg.events),
+                        Timeline(list(tl.t_s), list(tl.force_n), list(tl.delta_m),
+                                 list(tl.platform_m), list(tl.object_m)),
+                        seg.textureless)
+
+    @property
+    def last(self) -> ProbeStep | None:
+        """The latest step (None before the first frame)."""
+        return self._last
+
+    @property
+    def events(self) -> list[Event]:
+        """The events fired so far, in order (the segmenter's own list: do not change)."""
+        return self.segmenter.events
+
+    @property
+    def in_contact(self) -> bool:
+        """The rod touches something on the latest frame."""
+        return self.segmenter.in_contact
+
+    @property
+    def moving(self) -> bool:
+        """Object motion was detected: the ``motion`` event fired (the object gave way)."""
+        return self.segmenter.has("motion")
+
+    @property
+    def stop(self) -> str | None:
+        """The stop condition holding on the latest frame (see ``ProbeStep.stop``)."""
+        return self.segmenter.stop_reason()
+
+
+def acquire(cam: Camera, foam: Foam, frames, params: ProbeParams | None = None,
+            scene: SceneParams | None = None) -> Acquired:
+    """Replay ``frames``, an iterable of (t_s, BGR image, (x_m, y_m) odometry), the first
+    showing the idle rod, into a tag: :meth:`ProbeSession.step` on each."""
+    session = ProbeSession(cam, foam, params, scene)
+    for t, img, xy in frames:
+        session.step(t, img, xy)
+    return session.result()
 
 
 def acquire_probe(probe: Probe, scene: SceneParams | None = None) -> Acquired:

@@ -14,7 +14,9 @@ scene tracking, it cuts the probe into phases by events and measures each phase:
   goes on moving by itself.
 - stop conditions, for the behaviour to stop the platform: ``densification`` (strain past
   the calibration), ``force_limit`` (the platform's push capability), ``moved_past_width``
-  (farther than the rod's width past contact: the object is movable).
+  (farther than the rod's width past contact: the object is movable), each an event the
+  first time it holds; :meth:`TagSegmenter.stop_reason` is the rule itself, frame by
+  frame, and the one place it is written.
 - ``fall`` (the object's track was lost at once, or the force vanished while pushing) and
   ``textureless`` (the object shows no features: the tag rests on forces alone).
 
@@ -89,6 +91,10 @@ class TagSegmenter:
         self._drop_at: float | None = None
         self._drop_from = 0.0
         self._speed = 0.0
+        # the latest frame, for the stop rule
+        self._force_now = 0.0
+        self._dense_now = False
+        self._xy_now: tuple[float, float] = (0.0, 0.0)
 
     # -- feeding
     def _emit(self, name: str, t: float) -> None:
@@ -103,7 +109,9 @@ class TagSegmenter:
                primitive: str | None = None, object_step: ObjectStep | None = None) -> None:
         """One frame: its time (s), the platform's odometry position (m), the foam's
         contacts (forces N) with their centres along the rod (m), whether any strain is
-        past the calibration, the main contact's primitive kind and the object's step."""
+        past the calibration (the main contact's own ``saturated`` counts too), the main
+        contact's primitive kind and the object's step. The main contact is the one with
+        the largest force."""
         p = self.params
         if self._last_pose is not None:
             step = math.dist(self._last_pose, odometry_xy)
@@ -116,6 +124,8 @@ class TagSegmenter:
         delta = contacts[main].peak_delta_m if main is not None else 0.0
         centre = (contact_centres[main] if main is not None and contact_centres else None)
         om = object_step.motion if object_step is not None else None
+        self._force_now, self._xy_now = force, odometry_xy
+        self._dense_now = bool(saturated or (main is not None and contacts[main].saturated))
         self.samples.append(_Sample(t_s, self._travel, force, delta, centre,
                                     object_step.turned_rad if om else None))
 
@@ -156,13 +166,14 @@ class TagSegmenter:
 
         if self._t_motion is None and self._t_stopped is None:
             self._detect_motion(t_s)
-        # stop conditions
-        if saturated:
+        # stop conditions, as events the first time they hold (travel past the width only
+        # while pushing: backing off after the stop passes the touch point again)
+        dense, capable, past = self._conditions()
+        if dense:
             self._emit("densification", t_s)
-        if force >= p.push_capability_n:
+        if capable:
             self._emit("force_limit", t_s)
-        # how far past the touch the platform is (not the path: backing off comes back)
-        if math.dist(self._contact_xy, odometry_xy) > p.width_m and not self.has("stopped"):
+        if past and not self.has("stopped"):
             self._emit("moved_past_width", t_s)
         # the platform stopped
         if self._t_stopped is None and not moving and self._travel > self._contact_travel:
@@ -182,6 +193,60 @@ class TagSegmenter:
                 self._t_object_rest = None
             elif self._t_object_rest is None:
                 self._t_object_rest = t_s
+
+    def _conditions(self) -> tuple[bool, bool, bool]:
+        """Stop conditions (a), (b), (c) of SPEC section 7 on the latest frame."""
+        p = self.params
+        # how far past the touch the platform is (not the path: backing off comes back)
+        past = math.dist(self._contact_xy, self._xy_now) > p.width_m
+        return self._dense_now, self._force_now >= p.push_capability_n, past
+
+    def stop_reason(self) -> str | None:
+        """Which stop condition of the probe (SPEC section 7) holds on the latest frame, or
+        None: the platform should stop pushing when this is not None. The one home of the
+        probe's stop rule; in this order, the first that holds:
+
+        - ``"densification"``, condition (a): the strain reached the foam's densification.
+          Decided from what :meth:`update` receives, no strain is recomputed here: the main
+          contact's ``Contact.saturated``, which :func:`robot_app.perception.foam.contacts`
+          sets when some strain ``delta / width_m`` in the region is above the top of the
+          calibrated ``strain_range`` (the plateau ends there and the foam densifies; the
+          force read beyond is not valid), or the frame's ``saturated`` argument (the
+          caller's verdict; :class:`~robot_app.perception.probe.ProbeSession` passes
+          "any contact saturated").
+        - ``"capability"``, condition (b): the total force (all contacts) is at least
+          ``params.push_capability_n``, what the platform can push. (Its event is named
+          ``force_limit``.)
+        - ``"moved_past_width"``, condition (c): the platform is more than
+          ``params.width_m`` (the rod's width) from where the contact began, straight-line
+          odometry distance: the object gave way and the force is its friction.
+        - ``"fall"``: the ``fall`` event fired (the object's track was lost at once, or the
+          force vanished while pushing); it holds from then on.
+
+        (a) and (b) mean the object is fixed for this platform; (c) means it is movable.
+        (a) to (c) are judged on the latest frame alone (backing off clears (c)); their
+        events come from the same test, the first time each holds after the contact frame
+        (``moved_past_width`` only before the platform stops). Before the contact
+        event nothing holds (None). ``stopped`` (the platform stands still) is an event,
+        not a stop condition: it is what follows a stop."""
+        if self._t_contact is None:
+            return None
+        dense, capable, past = self._conditions()
+        if dense:
+            return "densification"
+        if capable:
+            return "capability"
+        if past:
+            return "moved_past_width"
+        if self.has("fall"):
+            return "fall"
+        return None
+
+    @property
+    def in_contact(self) -> bool:
+        """The rod touches something on the latest frame (total force above
+        ``params.contact_force_n``)."""
+        return self._force_now > self.params.contact_force_n
 
     def _detect_motion(self, t: float) -> None:
         """Over the last ``motion_travel_m`` of driving (whatever the speed) the rod did not
