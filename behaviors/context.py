@@ -10,7 +10,9 @@ from typing import Any, Protocol
 
 from drivers.interfaces import Base, BaseFeedback, Camera, CameraFrame, Laser, LaserScan, Pose2D
 from robot_app.config import Config
+from robot_app.errors import RobotAppError
 from robot_app.faults import Faults
+from robot_app.mapping.localise import Localiser
 from robot_app.planning.grid import OccupancyGrid
 from robot_app.statedir import StateDir
 
@@ -61,4 +63,15 @@ class Context:
     current_map_name: str | None = None
     pose_offset: Pose2D = field(default_factory=Pose2D)   # map frame <- odometry frame
     mapper: Any = None                          # the live mapper while mapping
+    localiser: Any = None                       # scan-to-map matching on the current map
     extra: dict[str, Any] = field(default_factory=dict)
+
+    def use_map(self, grid: OccupancyGrid, name: str | None, pose: Pose2D) -> None:
+        """Make ``grid`` the current map and localise on it from ``pose`` (map frame)."""
+        self.current_map, self.current_map_name = grid, name
+        try:
+            self.localiser = Localiser(grid, pose, self.config.laser.mount_x_m,
+                                       self.config.laser.max_range_m)
+        except RobotAppError as exc:
+            self.localiser = None
+            self.emit(f"not localising on map {name or '(unsaved)'}: {exc}")

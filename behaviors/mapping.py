@@ -27,6 +27,7 @@ class Mapping(Behavior):
         # the map is built in the robot's current map frame (POSE sets it): the mapper
         # sees odometry carried into that frame as it stood when mapping began
         self.frame = self.ctx.pose_offset
+        self.ctx.localiser = None
         las = self.ctx.config.laser
         self.ctx.mapper = LiveMapper(self.ctx.laser, self.ctx.base, las.mount_x_m,
                                      las.max_range_m)
@@ -51,8 +52,10 @@ class Mapping(Behavior):
         mapper = self.ctx.mapper
         self.ctx.base.led("led2", "off")
         if mapper is not None and mapper.scans:
-            self.ctx.current_map = live_grid(mapper)
-            self.ctx.current_map_name = None
+            fb = self.ctx.base.latest()
+            odo = fb.odometry if fb is not None else Pose2D()
+            self.ctx.mapper = None
+            self.ctx.use_map(live_grid(mapper), None, compose(self.ctx.pose_offset, odo))
             self.ctx.emit(f"mapping stopped: {len(mapper.scans)} scans, map "
                           f"{self.ctx.current_map.shape[1]}x{self.ctx.current_map.shape[0]} "
                           f"cells (MAP SAVE NAME=... to keep it)")

@@ -108,3 +108,33 @@ def test_the_same_process_runs_in_process_on_the_simulated_clock(tmp_path):
         assert status(proc)["faults"][0]["kind"] == "bumper"
     finally:
         proc.close()
+
+
+def test_the_process_localises_on_a_loaded_map(tmp_path):
+    from robot_app.mapping.localise import grid_from_segments
+    from robot_app.statedir import StateDir
+    cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"})
+    sim = SimSetup(str(OFFICE), cfg)
+    StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls,
+                                                             sim.scene.objects), "office")
+    proc = Process(cfg, tmp_path / "state", sim=sim, env={})
+    proc.robot.start()
+    try:
+        assert run_until(proc, lambda: proc.robot.state == "idle", 5.0)
+        assert send(proc, "MAP LOAD NAME=office").startswith('ok {"map":"office"')
+        assert send(proc, "POSE X=1.0 Y=2.4 A=0").startswith("ok pose")
+        errors = []
+        for v, w, secs in [(0.25, 0.0, 2.0), (0.0, 1.0, 1.5), (0.25, 0.2, 3.0)]:
+            send(proc, f"DRIVE V={v} W={w} T={secs}")
+            end = proc.reactor.monotonic() + secs
+            while proc.reactor.monotonic() < end:
+                proc.reactor.run_once()
+                p, t = proc.robot.pose(), sim.world.robot_pose
+                errors.append(math.hypot(p.x - t.x, p.y - t.y))
+        st = status(proc)
+        assert st["localisation"]["matched"] > 20 and st["current_map"] == "office"
+        rms = math.sqrt(float(np.mean(np.square(errors))))
+        print(f"localised in the process: RMS {rms:.3f} m over {len(errors)} ticks")
+        assert rms <= 0.05
+    finally:
+        proc.close()

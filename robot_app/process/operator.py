@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from behaviors.context import DriveRequest
 from behaviors.mapping import live_grid
-from drivers.interfaces import Pose2D, between, compose
+from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
 from robot_app.process.commands import Command, CommandError, Dispatcher
 from robot_app.statedir import check_name
@@ -93,9 +93,9 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
             grid = ctx.state_dir.load_map(name)
         except RobotAppError as exc:
             raise CommandError(f"MAP {word}: {exc}") from None
-        ctx.current_map, ctx.current_map_name = grid, name
+        robot.use_map(grid, name)
         return {"map": name, "cells": [grid.shape[1], grid.shape[0]],
-                "resolution_m": grid.resolution}
+                "resolution_m": grid.resolution, "localising": ctx.localiser is not None}
 
     def pose(cmd: Command):
         cmd.no_words()
@@ -105,9 +105,7 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
         if robot.state not in ("idle", "fault"):
             raise _not_in(cmd, robot, "idle and fault", "the mapper owns the pose while "
                           "mapping" if robot.state == "teleop.mapping" else "")
-        fb = robot.last_inputs.feedback
-        odo = fb.odometry if fb is not None else Pose2D()
-        ctx.pose_offset = compose(Pose2D(x, y, a), between(odo, Pose2D()))
+        robot.set_pose(Pose2D(x, y, a))
         return f"pose x={x:g} y={y:g} a={a:g}"
 
     def tags(cmd: Command):

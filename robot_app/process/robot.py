@@ -18,7 +18,7 @@ import structlog
 
 from behaviors import BEHAVIORS
 from behaviors.context import Context, Inputs
-from drivers.interfaces import Base, Camera, Laser, Pose2D, compose
+from drivers.interfaces import Base, Camera, Laser, Pose2D, between, compose
 from robot_app.config import Config
 from robot_app.faults import Faults
 from robot_app.process import machine as table
@@ -62,7 +62,8 @@ class Robot:
         self.last_inputs = Inputs(self.started_s, "boot", None)
         self.history: list[tuple[float, str]] = []
         self.counters = {"ticks": 0, "scans": 0, "frames": 0, "frames_dropped": 0,
-                         "lines": 0, "button_presses": 0}
+                         "lines": 0, "button_presses": 0, "scans_matched": 0,
+                         "scans_unmatched": 0}
         self._scan_t: float | None = None
         self._frame_index: int | None = None
         self._new_frame = None
@@ -182,6 +183,7 @@ class Robot:
         if inputs.feedback is not None:
             for name in self.debouncer.update(now, inputs.feedback.buttons):
                 self.button(name)
+        self._localise(inputs)
         path = self.state.split(".")
         for k in range(1, len(path) + 1):
             state = ".".join(path[:k])
@@ -190,6 +192,30 @@ class Robot:
                 self.fire(event)
                 break
         return self._next("tick", now, BASE_PERIOD_S)
+
+    def _localise(self, inputs: Inputs) -> None:
+        """Odometry and each new scan to the localiser while a map is loaded and the
+        mapper is not running; the map pose follows its estimate."""
+        loc, fb = self.ctx.localiser, inputs.feedback
+        if loc is None or fb is None or self.ctx.mapper is not None:
+            return
+        loc.add_odometry(fb.t_s, fb.odometry)
+        if inputs.scan is not None:
+            res = loc.add_scan(inputs.scan)
+            self.counters["scans_matched" if res.matched else "scans_unmatched"] += 1
+        self.ctx.pose_offset = compose(loc.pose(), between(fb.odometry, Pose2D()))
+
+    def use_map(self, grid, name: str | None) -> None:
+        """Make ``grid`` the current map and localise on it from the robot's pose now."""
+        self.ctx.use_map(grid, name, self.pose() or Pose2D())
+
+    def set_pose(self, pose: Pose2D) -> None:
+        """The operator's POSE: the map pose now, and the localiser's new start."""
+        fb = self.last_inputs.feedback
+        odo = fb.odometry if fb is not None else Pose2D()
+        self.ctx.pose_offset = compose(pose, between(odo, Pose2D()))
+        if self.ctx.localiser is not None:
+            self.ctx.localiser.set_pose(pose)
 
     def camera_tick(self, now: float) -> float:
         """Take the camera's newest frame for the next base tick; frames it skipped are
@@ -290,6 +316,10 @@ class Robot:
             "probes": self.ctx.state_dir.probe_count(),
             "current_map": self.ctx.current_map_name if self.ctx.current_map is not None
             else None,
+            "localisation": None if self.ctx.localiser is None else {
+                "matched": self.ctx.localiser.matched,
+                "rejected": self.ctx.localiser.rejected,
+                "acquiring": self.ctx.localiser.acquiring},
             "drivers": {"base": self.ctx.base.fault, "laser": self.ctx.laser.fault,
                         "camera": None if self.ctx.camera is None else self.ctx.camera.fault},
             "command": list(self.gate.command),
