@@ -6,6 +6,7 @@ from behaviors.boot import Boot
 from behaviors.fault import Fault
 from behaviors.idle import Idle
 from behaviors.mapping import Mapping
+from behaviors.navigate import Follow, Navigate, PlanRoute, Recover
 from behaviors.shutdown import Shutdown
 from behaviors.teleop import Manual, Teleop
 
@@ -15,6 +16,10 @@ BEHAVIORS: dict[str, type[Behavior]] = {
     "teleop": Teleop,
     "manual": Manual,
     "mapping": Mapping,
+    "navigate": Navigate,
+    "plan_route": PlanRoute,
+    "follow": Follow,
+    "recover": Recover,
     "fault": Fault,
     "shutdown": Shutdown,
 }

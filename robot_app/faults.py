@@ -22,6 +22,8 @@ KINDS: dict[str, str] = {
     "laser": "the laser is silent while moving: check its cable, then RESET",
     "store": "the tag store cannot be opened: the message says why; RESET retries",
     "boot": "a driver did not come up in time: fix it, then RESET",
+    "navigation": "a goal was not reached after the recoveries: clear the way or choose "
+                  "another goal, then RESET",
     "internal": "a bug (an exception in a callback, logged with its traceback): RESET",
 }
 

@@ -70,7 +70,7 @@ def test_commands_are_refused_where_they_do_not_apply(proc):
     assert send(proc, "DRIVE V=0.1 W=0 X=1") == ("!! DRIVE: unknown parameter X (known: V=, "
                                                  "W=, T=)")
     assert send(proc, "MAPPING SIDEWAYS").startswith("!! MAPPING: expected one of START | STOP")
-    assert send(proc, "FLY").startswith("!! unknown command 'FLY' (commands: DRIVE, HELP")
+    assert send(proc, "FLY").startswith("!! unknown command 'FLY' (commands: DRIVE, GOTO")
     assert proc.robot.state == "idle"
 
 

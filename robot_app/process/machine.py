@@ -31,13 +31,23 @@ STATES: list[dict[str, Any]] = [
          {"name": "mapping", "behavior": "mapping",
           "doc": "the live mapper builds a map from the laser and odometry"},
      ]},
+    {"name": "navigate", "behavior": "navigate", "initial": "plan",
+     "doc": "going to a GOTO's goal on the current map",
+     "children": [
+         {"name": "plan", "behavior": "plan_route",
+          "doc": "a route from the localised pose on the cached graphs"},
+         {"name": "follow", "behavior": "follow",
+          "doc": "pure pursuit along the route, cost-map speed, laser stop zone"},
+         {"name": "recover", "behavior": "recover",
+          "doc": "one recovery action (back up, turn, wait), the laser's view added to "
+                 "the map, then plan again; fault after the last"},
+     ]},
     {"name": "fault", "behavior": "fault",
      "doc": "motors held at zero until RESET finds every cause gone"},
     {"name": "shutdown", "behavior": "shutdown", "doc": "motors zero, store closed, exit 0"},
 ]
 
-RUNNING = ["idle", "teleop"]
-ALIVE = ["boot", "idle", "teleop", "fault"]
+ALIVE = ["boot", "idle", "teleop", "navigate", "fault"]
 
 #: Transitions: trigger, source(s), destination (None: internal), conditions (names of
 #: model methods), and what it means.
@@ -54,7 +64,21 @@ TRANSITIONS: list[dict[str, Any]] = [
      "dest": "teleop.mapping", "doc": "MAPPING START: a fresh live map"},
     {"trigger": "mapping_stop", "source": "teleop.mapping", "dest": "idle",
      "doc": "MAPPING STOP: the map built so far becomes the current map"},
-    {"trigger": "fault", "source": ALIVE[:3], "dest": "fault",
+    {"trigger": "goto", "source": "idle", "dest": "navigate",
+     "doc": "GOTO: plan and drive to a goal on the current map"},
+    {"trigger": "follow", "source": "navigate.plan", "dest": "navigate.follow",
+     "doc": "a plan, or its next step, to drive"},
+    {"trigger": "next_step", "source": "navigate.follow", "dest": "navigate.plan",
+     "doc": "a step of the plan is done; more follow"},
+    {"trigger": "arrived", "source": "navigate.follow", "dest": "idle",
+     "doc": "the goal is reached"},
+    {"trigger": "blocked", "source": "navigate.follow", "dest": "navigate.recover",
+     "doc": "something not in the map stands in the stop zone"},
+    {"trigger": "plan_failed", "source": "navigate.plan", "dest": "navigate.recover",
+     "doc": "no route from here (the goal unreachable, or the robot too near something)"},
+    {"trigger": "retry", "source": "navigate.recover", "dest": "navigate.plan",
+     "doc": "the recovery action is done: plan again around what the laser sees"},
+    {"trigger": "fault", "source": ALIVE[:4], "dest": "fault",
      "doc": "a safety input, a lost driver, STOP or an internal error"},
     {"trigger": "fault", "source": "fault", "dest": None,
      "doc": "a further cause while in fault is added to the list"},
@@ -87,6 +111,23 @@ _refuse(["idle", "teleop.manual", "teleop.mapping", "fault"], ["booted"],
         "the robot has booted already")
 _refuse(["fault"], ["drive", "mapping_start"], "clear the fault with RESET first")
 _refuse(["teleop.mapping"], ["mapping_start"], "mapping is running already")
+NAVIGATING = ["navigate.plan", "navigate.follow", "navigate.recover"]
+NOT_NAVIGATING = ["boot", "idle", "teleop.manual", "teleop.mapping", "fault"]
+_refuse(["boot", "teleop.manual", "teleop.mapping", "fault"] + NAVIGATING, ["goto"],
+        "GOTO starts from idle only")
+_refuse(NAVIGATING, ["drive", "mapping_start"], "the robot is navigating (STOP first)")
+_refuse(NAVIGATING, ["reset"], "there is no fault to reset")
+_refuse(NAVIGATING, ["mapping_stop"], "mapping is not running")
+_refuse(NAVIGATING, ["drive_done"], "only a manual drive runs out")
+_refuse(NAVIGATING, ["booted"], "the robot has booted already")
+_refuse(NOT_NAVIGATING + ["navigate.follow", "navigate.recover"], ["follow"],
+        "only a plan leads to following")
+_refuse(NOT_NAVIGATING + ["navigate.plan", "navigate.recover"],
+        ["next_step", "arrived", "blocked"], "only following a route does that")
+_refuse(NOT_NAVIGATING + ["navigate.follow", "navigate.recover"], ["plan_failed"],
+        "only planning fails to plan")
+_refuse(NOT_NAVIGATING + ["navigate.plan", "navigate.follow"], ["retry"],
+        "only a recovery retries")
 _refuse(["shutdown"], EVENTS, "the robot is shutting down")
 
 

@@ -12,8 +12,10 @@ from typing import TYPE_CHECKING
 
 from behaviors.context import DriveRequest
 from behaviors.mapping import live_grid
+from behaviors.navigate import NavGoal, Navigation
 from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
+from robot_app.planning.planner import MODES, OBJECTIVES
 from robot_app.process.commands import Command, CommandError, Dispatcher
 from robot_app.statedir import check_name
 
@@ -122,6 +124,25 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
                  "visual_class": o.visual_class,
                  "tag": None if o.tag is None else o.tag.to_json()} for o in objects]
 
+    def goto(cmd: Command):
+        cmd.no_words()
+        x = cmd.get_float("X", minval=-1e4, maxval=1e4)
+        y = cmd.get_float("Y", minval=-1e4, maxval=1e4)
+        mode = (cmd.get_str("MODE", "haptic") or "haptic").lower()
+        objective = (cmd.get_str("OBJECTIVE", "time") or "time").lower()
+        if mode not in MODES:
+            raise CommandError(f"GOTO: MODE={mode}: one of {', '.join(MODES)}")
+        if objective not in OBJECTIVES:
+            raise CommandError(f"GOTO: OBJECTIVE={objective}: one of {', '.join(OBJECTIVES)}")
+        if "goto" not in robot.machine.get_triggers(robot.state):
+            raise _not_in(cmd, robot, "idle", robot.refusal("goto"))
+        if ctx.current_map is None:
+            raise CommandError("GOTO: no map (MAP LOAD NAME=..., or MAPPING START, drive, "
+                               "MAPPING STOP)")
+        ctx.extra["navigation"] = Navigation(NavGoal(x, y, mode, objective))
+        robot.fire("goto")
+        return f"navigating to ({x:g}, {y:g}), {mode}, {objective}"
+
     def shutdown(cmd: Command):
         cmd.no_words()
         if not robot.fire("shutdown"):
@@ -142,5 +163,8 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
                ("X", "Y", "A"))
     d.register("TAGS", tags, "TAGS [ID=]", "stored objects and their haptic tags (JSON)",
                ("ID",))
+    d.register("GOTO", goto, "GOTO X= Y= [MODE=visual|haptic] [OBJECTIVE=time|fewest_pushes|"
+               "most_reliable]", "plan on the current map and drive to (X, Y) m; visual "
+               "treats every object as fixed", ("X", "Y", "MODE", "OBJECTIVE"))
     d.register("SHUTDOWN", shutdown, "SHUTDOWN", "stop the motors, close the store, exit 0")
     return d

@@ -1,0 +1,213 @@
+"""``navigate`` and its children ``plan``, ``follow`` and ``recover``: going to a goal
+on the current map.
+
+- ``plan`` asks the planner (graphs built once per map and tag change) for a route from
+  the localised pose; an unreachable goal goes to ``recover``.
+- ``follow`` drives the route's navigate steps by pure pursuit at the cost map's speed,
+  with a laser stop zone ahead. Something in the zone for ``BLOCKED_S`` (an obstacle the
+  map does not have) goes to ``recover``.
+- ``recover`` runs one recovery action of a fixed rotation (back up, turn, wait), as
+  Nav2's recovery behaviours do, adds what the laser sees around the robot to the map as
+  a dynamic layer, and plans again; after ``MAX_RECOVERIES`` the robot goes to fault
+  with a reason a person can act on.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from behaviors.base import Behavior
+from behaviors.context import Context, Inputs
+from drivers.interfaces import Pose2D, compose
+from robot_app.control.pursuit import PurePursuit, PursuitParams, speed_limit
+from robot_app.planning.grid import CellState, OccupancyGrid
+from robot_app.planning.navgraph import GraphParams
+from robot_app.planning.planner import NavigateStep, Plan, Planner, Unreachable
+
+BLOCKED_S = 1.5               # something in the stop zone this long: recover
+MAX_RECOVERIES = 4
+DYNAMIC_RANGE_M = 2.0         # laser returns this near go into the dynamic layer
+RECOVERY_ACTIONS = (("back_up", -0.1, 0.0, 2.0), ("turn", 0.0, 0.8, 2.0),
+                    ("wait", 0.0, 0.0, 2.0), ("back_up", -0.1, 0.0, 2.0))
+
+
+@dataclass
+class NavGoal:
+    """Where to go (map m) and how to plan there."""
+
+    x: float
+    y: float
+    mode: str = "haptic"
+    objective: str = "time"
+
+
+@dataclass
+class Navigation:
+    """One GOTO's state across the navigate states."""
+
+    goal: NavGoal
+    plan: Plan | None = None
+    step: int = 0
+    recoveries: int = 0
+    why: str = ""
+    travelled_m: float = 0.0
+    started_s: float = 0.0
+
+
+def robot_pose(ctx: Context, inputs: Inputs) -> Pose2D | None:
+    """The robot's pose in the map frame (m, rad)."""
+    fb = inputs.feedback
+    return None if fb is None else compose(ctx.pose_offset, fb.odometry)
+
+
+def planner_for(ctx: Context) -> Planner:
+    """The planner of the current map, built once and kept until the map changes."""
+    p = ctx.extra.get("planner")
+    if p is None or ctx.extra.get("planner_map") is not ctx.current_map:
+        p = Planner(ctx.current_map, ctx.extra.get("obstacles", ()),
+                    GraphParams.from_config(ctx.config))
+        ctx.extra["planner"], ctx.extra["planner_map"] = p, ctx.current_map
+    return p
+
+
+def with_scan(grid: OccupancyGrid, pose: Pose2D, ranges: np.ndarray, angles: np.ndarray,
+              mount_x_m: float) -> OccupancyGrid:
+    """``grid`` with the scan's near returns (within :data:`DYNAMIC_RANGE_M`) occupied:
+    the dynamic layer of obstacles the map does not have."""
+    r = np.asarray(ranges, float)
+    a = np.asarray(angles, float)
+    ok = np.isfinite(r) & (r < DYNAMIC_RANGE_M)
+    ox = pose.x + mount_x_m * math.cos(pose.theta)
+    oy = pose.y + mount_x_m * math.sin(pose.theta)
+    xs = ox + r[ok] * np.cos(pose.theta + a[ok])
+    ys = oy + r[ok] * np.sin(pose.theta + a[ok])
+    rows, cols = grid.world_to_cell(xs, ys)
+    inside = grid.contains(rows, cols)
+    state = grid.state.copy()
+    state[rows[inside], cols[inside]] = CellState.OCCUPIED
+    return OccupancyGrid.from_state(state, grid.resolution, grid.origin,
+                                    source=f"{grid.source} + laser")
+
+
+class Navigate(Behavior):
+    def enter(self, now: float) -> None:
+        nav = self.ctx.extra.get("navigation")
+        if nav is not None:
+            nav.started_s = now
+
+    def exit(self, now: float) -> None:
+        self.ctx.motors.stop()
+        nav = self.ctx.extra.pop("navigation", None)
+        if nav is not None and self.ctx.extra.get("dynamic_map") is not None:
+            self.ctx.extra.pop("dynamic_map")
+            self.ctx.extra.pop("planner", None)        # plan on the map itself next time
+
+
+class PlanRoute(Behavior):
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        nav: Navigation = self.ctx.extra["navigation"]
+        pose = robot_pose(self.ctx, inputs)
+        if pose is None:
+            return None
+        if nav.plan is not None and nav.step < len(nav.plan.steps):
+            return "follow"                # the next step of a plan already made
+        try:
+            planner = planner_for(self.ctx)
+            nav.plan = planner.plan((pose.x, pose.y), (nav.goal.x, nav.goal.y),
+                                    nav.goal.mode, nav.goal.objective)
+        except Unreachable as exc:
+            nav.why = str(exc)
+            return "plan_failed"
+        nav.step = 0
+        p = nav.plan
+        self.ctx.emit(f"plan ({p.mode}, {p.objective}): {p.length_m:.2f} m, {p.time_s:.1f} s, "
+                      f"{p.pushes} pushes")
+        if any(not isinstance(s, NavigateStep) for s in p.steps):
+            nav.why = "the plan pushes an object; pushing is not available: planning visual"
+            nav.goal.mode = "visual"
+            nav.plan = None
+            return None
+        return "follow"
+
+
+class Follow(Behavior):
+    def enter(self, now: float) -> None:
+        nav: Navigation = self.ctx.extra["navigation"]
+        step = nav.plan.steps[nav.step]
+        cfg = self.ctx.config
+        self.pursuit = PurePursuit(step.route_xy, PursuitParams(
+            v_max_m_s=cfg.robot.v_max_m_s, v_min_m_s=cfg.robot.v_min_m_s,
+            radius_m=cfg.robot.radius_m, laser_mount_x_m=cfg.laser.mount_x_m))
+        self.blocked_since: float | None = None
+        self.last: Pose2D | None = None
+
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        nav: Navigation = self.ctx.extra["navigation"]
+        pose = robot_pose(self.ctx, inputs)
+        if pose is None:
+            self.ctx.motors.stop()
+            return None
+        if self.last is not None:
+            nav.travelled_m += math.hypot(pose.x - self.last.x, pose.y - self.last.y)
+        self.last = pose
+        planner = planner_for(self.ctx)
+        limit = speed_limit(planner.nav.mc, planner.grid, pose)
+        scan = self.ctx.laser.latest()
+        cmd = self.pursuit.step(pose, limit, *(scan.ranges_m, scan.angles_rad)
+                                if scan is not None else (None, None))
+        if cmd.done:
+            self.ctx.motors.stop()
+            nav.step += 1
+            if nav.step >= len(nav.plan.steps):
+                self.ctx.emit(f"arrived at ({nav.goal.x:g}, {nav.goal.y:g}): "
+                              f"{nav.travelled_m:.2f} m in {now - nav.started_s:.1f} s")
+                return "arrived"
+            return "next_step"
+        if cmd.blocked:
+            self.ctx.motors.stop()
+            self.blocked_since = self.blocked_since if self.blocked_since is not None else now
+            if now - self.blocked_since >= BLOCKED_S:
+                nav.why = "something not in the map blocks the route"
+                return "blocked"
+            return None
+        self.blocked_since = None
+        self.ctx.motors.drive(cmd.v_m_s, cmd.omega_rad_s)
+        return None
+
+
+class Recover(Behavior):
+    def enter(self, now: float) -> None:
+        nav: Navigation = self.ctx.extra["navigation"]
+        nav.recoveries += 1
+        self.t0 = now
+        self.action = RECOVERY_ACTIONS[(nav.recoveries - 1) % len(RECOVERY_ACTIONS)]
+        if nav.recoveries <= MAX_RECOVERIES:
+            self.ctx.emit(f"recovery {nav.recoveries}/{MAX_RECOVERIES}: {self.action[0]} "
+                          f"({nav.why})")
+
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        nav: Navigation = self.ctx.extra["navigation"]
+        if nav.recoveries > MAX_RECOVERIES:
+            self.ctx.faults.add("navigation", f"goal ({nav.goal.x:g}, {nav.goal.y:g}) not "
+                                f"reached after {MAX_RECOVERIES} recoveries: {nav.why}", now)
+            return "fault"
+        _, v, w, secs = self.action
+        if now - self.t0 < secs:
+            self.ctx.motors.drive(v, w)
+            return None
+        self.ctx.motors.stop()
+        pose = robot_pose(self.ctx, inputs)
+        scan = self.ctx.laser.latest()
+        if pose is not None and scan is not None and self.ctx.current_map is not None:
+            base = self.ctx.extra.get("dynamic_map") or self.ctx.current_map
+            dyn = with_scan(base, pose, scan.ranges_m, scan.angles_rad,
+                            self.ctx.config.laser.mount_x_m)
+            self.ctx.extra["dynamic_map"] = dyn
+            planner = planner_for(self.ctx)
+            planner.update_map(dyn)
+            self.ctx.extra["planner_map"] = self.ctx.current_map
+        nav.plan = None
+        return "retry"

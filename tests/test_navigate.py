@@ -1,0 +1,101 @@
+"""Navigation in the robot's process on the simulator: GOTO plans on the current map
+from the localised pose, follows the route, arrives; an obstacle that the map does not
+have blocks the route, and the robot recovers and replans around it."""
+
+import math
+from pathlib import Path
+
+from robot_app.mapping.localise import grid_from_segments
+from robot_app.process.run import Process
+from robot_app.process.sim_setup import SimSetup
+from robot_app.statedir import StateDir
+from tests.process_helpers import fake_config, run_until, send, status
+
+OFFICE = Path(__file__).resolve().parent.parent / "config" / "scenes" / "office.toml"
+
+
+def _office(tmp_path, map_objects=None):
+    cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"})
+    sim = SimSetup(str(OFFICE), cfg)
+    objs = sim.scene.objects if map_objects is None else map_objects(sim.scene.objects)
+    StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls, objs), "office")
+    proc = Process(cfg, tmp_path / "state", sim=sim, env={})
+    proc.robot.start()
+    assert run_until(proc, lambda: proc.robot.state == "idle", 5.0)
+    assert send(proc, "MAP LOAD NAME=office").startswith("ok ")
+    s = sim.scene.start
+    assert send(proc, f"POSE X={s.x} Y={s.y} A={s.theta}").startswith("ok")
+    return proc, sim
+
+
+def test_goto_visual_takes_the_long_way_round_and_arrives(tmp_path):
+    proc, sim = _office(tmp_path)
+    try:
+        assert send(proc, "GOTO X=4.0 Y=2.4 MODE=visual").startswith("ok navigating")
+        assert proc.robot.state.startswith("navigate")
+        top = []
+        assert run_until(proc, lambda: top.append(sim.world.robot_pose.y) or
+                         proc.robot.state in ("idle", "fault"), 90.0)
+        assert proc.robot.state == "idle", status(proc)["faults"]
+        t = sim.world.robot_pose
+        assert math.hypot(t.x - 4.0, t.y - 2.4) < 0.15
+        assert max(top) > 4.0                      # through the gap at the top
+        assert sim.world.objects["stool"].body.position.x == 3.0   # never touched
+    finally:
+        proc.close()
+
+
+def test_goto_refuses_without_a_map_and_outside_idle(tmp_path):
+    cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"})
+    proc = Process(cfg, tmp_path / "state", sim=SimSetup(str(OFFICE), cfg), env={})
+    proc.robot.start()
+    try:
+        run_until(proc, lambda: proc.robot.state == "idle", 5.0)
+        assert send(proc, "GOTO X=1 Y=1").startswith("!! GOTO: no map")
+        assert send(proc, "GOTO X=1 Y=1 MODE=fly").startswith("!! GOTO: MODE=fly: one of")
+        send(proc, "STOP")
+        assert send(proc, "GOTO X=1 Y=1").startswith("!! GOTO: not in state fault")
+    finally:
+        proc.close()
+
+
+ROOM = """
+walls = [[0.0, 0.0, 4.0, 0.0], [4.0, 0.0, 4.0, 3.0], [4.0, 3.0, 0.0, 3.0], [0.0, 3.0, 0.0, 0.0]]
+[robot]
+start = [0.5, 1.5, 0.0]
+[[objects]]
+id = "crate"
+box = [0.4, 0.4]
+pose = [2.0, 1.5, 0.0]
+fixed = true
+height_m = 0.4
+colour = [60, 60, 60]
+"""
+
+
+def test_an_unknown_obstacle_blocks_the_route_and_the_robot_replans(tmp_path):
+    """A room whose map lacks the crate in the middle: the straight route runs into it;
+    the robot stops short, recovers, adds what its laser sees and drives round it."""
+    scene = tmp_path / "room.toml"
+    scene.write_text(ROOM)
+    cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"})
+    sim = SimSetup(str(scene), cfg)
+    StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls, []), "room")
+    proc = Process(cfg, tmp_path / "state", sim=sim, env={})
+    proc.robot.start()
+    lines = []
+    proc.robot.listeners.append(lines.append)
+    try:
+        assert run_until(proc, lambda: proc.robot.state == "idle", 5.0)
+        send(proc, "MAP LOAD NAME=room")
+        send(proc, "POSE X=0.5 Y=1.5 A=0")
+        assert send(proc, "GOTO X=3.5 Y=1.5 MODE=visual").startswith("ok")
+        assert run_until(proc, lambda: proc.robot.state in ("idle", "fault"), 120.0)
+        text = "\n".join(lines)
+        assert "recovery 1/" in text and text.count("// plan (visual") >= 2, text
+        assert proc.robot.state == "idle", status(proc)["faults"]
+        t = sim.world.robot_pose
+        assert math.hypot(t.x - 3.5, t.y - 1.5) < 0.15
+        assert sim.world.objects["crate"].body.position.x == 2.0
+    finally:
+        proc.close()
