@@ -3,10 +3,12 @@ state or family of states. :data:`BEHAVIORS` is what the machine's table names."
 
 from behaviors.base import Behavior
 from behaviors.boot import Boot
+from behaviors.explore import Explore, Goto, Record, Select
 from behaviors.fault import Fault
 from behaviors.idle import Idle
 from behaviors.mapping import Mapping
 from behaviors.navigate import Follow, Navigate, PlanRoute, Recover
+from behaviors.probe import Approach, Contact, Motion, Probe, Retreat, Stop
 from behaviors.shutdown import Shutdown
 from behaviors.teleop import Manual, Teleop
 
@@ -20,6 +22,16 @@ BEHAVIORS: dict[str, type[Behavior]] = {
     "plan_route": PlanRoute,
     "follow": Follow,
     "recover": Recover,
+    "explore": Explore,
+    "select": Select,
+    "goto_probe": Goto,
+    "probe": Probe,
+    "approach": Approach,
+    "contact": Contact,
+    "motion": Motion,
+    "stop": Stop,
+    "retreat": Retreat,
+    "record": Record,
     "fault": Fault,
     "shutdown": Shutdown,
 }

@@ -24,6 +24,7 @@ from behaviors.context import Context, Inputs
 from drivers.interfaces import Pose2D, compose
 from robot_app.control.pursuit import PurePursuit, PursuitParams, speed_limit
 from robot_app.planning.grid import CellState, OccupancyGrid
+from robot_app.planning.haptic_graph import ManipulationParams
 from robot_app.planning.navgraph import GraphParams
 from robot_app.planning.planner import NavigateStep, Plan, Planner, Unreachable
 
@@ -68,7 +69,8 @@ def planner_for(ctx: Context) -> Planner:
     p = ctx.extra.get("planner")
     if p is None or ctx.extra.get("planner_map") is not ctx.current_map:
         p = Planner(ctx.current_map, ctx.extra.get("obstacles", ()),
-                    GraphParams.from_config(ctx.config))
+                    GraphParams.from_config(ctx.config),
+                    ManipulationParams(push_capability_n=ctx.config.robot.push_capability_n))
         ctx.extra["planner"], ctx.extra["planner_map"] = p, ctx.current_map
     return p
 

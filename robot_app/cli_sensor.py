@@ -10,7 +10,7 @@ from pathlib import Path
 
 import cv2
 
-from robot_app.config import DEFAULT_CONFIG_PATH
+from robot_app.config import DEFAULT_CAMERA, DEFAULT_CONFIG_PATH, DEFAULT_FOAM
 from robot_app.errors import RobotAppError
 from robot_app.log import get_logger
 from robot_app.perception.calibration import calibration_chart, fit_foam, read_samples
@@ -23,8 +23,6 @@ from robot_app.render import write_png
 from robot_app.render_foam import overlay
 
 CONFIG_DIR = DEFAULT_CONFIG_PATH.parent
-DEFAULT_CAMERA = CONFIG_DIR / "camera.toml"
-DEFAULT_FOAM = CONFIG_DIR / "foam_pur.toml"
 IMAGE_SUFFIXES = (".png",)
 
 

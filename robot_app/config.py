@@ -23,6 +23,9 @@ from robot_app.files import read_text
 
 #: Where the default configuration lives in a source checkout.
 DEFAULT_CONFIG_PATH = Path(__file__).resolve().parent.parent / "config" / "robot.toml"
+#: The sensor's calibration files beside it: the camera and the foam.
+DEFAULT_CAMERA = DEFAULT_CONFIG_PATH.parent / "camera.toml"
+DEFAULT_FOAM = DEFAULT_CONFIG_PATH.parent / "foam_pur.toml"
 
 
 @dataclass(frozen=True)
@@ -34,6 +37,9 @@ class RobotConfig:
     v_max_m_s: float = key("top speed v_max in open space (m/s)", above=0, maxval=5)
     v_min_m_s: float = key("crawl speed v_min at r_rob from an obstacle (m/s)", above=0,
                            maxval=5)
+    push_capability_n: float = key("the most the platform pushes (N): a probe stops there, "
+                                   "and an object that needs more is fixed for it", above=0,
+                                   maxval=1000)
 
     def check(self, where: str) -> None:
         if self.v_min_m_s > self.v_max_m_s:

@@ -21,6 +21,9 @@ from __future__ import annotations
 import csv
 import math
 import os
+import queue
+import shutil
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -130,30 +133,87 @@ def read_probe(folder: str | os.PathLike[str]) -> Probe:
     return Probe(cam, foam, cap, speed, frames, np.array(ts), odo_a)
 
 
+class ProbeWriter:
+    """Writes a probe folder while the probe runs: frames go to a writer thread (PNG
+    encoding costs more than a control period), so the caller never waits for the disk.
+    Everything lands in ``<folder>.partial`` and the folder gets its name only when
+    :meth:`close` has written the last file, so a crash leaves no half recording under
+    the real name."""
+
+    def __init__(self, folder: str | os.PathLike[str], cam: Camera, foam: Foam,
+                 push_capability_n: float, speed_m_s: float, queue_frames: int = 64) -> None:
+        self.folder = Path(folder)
+        self.tmp = self.folder.with_name(self.folder.name + ".partial")
+        (self.tmp / "frames").mkdir(parents=True, exist_ok=True)
+        save_camera(cam, self.tmp / "camera.toml")
+        save_foam(foam, self.tmp / "foam.toml")
+        (self.tmp / "probe.toml").write_text(
+            f"push_capability_n = {toml_value(push_capability_n)}\n"
+            f"speed_m_s = {toml_value(speed_m_s)}\n", encoding="utf-8")
+        self.frames: list[tuple[str, float]] = []
+        self.odometry: list[tuple[float, float, float, float]] = []
+        self.dropped = 0
+        self.error: str | None = None
+        self._queue: queue.Queue = queue.Queue(maxsize=queue_frames)
+        self._thread = threading.Thread(target=self._write, name="probe-writer", daemon=True)
+        self._thread.start()
+
+    def frame(self, t_s: float, image: np.ndarray) -> None:
+        """Queue a frame (a copy is not taken: frames are never written to after)."""
+        name = f"frame{len(self.frames):06d}.png"
+        try:
+            self._queue.put_nowait((name, image))
+        except queue.Full:
+            self.dropped += 1            # the disk is slower than the camera: say so
+            return
+        self.frames.append((name, t_s))
+
+    def add_odometry(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> None:
+        self.odometry.append((t_s, x_m, y_m, theta_rad))
+
+    def _write(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            name, img = item
+            path = self.tmp / "frames" / name
+            if not cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+                self.error = f"{path}: cannot write"
+
+    def close(self) -> Path:
+        """Finish the folder; raises ProbeError when a frame could not be written."""
+        self._queue.put(None)
+        self._thread.join()
+        if self.error:
+            raise ProbeError(self.error)
+        with open(self.tmp / "frames.csv", "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(["frame", "t_s"])
+            for name, t in self.frames:
+                w.writerow([name, f"{t:.6f}"])
+        with open(self.tmp / "odometry.csv", "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(["t_s", "x_m", "y_m", "theta_rad"])
+            for row in self.odometry:
+                w.writerow([f"{v:.6f}" for v in row])
+        if self.folder.exists():
+            shutil.rmtree(self.folder)
+        os.replace(self.tmp, self.folder)
+        return self.folder
+
+
 def write_probe(folder: str | os.PathLike[str], cam: Camera, foam: Foam,
                 push_capability_n: float, speed_m_s: float, frames: list[np.ndarray],
                 t_s: list[float], odometry: list[tuple[float, float, float, float]]) -> Path:
     """Write a probe folder (frames as PNG, frame000000.png ...)."""
-    d = Path(folder)
-    (d / "frames").mkdir(parents=True, exist_ok=True)
-    save_camera(cam, d / "camera.toml")
-    save_foam(foam, d / "foam.toml")
-    (d / "probe.toml").write_text(f"push_capability_n = {toml_value(push_capability_n)}\n"
-                                  f"speed_m_s = {toml_value(speed_m_s)}\n", encoding="utf-8")
-    with open(d / "frames.csv", "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["frame", "t_s"])
-        for k, (img, t) in enumerate(zip(frames, t_s, strict=True)):
-            name = f"frame{k:06d}.png"
-            if not cv2.imwrite(str(d / "frames" / name), img):
-                raise ProbeError(f"{d / 'frames' / name}: cannot write")
-            w.writerow([name, f"{t:.6f}"])
-    with open(d / "odometry.csv", "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh)
-        w.writerow(["t_s", "x_m", "y_m", "theta_rad"])
-        for row in odometry:
-            w.writerow([f"{row[0]:.6f}", f"{row[1]:.6f}", f"{row[2]:.6f}", f"{row[3]:.6f}"])
-    return d
+    w = ProbeWriter(folder, cam, foam, push_capability_n, speed_m_s,
+                    queue_frames=max(1, len(frames)))
+    for img, t in zip(frames, t_s, strict=True):
+        w.frame(t, img)
+    for row in odometry:
+        w.add_odometry(*row)
+    return w.close()
 
 
 @dataclass

@@ -42,12 +42,33 @@ STATES: list[dict[str, Any]] = [
           "doc": "one recovery action (back up, turn, wait), the laser's view added to "
                  "the map, then plan again; fault after the last"},
      ]},
+    {"name": "explore", "behavior": "explore", "initial": "select",
+     "doc": "probing candidate objects one by one (EXPLORE, PROBE)",
+     "children": [
+         {"name": "select", "behavior": "select",
+          "doc": "the next object of the queue that has no tag yet"},
+         {"name": "goto", "behavior": "goto_probe",
+          "doc": "to the probe's start, facing the object"},
+         {"name": "probe", "behavior": "probe", "initial": "approach",
+          "doc": "the probe session reads every frame; the recording is written",
+          "children": [
+              {"name": "approach", "behavior": "approach",
+               "doc": "at the approach speed, slowing near the object, until contact"},
+              {"name": "contact", "behavior": "contact", "doc": "phase (a): pushing"},
+              {"name": "motion", "behavior": "motion", "doc": "phase (b): the object moves"},
+              {"name": "stop", "behavior": "stop",
+               "doc": "phase (c): standing while a coasting object comes to rest"},
+              {"name": "retreat", "behavior": "retreat", "doc": "backing off the rod's reach"},
+          ]},
+         {"name": "record", "behavior": "record",
+          "doc": "the tag (or the failure) to the store; G_H takes it"},
+     ]},
     {"name": "fault", "behavior": "fault",
      "doc": "motors held at zero until RESET finds every cause gone"},
     {"name": "shutdown", "behavior": "shutdown", "doc": "motors zero, store closed, exit 0"},
 ]
 
-ALIVE = ["boot", "idle", "teleop", "navigate", "fault"]
+ALIVE = ["boot", "idle", "teleop", "navigate", "explore", "fault"]
 
 #: Transitions: trigger, source(s), destination (None: internal), conditions (names of
 #: model methods), and what it means.
@@ -78,7 +99,32 @@ TRANSITIONS: list[dict[str, Any]] = [
      "doc": "no route from here (the goal unreachable, or the robot too near something)"},
     {"trigger": "retry", "source": "navigate.recover", "dest": "navigate.plan",
      "doc": "the recovery action is done: plan again around what the laser sees"},
-    {"trigger": "fault", "source": ALIVE[:4], "dest": "fault",
+    {"trigger": "explore", "source": "idle", "dest": "explore",
+     "doc": "EXPLORE or PROBE: a queue of objects to probe"},
+    {"trigger": "selected", "source": "explore.select", "dest": "explore.goto",
+     "doc": "an object to probe"},
+    {"trigger": "explored", "source": "explore.select", "dest": "idle",
+     "doc": "the queue is empty"},
+    {"trigger": "at_start", "source": "explore.goto", "dest": "explore.probe",
+     "doc": "at the probe's start, facing the object"},
+    {"trigger": "unreachable", "source": "explore.goto", "dest": "explore.record",
+     "doc": "the probe's start cannot be reached: a failed exploration"},
+    {"trigger": "contact", "source": "explore.probe.approach", "dest": "explore.probe.contact",
+     "doc": "the segmenter's contact: the deformation grows"},
+    {"trigger": "motion", "source": "explore.probe.contact", "dest": "explore.probe.motion",
+     "doc": "the segmenter's motion: the object moves with the rod"},
+    {"trigger": "stop_rule", "source": ["explore.probe.contact", "explore.probe.motion"],
+     "dest": "explore.probe.stop",
+     "doc": "densification, the push capability, past the rod's width, or a fall"},
+    {"trigger": "waited", "source": "explore.probe.stop", "dest": "explore.probe.retreat",
+     "doc": "stood long enough to see the object come to rest"},
+    {"trigger": "retreated", "source": "explore.probe.retreat", "dest": "explore.record",
+     "doc": "backed off: the tag is complete"},
+    {"trigger": "probe_failed", "source": "explore.probe", "dest": "explore.record",
+     "doc": "no contact, or the camera went silent: a failed exploration"},
+    {"trigger": "recorded", "source": "explore.record", "dest": "explore.select",
+     "doc": "stored; on to the next"},
+    {"trigger": "fault", "source": ALIVE[:5], "dest": "fault",
      "doc": "a safety input, a lost driver, STOP or an internal error"},
     {"trigger": "fault", "source": "fault", "dest": None,
      "doc": "a further cause while in fault is added to the list"},
@@ -128,6 +174,28 @@ _refuse(NOT_NAVIGATING + ["navigate.follow", "navigate.recover"], ["plan_failed"
         "only planning fails to plan")
 _refuse(NOT_NAVIGATING + ["navigate.plan", "navigate.follow"], ["retry"],
         "only a recovery retries")
+EXPLORING = ["explore.select", "explore.goto", "explore.probe.approach",
+             "explore.probe.contact", "explore.probe.motion", "explore.probe.stop",
+             "explore.probe.retreat", "explore.record"]
+OTHERS = NOT_NAVIGATING + NAVIGATING
+_refuse(EXPLORING, ["goto"], "GOTO starts from idle only")
+_refuse(OTHERS[:1] + OTHERS[2:] + EXPLORING, ["explore"], "EXPLORE starts from idle only")
+_refuse(EXPLORING, ["drive", "mapping_start"], "the robot is exploring (STOP first)")
+_refuse(EXPLORING, ["reset"], "there is no fault to reset")
+_refuse(EXPLORING, ["mapping_stop"], "mapping is not running")
+_refuse(EXPLORING, ["drive_done"], "only a manual drive runs out")
+_refuse(EXPLORING, ["booted"], "the robot has booted already")
+_refuse(EXPLORING, ["follow", "next_step", "arrived", "blocked", "plan_failed", "retry"],
+        "only navigation does that")
+_PHASE_EVENTS = {"selected": ["explore.select"], "explored": ["explore.select"],
+                 "at_start": ["explore.goto"], "unreachable": ["explore.goto"],
+                 "contact": ["explore.probe.approach"], "motion": ["explore.probe.contact"],
+                 "stop_rule": ["explore.probe.contact", "explore.probe.motion"],
+                 "waited": ["explore.probe.stop"], "retreated": ["explore.probe.retreat"],
+                 "probe_failed": EXPLORING[2:7], "recorded": ["explore.record"]}
+for _event, _takers in _PHASE_EVENTS.items():
+    _refuse([s for s in OTHERS + EXPLORING if s not in _takers], [_event],
+            "only its phase of an exploration does that")
 _refuse(["shutdown"], EVENTS, "the robot is shutting down")
 
 

@@ -13,8 +13,10 @@ from typing import TYPE_CHECKING
 from behaviors.context import DriveRequest
 from behaviors.mapping import live_grid
 from behaviors.navigate import NavGoal, Navigation
+from behaviors.probe import ProbeTarget
 from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
+from robot_app.planning.candidates import find_candidates
 from robot_app.planning.planner import MODES, OBJECTIVES
 from robot_app.process.commands import Command, CommandError, Dispatcher
 from robot_app.statedir import check_name
@@ -143,6 +145,53 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
         robot.fire("goto")
         return f"navigating to ({x:g}, {y:g}), {mode}, {objective}"
 
+    def explore_targets() -> dict[str, ProbeTarget]:
+        """The current map's candidate objects (ids by their centre, so the same map gives
+        the same ids after a restart) and the store's objects."""
+        out: dict[str, ProbeTarget] = {}
+        cand = cfg.candidates
+        for c in find_candidates(ctx.current_map, cand.min_size_m, cand.max_size_m):
+            oid = f"obj_{c.centre[0]:.1f}_{c.centre[1]:.1f}".replace("-", "m")
+            out[oid] = ProbeTarget(oid, [tuple(map(float, p)) for p in c.footprint])
+        store = ctx.extra.get("store")
+        for o in store.objects() if store is not None else ():
+            out.setdefault(o.id, ProbeTarget(o.id, list(o.footprint)))
+        return out
+
+    def start_exploring(cmd: Command, ids: list[str] | None, again: bool) -> str:
+        if "explore" not in robot.machine.get_triggers(robot.state):
+            raise _not_in(cmd, robot, "idle", robot.refusal("explore"))
+        if ctx.current_map is None:
+            raise CommandError(f"{cmd.name}: no map (MAP LOAD NAME=..., or map a run first)")
+        if ctx.extra.get("store") is None:
+            raise CommandError(f"{cmd.name}: the tag store is not open (STATUS shows why)")
+        targets = explore_targets()
+        if ids is not None:
+            unknown = [i for i in ids if i not in targets]
+            if unknown:
+                raise CommandError(f"{cmd.name}: no object {', '.join(unknown)} (objects: "
+                                   f"{', '.join(targets) or 'none in this map'})")
+            queue = [targets[i] for i in ids]
+        else:
+            pose = robot.pose() or Pose2D()
+            queue = sorted(targets.values(), key=lambda t: math.dist(
+                t.centre, (pose.x, pose.y)))
+        ctx.extra["explore_queue"] = queue
+        ctx.extra["explore_again"] = again
+        robot.fire("explore")
+        return f"exploring {len(queue)}: {', '.join(t.object_id for t in queue)}"
+
+    def explore(cmd: Command):
+        cmd.no_words()
+        ids = cmd.get_str("IDS", None)
+        again = cmd.get_float("AGAIN", 0.0, minval=0, maxval=1) == 1.0
+        return start_exploring(cmd, None if ids is None else ids.split(","), again)
+
+    def probe(cmd: Command):
+        cmd.no_words()
+        again = cmd.get_float("AGAIN", 1.0, minval=0, maxval=1) == 1.0
+        return start_exploring(cmd, [cmd.get_str("ID")], again)
+
     def shutdown(cmd: Command):
         cmd.no_words()
         if not robot.fire("shutdown"):
@@ -166,5 +215,10 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
     d.register("GOTO", goto, "GOTO X= Y= [MODE=visual|haptic] [OBJECTIVE=time|fewest_pushes|"
                "most_reliable]", "plan on the current map and drive to (X, Y) m; visual "
                "treats every object as fixed", ("X", "Y", "MODE", "OBJECTIVE"))
+    d.register("EXPLORE", explore, "EXPLORE [IDS=a,b] [AGAIN=1]", "probe the current map's "
+               "candidate objects (or these), nearest first, skipping those with a tag unless "
+               "AGAIN=1", ("IDS", "AGAIN"))
+    d.register("PROBE", probe, "PROBE ID= [AGAIN=0]", "go to one object and probe it (again, "
+               "unless AGAIN=0)", ("ID", "AGAIN"))
     d.register("SHUTDOWN", shutdown, "SHUTDOWN", "stop the motors, close the store, exit 0")
     return d

@@ -1,0 +1,123 @@
+"""``explore`` and its children ``select``, ``goto`` and ``record`` (``probe`` is
+:mod:`behaviors.probe`): probing the map's candidate objects one by one (SPEC section 11).
+
+- ``select`` takes the next target of the queue (EXPLORE's candidates, ordered by Eqn. 6's
+  benefit against the drive there, or PROBE's one object), skipping objects the store
+  already has a tag for unless asked to probe again.
+- ``goto`` plans to the probe's start pose (facing the object, the rod a few cm short of
+  it) on the current map, follows the route and turns to face the object.
+- ``record`` stores the exploration (a failed probe as a failure, never as a tag), and the
+  visuo-haptic graph takes the new tag.
+
+Every store write is one transaction, so an exploration killed at any moment continues
+from the store on the next EXPLORE: what was acknowledged is never probed again.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from behaviors.base import Behavior
+from behaviors.context import Context, Inputs
+from behaviors.navigate import planner_for, robot_pose
+from behaviors.probe import ProbeRun, ProbeTarget, probe_start
+from drivers.interfaces import wrap_angle
+from robot_app.control.pursuit import PurePursuit, PursuitParams
+from robot_app.haptic_tag import HapticTag
+from robot_app.planning.haptic_graph import Obstacle
+from robot_app.planning.planner import Unreachable
+
+ALIGN_RAD = 0.05
+
+
+def store_obstacles(ctx: Context) -> list[Obstacle]:
+    """The store's objects with their tags, as the planner takes them."""
+    store = ctx.extra.get("store")
+    if store is None:
+        return []
+    return [Obstacle(o.id, o.footprint, o.tag) for o in store.objects()]
+
+
+class Explore(Behavior):
+    def exit(self, now: float) -> None:
+        self.ctx.motors.stop()
+        self.ctx.extra.pop("probe_target", None)
+
+
+class Select(Behavior):
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        queue: list[ProbeTarget] = self.ctx.extra.setdefault("explore_queue", [])
+        store = self.ctx.extra.get("store")
+        again = self.ctx.extra.get("explore_again", False)
+        while queue:
+            target = queue.pop(0)
+            known = store is not None and target.object_id in {o.id for o in store.objects()} \
+                and store.tag_for(target.object_id) is not None
+            if known and not again:
+                self.ctx.emit(f"explore: {target.object_id} has a tag already, skipped")
+                continue
+            self.ctx.extra["probe_target"] = target
+            self.ctx.emit(f"explore: next {target.object_id} ({len(queue)} after it)")
+            return "selected"
+        self.ctx.emit("explore: done")
+        return "explored"
+
+
+class Goto(Behavior):
+    def enter(self, now: float) -> None:
+        self.pursuit: PurePursuit | None = None
+        self.goal = None
+
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        ctx = self.ctx
+        pose = robot_pose(ctx, inputs)
+        if pose is None:
+            return None
+        target: ProbeTarget = ctx.extra["probe_target"]
+        if self.pursuit is None:
+            self.goal = probe_start(target, pose, ctx.config.robot.radius_m)
+            try:
+                plan = planner_for(ctx).plan((pose.x, pose.y), (self.goal.x, self.goal.y),
+                                             "visual")
+            except Unreachable as exc:
+                ctx.extra["probe_failed"] = f"its probe start is not reachable: {exc}"
+                return "unreachable"
+            cfg = ctx.config
+            route = [s.route_xy for s in plan.steps]
+            self.pursuit = PurePursuit(np.vstack(route), PursuitParams(
+                v_max_m_s=cfg.robot.v_max_m_s, v_min_m_s=cfg.robot.v_min_m_s,
+                radius_m=cfg.robot.radius_m, laser_mount_x_m=cfg.laser.mount_x_m,
+                goal_tolerance_m=0.03, stop_zone_m=0.0))
+        cmd = self.pursuit.step(pose)
+        if not cmd.done:
+            ctx.motors.drive(cmd.v_m_s, cmd.omega_rad_s)
+            return None
+        err = wrap_angle(self.goal.theta - pose.theta)
+        if abs(err) > ALIGN_RAD:
+            ctx.motors.drive(0.0, math.copysign(min(0.6, 2.0 * abs(err)), err))
+            return None
+        ctx.motors.stop()
+        return "at_start"
+
+
+class Record(Behavior):
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        ctx = self.ctx
+        run: ProbeRun | None = ctx.extra.pop("probe", None)
+        target: ProbeTarget = ctx.extra["probe_target"]
+        store = ctx.extra.get("store")
+        failed = run is None or run.result is None
+        why = ctx.extra.pop("probe_failed", None) or (run.failed if run is not None else None)
+        tag = HapticTag() if failed else run.result.tag
+        if store is not None:
+            store.add_object(target.object_id, target.footprint)
+            refined = store.record_exploration(target.object_id, tag, failed=failed, t_s=now)
+            # the next plan takes the new tag (G_H is rebuilt from the store's objects)
+            ctx.extra["obstacles"] = store_obstacles(ctx)
+            ctx.extra.pop("planner", None)
+            ctx.extra.setdefault("explored", []).append(target.object_id)
+            ctx.emit(f"recorded {target.object_id}: "
+                     + (f"failed ({why})" if failed else f"tag {refined.to_json()}"))
+        return "recorded"

@@ -1,0 +1,230 @@
+"""``explore.probe`` and its phases ``approach``, ``contact``, ``motion``, ``stop`` and
+``retreat``: learning one object's haptic tag by pushing it (SPEC section 7).
+
+The parent feeds every new camera frame to the probe session (the foam tracker, the
+object's scene tracking and the tag segmenter) and to the recording; the phases drive:
+
+- ``approach``: straight at the object at the approach speed, slowing to the probe speed
+  when the laser sees it near; the segmenter's contact event ends it.
+- ``contact`` and ``motion``: on at the probe speed until the segmenter's stop rule holds
+  (densification, the push capability, moved past the rod's width, a fall).
+- ``stop``: standing long enough to see a coasting object come to rest (a door's HI).
+- ``retreat``: backing off the rod's reach, then the tag is ready for ``explore.record``.
+
+A probe that never touches its object, or whose camera goes silent, fails: it is stored
+as a failed exploration, never as a tag. The recording goes to the state directory's
+``probes/<object>-<time>/`` in the probe layout, so ``robot-app tag`` replays it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from behaviors.base import Behavior
+from behaviors.context import Context, Inputs
+from drivers.interfaces import Pose2D
+from robot_app.config import DEFAULT_CAMERA, DEFAULT_FOAM
+from robot_app.perception.camera import Camera, load_camera
+from robot_app.perception.foam import Foam, load_foam
+from robot_app.perception.probe import Acquired, ProbeSession, ProbeWriter
+from robot_app.perception.tag_acquisition import ProbeParams
+
+APPROACH_M_S = 0.08
+PROBE_M_S = 0.03
+SLOW_WITHIN_M = 0.12          # the laser sees the object this near the rod: probe speed
+MISS_AFTER_M = 1.0            # driven this far without a contact: the probe failed
+CAMERA_SILENT_S = 1.0
+WAIT_S = 1.5                  # standing after the push (a door swings on about 0.6 s)
+RETREAT_M = 0.10
+
+
+@dataclass
+class ProbeTarget:
+    """What to probe: its id and footprint (map m), and its centre."""
+
+    object_id: str
+    footprint: list[tuple[float, float]]
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        a = np.asarray(self.footprint, float)
+        return float(a[:, 0].mean()), float(a[:, 1].mean())
+
+
+@dataclass
+class ProbeRun:
+    """One probe's state across its phases."""
+
+    target: ProbeTarget
+    session: ProbeSession
+    writer: ProbeWriter | None
+    started_s: float
+    start_xy: tuple[float, float] | None = None
+    last_frame_s: float | None = None
+    failed: str | None = None
+    result: Acquired | None = None
+    phase_t0: float = 0.0
+    phase_xy: tuple[float, float] | None = None
+    folder: str | None = None
+    extra: dict = field(default_factory=dict)
+
+
+def sensor_models(ctx: Context) -> tuple[Camera, Foam]:
+    """The camera and foam calibration the probe reads the rod with (loaded once)."""
+    models = ctx.extra.get("sensor_models")
+    if models is None:
+        models = (load_camera(DEFAULT_CAMERA), load_foam(DEFAULT_FOAM))
+        ctx.extra["sensor_models"] = models
+    return models
+
+
+def _xy(inputs: Inputs) -> tuple[float, float] | None:
+    fb = inputs.feedback
+    return None if fb is None else (fb.odometry.x, fb.odometry.y)
+
+
+class Probe(Behavior):
+    def enter(self, now: float) -> None:
+        target: ProbeTarget = self.ctx.extra["probe_target"]
+        cam, foam = sensor_models(self.ctx)
+        params = ProbeParams(push_capability_n=self.ctx.config.robot.push_capability_n,
+                             width_m=foam.width_m)
+        stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
+        folder = self.ctx.state_dir.probes / f"{target.object_id}-{stamp}"
+        writer = ProbeWriter(folder, cam, foam, params.push_capability_n, PROBE_M_S)
+        self.ctx.extra["probe"] = ProbeRun(target, ProbeSession(cam, foam, params), writer,
+                                           now, folder=str(folder))
+        self.ctx.emit(f"probing {target.object_id}")
+
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        run: ProbeRun = self.ctx.extra["probe"]
+        fb = inputs.feedback
+        if fb is not None and run.writer is not None:
+            o = fb.odometry
+            run.writer.add_odometry(fb.t_s, o.x, o.y, o.theta)
+        if inputs.frame is not None and fb is not None:
+            run.last_frame_s = now
+            run.session.step(inputs.frame.t_s, inputs.frame.image, (fb.odometry.x,
+                                                                    fb.odometry.y))
+            if run.writer is not None:
+                run.writer.frame(inputs.frame.t_s, inputs.frame.image)
+        silent_since = run.last_frame_s if run.last_frame_s is not None else run.started_s
+        if now - silent_since > CAMERA_SILENT_S:
+            run.failed = f"no camera frame for {now - silent_since:.1f} s"
+            return "probe_failed"
+        return None
+
+    def exit(self, now: float) -> None:
+        self.ctx.motors.stop()
+        run: ProbeRun = self.ctx.extra["probe"]
+        if run.result is None and run.failed is None:
+            run.failed = "the probe was interrupted"
+        if run.writer is not None:
+            try:
+                run.writer.close()
+            except Exception as exc:        # the tag stands without its recording
+                self.ctx.emit(f"probe recording {run.folder} not written: {exc}")
+            run.writer = None
+
+
+class _Phase(Behavior):
+    def enter(self, now: float) -> None:
+        run: ProbeRun = self.ctx.extra["probe"]
+        run.phase_t0 = now
+        fb = self.ctx.base.latest()
+        run.phase_xy = None if fb is None else (fb.odometry.x, fb.odometry.y)
+
+    @staticmethod
+    def travelled(run: ProbeRun, inputs: Inputs) -> float:
+        xy = _xy(inputs)
+        return 0.0 if xy is None or run.phase_xy is None else math.dist(xy, run.phase_xy)
+
+
+class Approach(_Phase):
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        run: ProbeRun = self.ctx.extra["probe"]
+        last = run.session.last
+        if last is not None and run.session.segmenter.has("contact"):
+            return "contact"
+        if self.travelled(run, inputs) > MISS_AFTER_M:
+            run.failed = f"no contact within {MISS_AFTER_M} m"
+            return "probe_failed"
+        if last is None:                     # the idle rod is not seen yet: stand
+            self.ctx.motors.stop()
+            return None
+        self.ctx.motors.drive(PROBE_M_S if self._near(inputs) else APPROACH_M_S, 0.0)
+        return None
+
+    def _near(self, inputs: Inputs) -> bool:
+        scan = self.ctx.laser.latest()
+        if scan is None:
+            return True
+        ahead = np.abs(np.asarray(scan.angles_rad)) < math.radians(12)
+        r = np.asarray(scan.ranges_m)[ahead]
+        r = r[np.isfinite(r)]
+        gap = (r.min() if len(r) else np.inf) + self.ctx.config.laser.mount_x_m \
+            - self.ctx.config.robot.radius_m
+        return gap < SLOW_WITHIN_M
+
+
+class Contact(_Phase):
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        run: ProbeRun = self.ctx.extra["probe"]
+        last = run.session.last
+        if last is not None and last.stop is not None:
+            return "stop_rule"
+        if run.session.moving:
+            return "motion"
+        self.ctx.motors.drive(PROBE_M_S, 0.0)
+        return None
+
+
+class Motion(_Phase):
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        run: ProbeRun = self.ctx.extra["probe"]
+        last = run.session.last
+        if last is not None and last.stop is not None:
+            return "stop_rule"
+        self.ctx.motors.drive(PROBE_M_S, 0.0)
+        return None
+
+
+class Stop(_Phase):
+    def enter(self, now: float) -> None:
+        super().enter(now)
+        run: ProbeRun = self.ctx.extra["probe"]
+        self.ctx.motors.stop()
+        self.ctx.emit(f"probe {run.target.object_id}: stop ({run.session.last.stop})")
+
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        self.ctx.motors.stop()
+        run: ProbeRun = self.ctx.extra["probe"]
+        return "waited" if now - run.phase_t0 >= WAIT_S else None
+
+
+class Retreat(_Phase):
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        run: ProbeRun = self.ctx.extra["probe"]
+        if self.travelled(run, inputs) >= RETREAT_M:
+            self.ctx.motors.stop()
+            run.result = run.session.result()
+            return "retreated"
+        self.ctx.motors.drive(-PROBE_M_S * 2, 0.0)
+        return None
+
+
+def probe_start(target: ProbeTarget, here: Pose2D, radius_m: float, gap_m: float = 0.05
+                ) -> Pose2D:
+    """Where a probe starts: facing the object's centre from ``here``, the rod ``gap_m``
+    short of the footprint's near side (map m, rad)."""
+    cx, cy = target.centre
+    heading = math.atan2(cy - here.y, cx - here.x)
+    a = np.asarray(target.footprint, float) - (cx, cy)
+    near = max(-(a[:, 0] * math.cos(heading) + a[:, 1] * math.sin(heading)))
+    back = near + gap_m + radius_m
+    return Pose2D(cx - back * math.cos(heading), cy - back * math.sin(heading), heading)
+
