@@ -63,7 +63,7 @@ def test_bad_values(tmp_path, old, new, message):
 def test_unknown_key(tmp_path):
     p = write(tmp_path, GOOD.replace("radius_m = 0.18", "radius_m = 0.18\nradiuss_m = 1"))
     with pytest.raises(ConfigError, match=r"\[robot\] radiuss_m: unknown key \(known: "
-                                          r"radius_m, v_max_m_s, v_min_m_s\)"):
+                                          r"radius_m, v_max_m_s, v_min_m_s, push_capability_n\)"):
         load_config(p)
 
 
