@@ -58,11 +58,35 @@ def test_ready_status_and_watchdog_pings_that_stop_when_the_loop_hangs(tmp_path)
     pings = [t for t, m in got if m == "WATCHDOG=1"]
     before = [t for t in pings if t < hang_from]
     assert len(before) >= 2
-    gaps = [b - a for a, b in zip(before, before[1:], strict=False)]
-    assert max(gaps) <= watchdog_s / 2 + 0.05          # at least twice per WatchdogSec
     during = [t for t in pings if hang_from + 0.05 < t < hang_to - 0.05]
     assert during == []                                  # a hung loop does not ping
     assert any(t > hang_to for t in pings)
+
+
+def test_the_loop_pings_the_watchdog_twice_per_watchdog_sec(tmp_path):
+    """On the loop's own (simulated) clock, so a busy host cannot blur it: the pings are
+    half WatchdogSec apart, from the first tick on."""
+    addr = str(tmp_path / "notify")
+    rx = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    rx.bind(addr)
+    proc = fake_process(tmp_path, env={"NOTIFY_SOCKET": addr, "WATCHDOG_USEC": "2000000"})
+    loop_times = []
+    ping = proc.notifier.watchdog
+
+    def stamped():
+        loop_times.append(proc.reactor.monotonic())
+        return ping()
+
+    proc.notifier.watchdog = stamped          # the robot's own timer calls it
+    try:
+        end = proc.reactor.monotonic() + 10.0
+        while proc.reactor.monotonic() < end:
+            proc.reactor.run_once()
+    finally:
+        proc.close()
+        rx.close()
+    gaps = [b - a for a, b in zip(loop_times, loop_times[1:], strict=False)]
+    assert len(loop_times) >= 10 and max(gaps) <= 1.0 + 0.01
 
 
 def _wait_for(path: Path, timeout: float = 20.0) -> bool:
