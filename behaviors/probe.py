@@ -171,26 +171,25 @@ class Approach(_Phase):
         return gap < SLOW_WITHIN_M
 
 
-class Contact(_Phase):
+class Motion(_Phase):
+    """Pushing at the probe speed until the stop rule holds (phase (b), the object
+    moving; :class:`Contact` is phase (a), which also watches for the motion event)."""
+
+    watch_motion = False
+
     def tick(self, now: float, inputs: Inputs) -> str | None:
         run: ProbeRun = self.ctx.extra["probe"]
         last = run.session.last
         if last is not None and last.stop is not None:
             return "stop_rule"
-        if run.session.moving:
+        if self.watch_motion and run.session.moving:
             return "motion"
         self.ctx.motors.drive(PROBE_M_S, 0.0)
         return None
 
 
-class Motion(_Phase):
-    def tick(self, now: float, inputs: Inputs) -> str | None:
-        run: ProbeRun = self.ctx.extra["probe"]
-        last = run.session.last
-        if last is not None and last.stop is not None:
-            return "stop_rule"
-        self.ctx.motors.drive(PROBE_M_S, 0.0)
-        return None
+class Contact(Motion):
+    watch_motion = True
 
 
 class Stop(_Phase):

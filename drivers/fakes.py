@@ -19,7 +19,23 @@ LASER_PERIOD_S = 0.1             # the URG-04LX scans at 10 Hz
 _EPS = 1e-6                      # clock readings a hair short of a period count as in it
 
 
-class FakeBase:
+class SignalRecorder:
+    """The base's sounds and LEDs, checked against the protocol and kept in ``sounds``
+    and ``leds`` for a test to read (the fake base and the simulated one)."""
+
+    sounds: list[str]
+    leds: dict[str, str]
+
+    def sound(self, name: str) -> None:
+        kp.sound_sequence(name)                  # ValueError for a name the base lacks
+        self.sounds.append(name)
+
+    def led(self, which: str, colour: str) -> None:
+        kp.check_led(which, colour)
+        self.leds[which] = colour
+
+
+class FakeBase(SignalRecorder):
     """A unicycle following (v, omega) with the host-side command timeout; bumpers,
     cliffs, wheel drops and buttons are set by the test; ``fault`` makes it silent.
     Sounds played and LED colours set are recorded in ``sounds`` and ``leds``; every
@@ -62,13 +78,6 @@ class FakeBase:
     def stop(self) -> None:
         self.drive(0.0, 0.0)
 
-    def sound(self, name: str) -> None:
-        kp.sound_sequence(name)                  # ValueError for a name the base lacks
-        self.sounds.append(name)
-
-    def led(self, which: str, colour: str) -> None:
-        kp.check_led(which, colour)
-        self.leds[which] = colour
 
     def _advance(self) -> None:
         now = self.clock()

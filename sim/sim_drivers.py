@@ -30,9 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 import pymunk
 
-from drivers.fakes import URG_ANGLES
+from drivers.fakes import URG_ANGLES, SignalRecorder
 from drivers.interfaces import BaseFeedback, LaserScan, Pose2D, advance, wrap_angle
-from drivers.kobuki import protocol as kp
 from sim.world import WHEEL_Y_M, World
 
 FEEDBACK_S = 0.02        # the Kobuki's feedback period (50 Hz)
@@ -117,7 +116,7 @@ class _Periodic:
         return True
 
 
-class SimBase:
+class SimBase(SignalRecorder):
     """The Kobuki's interface on the simulated robot. Sounds played and LED colours set
     are recorded in ``sounds`` and ``leds``; ``buttons`` is set by a test or the CLI."""
 
@@ -175,13 +174,6 @@ class SimBase:
         """The newest feedback (None before :meth:`open`); reading changes nothing."""
         return self._latest
 
-    def sound(self, name: str) -> None:
-        kp.sound_sequence(name)                  # ValueError for a name the base lacks
-        self.sounds.append(name)
-
-    def led(self, which: str, colour: str) -> None:
-        kp.check_led(which, colour)
-        self.leds[which] = colour
 
     def bumpers(self) -> frozenset[str]:
         """Which of the three bumper segments the ring touches now."""

@@ -70,7 +70,8 @@ def test_commands_are_refused_where_they_do_not_apply(proc):
     assert send(proc, "DRIVE V=0.1 W=0 X=1") == ("!! DRIVE: unknown parameter X (known: V=, "
                                                  "W=, T=)")
     assert send(proc, "MAPPING SIDEWAYS").startswith("!! MAPPING: expected one of START | STOP")
-    assert send(proc, "FLY").startswith("!! unknown command 'FLY' (commands: DRIVE, GOTO")
+    listed = set(json.loads(send(proc, "HELP")[3:]))
+    assert send(proc, "FLY") == f"!! unknown command 'FLY' (commands: {', '.join(sorted(listed))})"
     assert proc.robot.state == "idle"
 
 
