@@ -9,6 +9,7 @@ from behaviors.idle import Idle
 from behaviors.mapping import Mapping
 from behaviors.navigate import Follow, Navigate, PlanRoute, Recover
 from behaviors.probe import Approach, Contact, Motion, Probe, Retreat, Stop
+from behaviors.push import Align, Clear, GotoContact, Push, Pushing
 from behaviors.shutdown import Shutdown
 from behaviors.teleop import Manual, Teleop
 
@@ -22,6 +23,11 @@ BEHAVIORS: dict[str, type[Behavior]] = {
     "plan_route": PlanRoute,
     "follow": Follow,
     "recover": Recover,
+    "push": Push,
+    "goto_contact": GotoContact,
+    "align": Align,
+    "pushing": Pushing,
+    "clear": Clear,
     "explore": Explore,
     "select": Select,
     "goto_probe": Goto,

@@ -20,24 +20,15 @@ import math
 import numpy as np
 
 from behaviors.base import Behavior
-from behaviors.context import Context, Inputs
-from behaviors.navigate import planner_for, robot_pose
+from behaviors.context import Inputs
+from behaviors.navigate import planner_for, robot_pose, store_obstacles
 from behaviors.probe import ProbeRun, ProbeTarget, probe_start
 from drivers.interfaces import wrap_angle
 from robot_app.control.pursuit import PurePursuit, PursuitParams
 from robot_app.haptic_tag import HapticTag
-from robot_app.planning.haptic_graph import Obstacle
 from robot_app.planning.planner import Unreachable
 
 ALIGN_RAD = 0.05
-
-
-def store_obstacles(ctx: Context) -> list[Obstacle]:
-    """The store's objects with their tags, as the planner takes them."""
-    store = ctx.extra.get("store")
-    if store is None:
-        return []
-    return [Obstacle(o.id, o.footprint, o.tag) for o in store.objects()]
 
 
 class Explore(Behavior):
@@ -114,9 +105,14 @@ class Record(Behavior):
         if store is not None:
             store.add_object(target.object_id, target.footprint)
             refined = store.record_exploration(target.object_id, tag, failed=failed, t_s=now)
-            # the next plan takes the new tag (G_H is rebuilt from the store's objects)
-            ctx.extra["obstacles"] = store_obstacles(ctx)
-            ctx.extra.pop("planner", None)
+            # the next plan takes the new tag (a new object: a new planner)
+            planner = ctx.extra.get("planner")
+            obstacles = store_obstacles(ctx)
+            try:
+                if planner is not None:
+                    planner.update_tags(obstacles)
+            except ValueError:
+                ctx.extra.pop("planner", None)
             ctx.extra.setdefault("explored", []).append(target.object_id)
             ctx.emit(f"recorded {target.object_id}: "
                      + (f"failed ({why})" if failed else f"tag {refined.to_json()}"))

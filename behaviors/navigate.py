@@ -24,11 +24,12 @@ from behaviors.context import Context, Inputs
 from drivers.interfaces import Pose2D, compose
 from robot_app.control.pursuit import PurePursuit, PursuitParams, speed_limit
 from robot_app.planning.grid import CellState, OccupancyGrid
-from robot_app.planning.haptic_graph import ManipulationParams
+from robot_app.planning.haptic_graph import ManipulationParams, Obstacle
 from robot_app.planning.navgraph import GraphParams
 from robot_app.planning.planner import NavigateStep, Plan, Planner, Unreachable
 
 BLOCKED_S = 1.5               # something in the stop zone this long: recover
+PUSH_APPROACH_M = 0.6         # near a push's contact the stop zone sees the object itself
 MAX_RECOVERIES = 4
 DYNAMIC_RANGE_M = 2.0         # laser returns this near go into the dynamic layer
 RECOVERY_ACTIONS = (("back_up", -0.1, 0.0, 2.0), ("turn", 0.0, 0.8, 2.0),
@@ -64,11 +65,20 @@ def robot_pose(ctx: Context, inputs: Inputs) -> Pose2D | None:
     return None if fb is None else compose(ctx.pose_offset, fb.odometry)
 
 
+def store_obstacles(ctx: Context) -> list[Obstacle]:
+    """The store's objects with their tags, as the planner takes them."""
+    store = ctx.extra.get("store")
+    if store is None:
+        return []
+    return [Obstacle(o.id, o.footprint, o.tag) for o in store.objects()]
+
+
 def planner_for(ctx: Context) -> Planner:
-    """The planner of the current map, built once and kept until the map changes."""
+    """The planner of the current map and the store's objects, built once and kept until
+    the map changes (tags reach it through ``update_tags``)."""
     p = ctx.extra.get("planner")
     if p is None or ctx.extra.get("planner_map") is not ctx.current_map:
-        p = Planner(ctx.current_map, ctx.extra.get("obstacles", ()),
+        p = Planner(ctx.current_map, store_obstacles(ctx),
                     GraphParams.from_config(ctx.config),
                     ManipulationParams(push_capability_n=ctx.config.robot.push_capability_n))
         ctx.extra["planner"], ctx.extra["planner_map"] = p, ctx.current_map
@@ -115,7 +125,7 @@ class PlanRoute(Behavior):
         if pose is None:
             return None
         if nav.plan is not None and nav.step < len(nav.plan.steps):
-            return "follow"                # the next step of a plan already made
+            return self._dispatch(nav)     # the next step of a plan already made
         try:
             planner = planner_for(self.ctx)
             nav.plan = planner.plan((pose.x, pose.y), (nav.goal.x, nav.goal.y),
@@ -127,12 +137,11 @@ class PlanRoute(Behavior):
         p = nav.plan
         self.ctx.emit(f"plan ({p.mode}, {p.objective}): {p.length_m:.2f} m, {p.time_s:.1f} s, "
                       f"{p.pushes} pushes")
-        if any(not isinstance(s, NavigateStep) for s in p.steps):
-            nav.why = "the plan pushes an object; pushing is not available: planning visual"
-            nav.goal.mode = "visual"
-            nav.plan = None
-            return None
-        return "follow"
+        return self._dispatch(nav)
+
+    @staticmethod
+    def _dispatch(nav: Navigation) -> str:
+        return "follow" if isinstance(nav.plan.steps[nav.step], NavigateStep) else "start_push"
 
 
 class Follow(Behavior):
@@ -145,6 +154,12 @@ class Follow(Behavior):
             radius_m=cfg.robot.radius_m, laser_mount_x_m=cfg.laser.mount_x_m))
         self.blocked_since: float | None = None
         self.last: Pose2D | None = None
+
+    @staticmethod
+    def _to_push(nav: Navigation) -> bool:
+        """Whether this leg ends at a push's contact."""
+        nxt = nav.step + 1
+        return nxt < len(nav.plan.steps) and not isinstance(nav.plan.steps[nxt], NavigateStep)
 
     def tick(self, now: float, inputs: Inputs) -> str | None:
         nav: Navigation = self.ctx.extra["navigation"]
@@ -160,6 +175,9 @@ class Follow(Behavior):
         scan = self.ctx.laser.latest()
         cmd = self.pursuit.step(pose, limit, *(scan.ranges_m, scan.angles_rad)
                                 if scan is not None else (None, None))
+        if cmd.blocked and self._to_push(nav) and \
+                self.pursuit.length_m - cmd.progress_m < PUSH_APPROACH_M:
+            cmd = self.pursuit.step(pose, limit)    # what stands ahead is what we push
         if cmd.done:
             self.ctx.motors.stop()
             nav.step += 1

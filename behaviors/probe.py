@@ -99,6 +99,7 @@ class Probe(Behavior):
         self.ctx.extra["probe"] = ProbeRun(target, ProbeSession(cam, foam, params), writer,
                                            now, folder=str(folder))
         self.ctx.emit(f"probing {target.object_id}")
+        self.ctx.extra["odometry_only"] = True     # the probed object may move
 
     def tick(self, now: float, inputs: Inputs) -> str | None:
         run: ProbeRun = self.ctx.extra["probe"]
@@ -120,6 +121,7 @@ class Probe(Behavior):
 
     def exit(self, now: float) -> None:
         self.ctx.motors.stop()
+        self.ctx.extra.pop("odometry_only", None)
         run: ProbeRun = self.ctx.extra["probe"]
         if run.result is None and run.failed is None:
             run.failed = "the probe was interrupted"

@@ -59,3 +59,88 @@ def test_probe_the_stool_stores_a_movable_tag_and_a_replayable_recording(tmp_pat
             assert replayed[k] == tag[k], (k, replayed[k], tag[k])
     finally:
         proc.close()
+
+
+DOOR = """
+walls = [[0.0, 0.0, 6.0, 0.0], [6.0, 0.0, 6.0, 3.2], [6.0, 3.2, 0.0, 3.2], [0.0, 3.2, 0.0, 0.0],
+         [3.0, 0.0, 3.0, 1.2], [3.0, 2.0, 3.0, 3.2]]
+[robot]
+start = [1.2, 1.6, 0.0]
+[[objects]]
+id = "box"
+box = [0.35, 0.35]
+pose = [3.0, 1.6, 0.0]
+mass_kg = 2.0
+mu_static = 0.3
+mu_dynamic = 0.28
+height_m = 0.4
+colour = [40, 110, 180]
+texture = "noise"
+"""
+
+
+def _scene(tmp_path, text, fps=20.0):
+    scene = tmp_path / "scene.toml"
+    scene.write_text(text)
+    cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"},
+                      camera={"driver": "sim", "fps": fps})
+    sim = SimSetup(str(scene), cfg)
+    StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls,
+                                                             sim.scene.objects), "m")
+    proc = Process(cfg, tmp_path / "state", sim=sim, env={})
+    proc.robot.start()
+    assert run_until(proc, lambda: proc.robot.state == "idle", 5.0)
+    send(proc, "MAP LOAD NAME=m")
+    s = sim.scene.start
+    send(proc, f"POSE X={s.x} Y={s.y} A={s.theta}")
+    return proc, sim
+
+
+def _known(proc, oid, tag):
+    """The store learns ``tag`` for the map's candidate ``oid`` (as a probe would)."""
+    from robot_app.haptic_tag import HapticTag
+    from robot_app.planning.candidates import find_candidates
+    store = proc.robot.ctx.extra["store"]
+    cand = next(c for c in find_candidates(proc.robot.ctx.current_map, 0.1, 0.7)
+                if f"obj_{c.centre[0]:.1f}_{c.centre[1]:.1f}" == oid)
+    store.add_object(oid, [tuple(map(float, p)) for p in cand.footprint])
+    store.record_exploration(oid, HapticTag.from_json(tag), t_s=0.0)
+
+
+def test_a_box_in_the_only_door_is_pushed_by_the_plan(tmp_path):
+    """The only way to the goal is a door a light box stands in: the haptic plan pushes it
+    (goto_contact, align, push, clear) with the foam's force read all along, and the map
+    takes the box's new place. (Driving on past the box just behind the door is not yet
+    reliable: the stop zone sees the pushed box on the new route.)"""
+    proc, sim = _scene(tmp_path, DOOR, fps=20.0)
+    lines = []
+    proc.robot.listeners.append(lines.append)
+    try:
+        assert send(proc, "GOTO X=5.0 Y=1.6 MODE=visual").startswith("ok")
+        assert run_until(proc, lambda: proc.robot.state in ("idle", "fault"), 60.0)
+        assert proc.robot.state == "fault"            # shut for a plan that pushes nothing
+        assert send(proc, "RESET") == "ok reset", status(proc)["faults"]
+        t = sim.world.robot_pose
+        send(proc, f"POSE X={t.x} Y={t.y} A={t.theta}")
+        _known(proc, "obj_3.0_1.6", {"static_friction_n": 6.0, "dynamic_friction_n": 5.5,
+                                     "drift": 0.03, "fixed": False, "fall": False,
+                                     "explorations": 2, "failures": 0})
+        assert send(proc, "GOTO X=5.0 Y=1.6 MODE=haptic").startswith("ok")
+        seen = set()
+        assert run_until(proc, lambda: seen.add(proc.robot.state) or
+                         "pushes" in proc.robot.ctx.extra or
+                         proc.robot.state in ("idle", "fault"), 120.0)
+        for phase in ("navigate.push.goto_contact", "navigate.push.align",
+                      "navigate.push.push", "navigate.push.clear"):
+            assert phase in seen, (phase, sorted(seen))
+        push = proc.robot.ctx.extra["pushes"][-1]
+        assert push["ok"] and push["object"] == "obj_3.0_1.6"
+        assert 4.0 < push["peak_force_n"] < 12.0          # the box slides at 5.5 N
+        box = sim.world.objects["box"].body.position
+        assert box.x > 3.25                               # out of the door
+        moved = next(o for o in proc.robot.ctx.extra["planner"].obstacles
+                     if o.id == "obj_3.0_1.6")
+        assert abs(moved.polygon.mean(axis=0)[0] - push["to"][0]) < 1e-6
+        assert any("pushed obj_3.0_1.6" in x for x in lines)
+    finally:
+        proc.close()

@@ -35,7 +35,10 @@ class ManipulationParams:
     setup_s: float = 4.0                 # positioning before and after a push (paper: 4 s)
     push_capability_n: float = 20.0      # the most the platform can push
     drift_limit_m: float = 0.15          # drift x push length beyond this: unmanipulable
-    failure_penalty_s: float = 20.0      # cost of a failed push, weighted by its chance
+    # cost of a failed push, weighted by its chance; None: what the failed attempt itself
+    # took (its setup and the push up to the capability), since the detour after it is
+    # planned and driven anyway
+    failure_penalty_s: float | None = None
     r_mani_m: float = 1.5                # how far an object may be pushed
     significant: float = 0.05            # a link must shorten some path by 5 %
 
@@ -63,8 +66,9 @@ def t_mani(tag: HapticTag | None, push_length_m: float, v_max: float,
         return math.inf
     # the heavier the object, the slower the push (the platform's spare force drives it)
     v_push = v_max * max(0.2, 1.0 - force / p.push_capability_n)
-    t_fail = (1.0 - tag.success_probability) * p.failure_penalty_s
-    return p.setup_s + push_length_m / v_push + t_fail
+    attempt = p.setup_s + push_length_m / v_push
+    penalty = attempt if p.failure_penalty_s is None else p.failure_penalty_s
+    return attempt + (1.0 - tag.success_probability) * penalty
 
 
 @dataclass

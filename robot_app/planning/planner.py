@@ -404,9 +404,11 @@ class Planner:
                 raise Unreachable(no_path_message(
                     start, goal, ", and no push of a movable object joins them"))
             return _visual_plan(visual, mode, objective)
-        path, cost = found
-        cost += float(nav.regions.potential[ends[0]] + nav.regions.potential[ends[1]])
-        if visual is not None and (visual.time_s <= cost or all(n in nav.graph for n in path)):
+        path, _cost = found
+        # G_H holds G, so its cheapest path passes a manipulation node only where the push
+        # beats every drive on the same graph; the smoothed visual route's time is no
+        # measure against a graph path's (the graph's edges run along the medial axis)
+        if visual is not None and all(n in nav.graph for n in path):
             return _visual_plan(visual, mode, objective)     # no push pays off
         return _haptic_plan(gh, start, goal, ends, path, objective)
 

@@ -38,6 +38,18 @@ STATES: list[dict[str, Any]] = [
           "doc": "a route from the localised pose on the cached graphs"},
          {"name": "follow", "behavior": "follow",
           "doc": "pure pursuit along the route, cost-map speed, laser stop zone"},
+         {"name": "push", "behavior": "push", "initial": "goto_contact",
+          "doc": "a push step: the foam's force watched on every frame",
+          "children": [
+              {"name": "goto_contact", "behavior": "goto_contact",
+               "doc": "to just short of the planned contact, on the push line"},
+              {"name": "align", "behavior": "align", "doc": "facing along the push line"},
+              {"name": "push", "behavior": "pushing",
+               "doc": "straight at the push speed until the push length or the capability"},
+              {"name": "clear", "behavior": "clear",
+               "doc": "backing off; the map and the graphs take the object's new place, or "
+                      "its edges cost infinity after a failed push"},
+          ]},
          {"name": "recover", "behavior": "recover",
           "doc": "one recovery action (back up, turn, wait), the laser's view added to "
                  "the map, then plan again; fault after the last"},
@@ -89,6 +101,18 @@ TRANSITIONS: list[dict[str, Any]] = [
      "doc": "GOTO: plan and drive to a goal on the current map"},
     {"trigger": "follow", "source": "navigate.plan", "dest": "navigate.follow",
      "doc": "a plan, or its next step, to drive"},
+    {"trigger": "start_push", "source": "navigate.plan", "dest": "navigate.push",
+     "doc": "the plan's next step is a push"},
+    {"trigger": "at_contact", "source": "navigate.push.goto_contact",
+     "dest": "navigate.push.align", "doc": "just short of the contact"},
+    {"trigger": "aligned", "source": "navigate.push.align", "dest": "navigate.push.push",
+     "doc": "facing along the push line"},
+    {"trigger": "pushed", "source": "navigate.push.push", "dest": "navigate.push.clear",
+     "doc": "driven the push length: the object is at its target"},
+    {"trigger": "push_failed", "source": "navigate.push.push", "dest": "navigate.push.clear",
+     "doc": "the force reached the push capability: heavier than its tag said"},
+    {"trigger": "cleared", "source": "navigate.push.clear", "dest": "navigate.plan",
+     "doc": "backed off, the map updated: plan again from here"},
     {"trigger": "next_step", "source": "navigate.follow", "dest": "navigate.plan",
      "doc": "a step of the plan is done; more follow"},
     {"trigger": "arrived", "source": "navigate.follow", "dest": "idle",
@@ -157,7 +181,9 @@ _refuse(["idle", "teleop.manual", "teleop.mapping", "fault"], ["booted"],
         "the robot has booted already")
 _refuse(["fault"], ["drive", "mapping_start"], "clear the fault with RESET first")
 _refuse(["teleop.mapping"], ["mapping_start"], "mapping is running already")
-NAVIGATING = ["navigate.plan", "navigate.follow", "navigate.recover"]
+NAVIGATING = ["navigate.plan", "navigate.follow", "navigate.recover",
+              "navigate.push.goto_contact", "navigate.push.align", "navigate.push.push",
+              "navigate.push.clear"]
 NOT_NAVIGATING = ["boot", "idle", "teleop.manual", "teleop.mapping", "fault"]
 _refuse(["boot", "teleop.manual", "teleop.mapping", "fault"] + NAVIGATING, ["goto"],
         "GOTO starts from idle only")
@@ -166,14 +192,15 @@ _refuse(NAVIGATING, ["reset"], "there is no fault to reset")
 _refuse(NAVIGATING, ["mapping_stop"], "mapping is not running")
 _refuse(NAVIGATING, ["drive_done"], "only a manual drive runs out")
 _refuse(NAVIGATING, ["booted"], "the robot has booted already")
-_refuse(NOT_NAVIGATING + ["navigate.follow", "navigate.recover"], ["follow"],
-        "only a plan leads to following")
-_refuse(NOT_NAVIGATING + ["navigate.plan", "navigate.recover"],
-        ["next_step", "arrived", "blocked"], "only following a route does that")
-_refuse(NOT_NAVIGATING + ["navigate.follow", "navigate.recover"], ["plan_failed"],
-        "only planning fails to plan")
-_refuse(NOT_NAVIGATING + ["navigate.plan", "navigate.follow"], ["retry"],
-        "only a recovery retries")
+_NAV_EVENTS = {"follow": ["navigate.plan"], "start_push": ["navigate.plan"],
+               "plan_failed": ["navigate.plan"], "next_step": ["navigate.follow"],
+               "arrived": ["navigate.follow"], "blocked": ["navigate.follow"],
+               "retry": ["navigate.recover"], "at_contact": ["navigate.push.goto_contact"],
+               "aligned": ["navigate.push.align"], "pushed": ["navigate.push.push"],
+               "push_failed": ["navigate.push.push"], "cleared": ["navigate.push.clear"]}
+for _event, _takers in _NAV_EVENTS.items():
+    _refuse([s for s in NOT_NAVIGATING + NAVIGATING if s not in _takers], [_event],
+            "only its step of a navigation does that")
 EXPLORING = ["explore.select", "explore.goto", "explore.probe.approach",
              "explore.probe.contact", "explore.probe.motion", "explore.probe.stop",
              "explore.probe.retreat", "explore.record"]
@@ -185,8 +212,7 @@ _refuse(EXPLORING, ["reset"], "there is no fault to reset")
 _refuse(EXPLORING, ["mapping_stop"], "mapping is not running")
 _refuse(EXPLORING, ["drive_done"], "only a manual drive runs out")
 _refuse(EXPLORING, ["booted"], "the robot has booted already")
-_refuse(EXPLORING, ["follow", "next_step", "arrived", "blocked", "plan_failed", "retry"],
-        "only navigation does that")
+_refuse(EXPLORING, list(_NAV_EVENTS), "only navigation does that")
 _PHASE_EVENTS = {"selected": ["explore.select"], "explored": ["explore.select"],
                  "at_start": ["explore.goto"], "unreachable": ["explore.goto"],
                  "contact": ["explore.probe.approach"], "motion": ["explore.probe.contact"],

@@ -195,12 +195,13 @@ class Robot:
 
     def _localise(self, inputs: Inputs) -> None:
         """Odometry and each new scan to the localiser while a map is loaded and the
-        mapper is not running; the map pose follows its estimate."""
+        mapper is not running; the map pose follows its estimate. A behaviour that moves
+        an object in view (a push, a probe) asks for odometry alone meanwhile."""
         loc, fb = self.ctx.localiser, inputs.feedback
         if loc is None or fb is None or self.ctx.mapper is not None:
             return
         loc.add_odometry(fb.t_s, fb.odometry)
-        if inputs.scan is not None:
+        if inputs.scan is not None and not self.ctx.extra.get("odometry_only"):
             res = loc.add_scan(inputs.scan)
             self.counters["scans_matched" if res.matched else "scans_unmatched"] += 1
         self.ctx.pose_offset = compose(loc.pose(), between(fb.odometry, Pose2D()))

@@ -1,0 +1,207 @@
+"""``navigate.push`` and its phases ``goto_contact``, ``align``, ``push`` and ``clear``:
+carrying out a plan's push step (SPEC section 10).
+
+- ``goto_contact``: to a point a little short of the planned contact, on the push line.
+- ``align``: turning to face along the push line.
+- ``push``: straight at the push speed while the foam's force is watched (the probe's
+  session reads every frame): at the platform's push capability the push has failed;
+  once the robot has driven the planned push length past the contact, the object's
+  centre is at the target.
+- ``clear``: backing off. A push that succeeded moves the object in the map and the store
+  (its footprint at the target) and the graphs follow; a failed one sets its edges to
+  infinity. Either way ``navigate.plan`` plans again from where the robot stands.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from behaviors.base import Behavior
+from behaviors.context import Inputs
+from behaviors.navigate import Navigation, planner_for, robot_pose
+from behaviors.probe import sensor_models
+from drivers.interfaces import wrap_angle
+from robot_app.control.pursuit import PurePursuit, PursuitParams
+from robot_app.perception.probe import ProbeSession
+from robot_app.perception.tag_acquisition import ProbeParams
+from robot_app.planning.planner import PushStep
+
+PUSH_M_S = 0.04
+STANDOFF_M = 0.06             # goto_contact stops this far short of the contact
+CLEAR_M = 0.35
+ALIGN_RAD = 0.04
+OVER_CAPABILITY_S = 0.3       # the force held at the capability this long: the push fails
+
+
+class PushRun:
+    """One push step's state across the phases."""
+
+    def __init__(self, step: PushStep, session: ProbeSession) -> None:
+        self.step = step
+        self.session = session
+        (x0, y0), (x1, y1) = step.push_line
+        n = math.hypot(x1 - x0, y1 - y0) or 1.0
+        self.direction = ((x1 - x0) / n, (y1 - y0) / n)
+        self.heading = math.atan2(self.direction[1], self.direction[0])
+        self.peak_force_n = 0.0
+        self.failed: str | None = None
+        self.pushed_from: tuple[float, float] | None = None
+        self.over_since: float | None = None
+
+
+class Push(Behavior):
+    def enter(self, now: float) -> None:
+        nav: Navigation = self.ctx.extra["navigation"]
+        step = nav.plan.steps[nav.step]
+        cam, foam = sensor_models(self.ctx)
+        params = ProbeParams(push_capability_n=self.ctx.config.robot.push_capability_n,
+                             width_m=foam.width_m)
+        self.ctx.extra["push"] = PushRun(step, ProbeSession(cam, foam, params))
+        # the object moves with the robot and the laser sees it where the map has it not:
+        # localise on odometry alone until the push is over
+        self.ctx.extra["odometry_only"] = True
+        self.ctx.emit(f"push {step.object_id}: {step.push_length_m:.2f} m, expected "
+                      f"{step.expected_force_n:.1f} N")
+
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        run: PushRun = self.ctx.extra["push"]
+        fb = inputs.feedback
+        if self.ctx.extra.get("push_reading") and inputs.frame is not None and fb is not None:
+            s = run.session.step(inputs.frame.t_s, inputs.frame.image,
+                                 (fb.odometry.x, fb.odometry.y))
+            run.peak_force_n = max(run.peak_force_n, s.force_n)
+        return None
+
+    def exit(self, now: float) -> None:
+        self.ctx.motors.stop()
+        run: PushRun = self.ctx.extra.pop("push", None)
+        self.ctx.extra.pop("push_reading", None)
+        self.ctx.extra.pop("odometry_only", None)
+        if run is not None:
+            self.ctx.extra.setdefault("pushes", []).append({
+                "object": run.step.object_id, "from": list(run.pushed_from or ()),
+                "to": list(run.step.target_xy), "peak_force_n": round(run.peak_force_n, 2),
+                "ok": run.failed is None and run.pushed_from is not None})
+
+
+class GotoContact(Behavior):
+    def enter(self, now: float) -> None:
+        run: PushRun = self.ctx.extra["push"]
+        cx, cy = run.step.contact_xy
+        dx, dy = run.direction
+        self.goal = (cx - STANDOFF_M * dx, cy - STANDOFF_M * dy)
+        self.pursuit: PurePursuit | None = None
+
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        pose = robot_pose(self.ctx, inputs)
+        if pose is None:
+            return None
+        if self.pursuit is None:
+            cfg = self.ctx.config
+            self.pursuit = PurePursuit(np.array([[pose.x, pose.y], self.goal]), PursuitParams(
+                v_max_m_s=min(0.15, cfg.robot.v_max_m_s), v_min_m_s=cfg.robot.v_min_m_s,
+                radius_m=cfg.robot.radius_m, goal_tolerance_m=0.03, stop_zone_m=0.0))
+        cmd = self.pursuit.step(pose)
+        if cmd.done:
+            self.ctx.motors.stop()
+            return "at_contact"
+        self.ctx.motors.drive(cmd.v_m_s, cmd.omega_rad_s)
+        return None
+
+
+class Align(Behavior):
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        run: PushRun = self.ctx.extra["push"]
+        pose = robot_pose(self.ctx, inputs)
+        if pose is None:
+            return None
+        err = wrap_angle(run.heading - pose.theta)
+        if abs(err) <= ALIGN_RAD:
+            self.ctx.motors.stop()
+            return "aligned"
+        self.ctx.motors.drive(0.0, math.copysign(min(0.6, 2.0 * abs(err)), err))
+        return None
+
+
+class Pushing(Behavior):
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        run: PushRun = self.ctx.extra["push"]
+        pose = robot_pose(self.ctx, inputs)
+        if pose is None:
+            return None
+        if run.pushed_from is None:
+            run.pushed_from = tuple(float(v) for v in self._object_centre(run))
+            # the rod is read from here on: its idle shape is the one it has now, aligned
+            # and standing just short of the object
+            self.ctx.extra["push_reading"] = True
+        last = run.session.last
+        cap = self.ctx.config.robot.push_capability_n
+        # a jammed or too heavy object holds the force up; one frame's misreading does not
+        if last is not None and last.force_n >= cap:
+            run.over_since = now if run.over_since is None else run.over_since
+            if now - run.over_since >= OVER_CAPABILITY_S:
+                run.failed = f"the force stayed at the push capability ({last.force_n:.1f} N)"
+                self.ctx.motors.stop()
+                return "push_failed"
+        else:
+            run.over_since = None
+        (x0, y0), _ = run.step.push_line
+        along = (pose.x - x0) * run.direction[0] + (pose.y - y0) * run.direction[1]
+        if along >= run.step.push_length_m:
+            self.ctx.motors.stop()
+            return "pushed"
+        lateral = -(pose.x - x0) * run.direction[1] + (pose.y - y0) * run.direction[0]
+        err = wrap_angle(run.heading - pose.theta)
+        # hold the line: steer back onto it, gently, without lateral control of the object
+        w = float(np.clip(1.5 * err - 2.0 * lateral, -0.3, 0.3))
+        self.ctx.motors.drive(PUSH_M_S, w)
+        return None
+
+    def _object_centre(self, run: PushRun) -> np.ndarray:
+        for ob in planner_for(self.ctx).obstacles:
+            if ob.id == run.step.object_id:
+                return np.asarray(ob.polygon, float).mean(axis=0)
+        return np.asarray(run.step.contact_xy, float)
+
+
+class Clear(Behavior):
+    def enter(self, now: float) -> None:
+        self.start = None
+
+    def tick(self, now: float, inputs: Inputs) -> str | None:
+        pose = robot_pose(self.ctx, inputs)
+        if pose is None:
+            return None
+        if self.start is None:
+            self.start = (pose.x, pose.y)
+        if math.dist(self.start, (pose.x, pose.y)) < CLEAR_M:
+            self.ctx.motors.drive(-PUSH_M_S, 0.0)
+            return None
+        self.ctx.motors.stop()
+        self._update_map()
+        return "cleared"
+
+    def _update_map(self) -> None:
+        ctx = self.ctx
+        nav: Navigation = ctx.extra["navigation"]
+        run: PushRun = ctx.extra["push"]
+        planner = planner_for(ctx)
+        oid = run.step.object_id
+        if run.failed is not None:
+            planner.failed_push(oid)
+            ctx.emit(f"push {oid} failed: {run.failed}; planning without it")
+        else:
+            ob = next(o for o in planner.obstacles if o.id == oid)
+            poly = np.asarray(ob.polygon, float)
+            moved = poly - poly.mean(axis=0) + np.asarray(run.step.target_xy, float)
+            planner.moved(oid, moved)
+            store = ctx.extra.get("store")
+            if store is not None:
+                store.add_object(oid, [tuple(map(float, p)) for p in moved])
+            ctx.extra["obstacles"] = list(planner.obstacles)
+            ctx.emit(f"pushed {oid} to ({run.step.target_xy[0]:.2f}, "
+                     f"{run.step.target_xy[1]:.2f}), peak {run.peak_force_n:.1f} N")
+        ctx.extra["planner_map"] = ctx.current_map
+        nav.plan = None                 # plan again from here
