@@ -15,15 +15,12 @@ from the store on the next EXPLORE: what was acknowledged is never probed again.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from behaviors.base import Behavior
 from behaviors.context import Inputs
-from behaviors.navigate import planner_for, robot_pose, store_obstacles
+from behaviors.navigate import planner_for, robot_pose, store_obstacles, turn_towards
 from behaviors.probe import ProbeRun, ProbeTarget, probe_start
-from drivers.interfaces import wrap_angle
 from robot_app.control.pursuit import PurePursuit, PursuitParams
 from robot_app.haptic_tag import HapticTag
 from robot_app.planning.planner import Unreachable
@@ -85,12 +82,7 @@ class Goto(Behavior):
         if not cmd.done:
             ctx.motors.drive(cmd.v_m_s, cmd.omega_rad_s)
             return None
-        err = wrap_angle(self.goal.theta - pose.theta)
-        if abs(err) > ALIGN_RAD:
-            ctx.motors.drive(0.0, math.copysign(min(0.6, 2.0 * abs(err)), err))
-            return None
-        ctx.motors.stop()
-        return "at_start"
+        return "at_start" if turn_towards(ctx, pose, self.goal.theta, ALIGN_RAD) else None
 
 
 class Record(Behavior):

@@ -21,7 +21,7 @@ import numpy as np
 
 from behaviors.base import Behavior
 from behaviors.context import Context, Inputs
-from drivers.interfaces import Pose2D, compose
+from drivers.interfaces import Pose2D, compose, wrap_angle
 from robot_app.control.pursuit import PurePursuit, PursuitParams, speed_limit
 from robot_app.planning.grid import CellState, OccupancyGrid
 from robot_app.planning.haptic_graph import ManipulationParams, Obstacle
@@ -63,6 +63,17 @@ def robot_pose(ctx: Context, inputs: Inputs) -> Pose2D | None:
     """The robot's pose in the map frame (m, rad)."""
     fb = inputs.feedback
     return None if fb is None else compose(ctx.pose_offset, fb.odometry)
+
+
+def turn_towards(ctx: Context, pose: Pose2D, heading: float, tolerance_rad: float) -> bool:
+    """Turn in place towards ``heading`` (rad); True, the motors stopped, once within
+    ``tolerance_rad``."""
+    err = wrap_angle(heading - pose.theta)
+    if abs(err) <= tolerance_rad:
+        ctx.motors.stop()
+        return True
+    ctx.motors.drive(0.0, math.copysign(min(0.6, 2.0 * abs(err)), err))
+    return False
 
 
 def store_obstacles(ctx: Context) -> list[Obstacle]:

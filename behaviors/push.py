@@ -20,7 +20,7 @@ import numpy as np
 
 from behaviors.base import Behavior
 from behaviors.context import Inputs
-from behaviors.navigate import Navigation, planner_for, robot_pose
+from behaviors.navigate import Navigation, planner_for, robot_pose, turn_towards
 from behaviors.probe import sensor_models
 from drivers.interfaces import wrap_angle
 from robot_app.control.pursuit import PurePursuit, PursuitParams
@@ -117,12 +117,7 @@ class Align(Behavior):
         pose = robot_pose(self.ctx, inputs)
         if pose is None:
             return None
-        err = wrap_angle(run.heading - pose.theta)
-        if abs(err) <= ALIGN_RAD:
-            self.ctx.motors.stop()
-            return "aligned"
-        self.ctx.motors.drive(0.0, math.copysign(min(0.6, 2.0 * abs(err)), err))
-        return None
+        return "aligned" if turn_towards(self.ctx, pose, run.heading, ALIGN_RAD) else None
 
 
 class Pushing(Behavior):

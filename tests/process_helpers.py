@@ -70,3 +70,31 @@ def status(proc: Process) -> dict:
     reply = send(proc, "STATUS")
     assert reply.startswith("ok "), reply
     return json.loads(reply[3:])
+
+
+def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps: float | None
+                = None) -> tuple[Process, object]:
+    """The process in-process on a scene's simulator (``scene`` a file, or TOML text),
+    its map the scene's walls and ``map_objects(objects)`` (default: all) rasterised and
+    loaded, the pose set to the scene's start; returns (process, SimSetup)."""
+    from robot_app.mapping.localise import grid_from_segments
+    from robot_app.process.sim_setup import SimSetup
+    from robot_app.statedir import StateDir
+    if isinstance(scene, str) and "\n" in scene:          # the scene's text
+        path = tmp_path / "scene.toml"
+        path.write_text(str(scene))
+        scene = path
+    drivers = {"base": {"driver": "sim"}, "laser": {"driver": "sim"}}
+    if camera_fps is not None:
+        drivers["camera"] = {"driver": "sim", "fps": camera_fps}
+    cfg = fake_config(**drivers)
+    sim = SimSetup(str(scene), cfg)
+    objs = sim.scene.objects if map_objects is None else map_objects(sim.scene.objects)
+    StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls, objs), "m")
+    proc = Process(cfg, tmp_path / "state", sim=sim, env={})
+    proc.robot.start()
+    assert run_until(proc, lambda: proc.robot.state == "idle", 5.0)
+    assert send(proc, "MAP LOAD NAME=m").startswith("ok ")
+    s = sim.scene.start
+    assert send(proc, f"POSE X={s.x} Y={s.y} A={s.theta}").startswith("ok")
+    return proc, sim

@@ -5,29 +5,14 @@ tag; a restarted process does not probe a stored object again."""
 import json
 from pathlib import Path
 
-from robot_app.mapping.localise import grid_from_segments
 from robot_app.perception.probe import acquire_probe, read_probe
-from robot_app.process.run import Process
-from robot_app.process.sim_setup import SimSetup
-from robot_app.statedir import StateDir
-from tests.process_helpers import fake_config, run_until, send, status
+from tests.process_helpers import run_until, send, sim_process, status
 
 OFFICE = Path(__file__).resolve().parent.parent / "config" / "scenes" / "office.toml"
 
 
 def _office(tmp_path):
-    cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"},
-                      camera={"driver": "sim", "fps": 20.0})
-    sim = SimSetup(str(OFFICE), cfg)
-    state = StateDir(tmp_path / "state")
-    state.save_map(grid_from_segments(sim.scene.walls, sim.scene.objects), "office")
-    proc = Process(cfg, tmp_path / "state", sim=sim, env={})
-    proc.robot.start()
-    assert run_until(proc, lambda: proc.robot.state == "idle", 5.0)
-    send(proc, "MAP LOAD NAME=office")
-    s = sim.scene.start
-    send(proc, f"POSE X={s.x} Y={s.y} A={s.theta}")
-    return proc, sim
+    return sim_process(tmp_path, OFFICE, camera_fps=20.0)
 
 
 def test_probe_the_stool_stores_a_movable_tag_and_a_replayable_recording(tmp_path):
@@ -79,23 +64,6 @@ texture = "noise"
 """
 
 
-def _scene(tmp_path, text, fps=20.0):
-    scene = tmp_path / "scene.toml"
-    scene.write_text(text)
-    cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"},
-                      camera={"driver": "sim", "fps": fps})
-    sim = SimSetup(str(scene), cfg)
-    StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls,
-                                                             sim.scene.objects), "m")
-    proc = Process(cfg, tmp_path / "state", sim=sim, env={})
-    proc.robot.start()
-    assert run_until(proc, lambda: proc.robot.state == "idle", 5.0)
-    send(proc, "MAP LOAD NAME=m")
-    s = sim.scene.start
-    send(proc, f"POSE X={s.x} Y={s.y} A={s.theta}")
-    return proc, sim
-
-
 def _known(proc, oid, tag):
     """The store learns ``tag`` for the map's candidate ``oid`` (as a probe would)."""
     from robot_app.haptic_tag import HapticTag
@@ -112,7 +80,7 @@ def test_a_box_in_the_only_door_is_pushed_by_the_plan(tmp_path):
     (goto_contact, align, push, clear) with the foam's force read all along, and the map
     takes the box's new place. (Driving on past the box just behind the door is not yet
     reliable: the stop zone sees the pushed box on the new route.)"""
-    proc, sim = _scene(tmp_path, DOOR, fps=20.0)
+    proc, sim = sim_process(tmp_path, DOOR, camera_fps=20.0)
     lines = []
     proc.robot.listeners.append(lines.append)
     try:

@@ -5,27 +5,15 @@ have blocks the route, and the robot recovers and replans around it."""
 import math
 from pathlib import Path
 
-from robot_app.mapping.localise import grid_from_segments
 from robot_app.process.run import Process
 from robot_app.process.sim_setup import SimSetup
-from robot_app.statedir import StateDir
-from tests.process_helpers import fake_config, run_until, send, status
+from tests.process_helpers import fake_config, run_until, send, sim_process, status
 
 OFFICE = Path(__file__).resolve().parent.parent / "config" / "scenes" / "office.toml"
 
 
 def _office(tmp_path, map_objects=None):
-    cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"})
-    sim = SimSetup(str(OFFICE), cfg)
-    objs = sim.scene.objects if map_objects is None else map_objects(sim.scene.objects)
-    StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls, objs), "office")
-    proc = Process(cfg, tmp_path / "state", sim=sim, env={})
-    proc.robot.start()
-    assert run_until(proc, lambda: proc.robot.state == "idle", 5.0)
-    assert send(proc, "MAP LOAD NAME=office").startswith("ok ")
-    s = sim.scene.start
-    assert send(proc, f"POSE X={s.x} Y={s.y} A={s.theta}").startswith("ok")
-    return proc, sim
+    return sim_process(tmp_path, OFFICE, map_objects)
 
 
 def test_goto_visual_takes_the_long_way_round_and_arrives(tmp_path):
@@ -76,19 +64,10 @@ colour = [60, 60, 60]
 def test_an_unknown_obstacle_blocks_the_route_and_the_robot_replans(tmp_path):
     """A room whose map lacks the crate in the middle: the straight route runs into it;
     the robot stops short, recovers, adds what its laser sees and drives round it."""
-    scene = tmp_path / "room.toml"
-    scene.write_text(ROOM)
-    cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"})
-    sim = SimSetup(str(scene), cfg)
-    StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls, []), "room")
-    proc = Process(cfg, tmp_path / "state", sim=sim, env={})
-    proc.robot.start()
+    proc, sim = sim_process(tmp_path, ROOM, lambda objs: [])
     lines = []
     proc.robot.listeners.append(lines.append)
     try:
-        assert run_until(proc, lambda: proc.robot.state == "idle", 5.0)
-        send(proc, "MAP LOAD NAME=room")
-        send(proc, "POSE X=0.5 Y=1.5 A=0")
         assert send(proc, "GOTO X=3.5 Y=1.5 MODE=visual").startswith("ok")
         assert run_until(proc, lambda: proc.robot.state in ("idle", "fault"), 120.0)
         text = "\n".join(lines)
