@@ -126,10 +126,9 @@ class Probe(Behavior):
         if run.result is None and run.failed is None:
             run.failed = "the probe was interrupted"
         if run.writer is not None:
-            try:
-                run.writer.close()
-            except Exception as exc:        # the tag stands without its recording
-                self.ctx.emit(f"probe recording {run.folder} not written: {exc}")
+            # written in the background; the process waits for it only when it stops
+            run.writer.close_async()
+            self.ctx.extra.setdefault("writers", []).append(run.writer)
             run.writer = None
 
 

@@ -36,6 +36,8 @@ def test_probe_the_stool_stores_a_movable_tag_and_a_replayable_recording(tmp_pat
         tag = tags[0]["tag"]
         assert tag is not None and not tag["fixed"] and tag["dynamic_friction_n"] > 5.0
         print("stool tag:", tag)
+        for writer in proc.robot.ctx.extra["writers"]:   # written in the background
+            writer.close(timeout_s=60.0)
         folders = list(proc.state.probes.iterdir())
         assert len(folders) == 1 and not folders[0].name.endswith(".partial")
         # robot-app tag replays the recording to the tag the robot stored

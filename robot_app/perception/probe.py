@@ -154,18 +154,19 @@ class ProbeWriter:
         self.odometry: list[tuple[float, float, float, float]] = []
         self.dropped = 0
         self.error: str | None = None
-        self._queue: queue.Queue = queue.Queue(maxsize=queue_frames)
+        self.done: Path | None = None
+        self._limit = queue_frames
+        self._queue: queue.Queue = queue.Queue()
         self._thread = threading.Thread(target=self._write, name="probe-writer", daemon=True)
         self._thread.start()
 
     def frame(self, t_s: float, image: np.ndarray) -> None:
         """Queue a frame (a copy is not taken: frames are never written to after)."""
-        name = f"frame{len(self.frames):06d}.png"
-        try:
-            self._queue.put_nowait((name, image))
-        except queue.Full:
+        if self._queue.qsize() >= self._limit:
             self.dropped += 1            # the disk is slower than the camera: say so
             return
+        name = f"frame{len(self.frames):06d}.png"
+        self._queue.put((name, image))
         self.frames.append((name, t_s))
 
     def add_odometry(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> None:
@@ -175,18 +176,21 @@ class ProbeWriter:
         while True:
             item = self._queue.get()
             if item is None:
-                return
+                break
             name, img = item
             path = self.tmp / "frames" / name
-            if not cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-                self.error = f"{path}: cannot write"
+            try:
+                if not cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
+                    self.error = f"{path}: cannot write"
+            except (cv2.error, OSError) as exc:
+                self.error = f"{path}: cannot write ({exc})"
+        if self.error is None:
+            try:
+                self.done = self._finish()
+            except OSError as exc:
+                self.error = f"{self.tmp}: cannot finish the recording ({exc})"
 
-    def close(self) -> Path:
-        """Finish the folder; raises ProbeError when a frame could not be written."""
-        self._queue.put(None)
-        self._thread.join()
-        if self.error:
-            raise ProbeError(self.error)
+    def _finish(self) -> Path:
         with open(self.tmp / "frames.csv", "w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)
             w.writerow(["frame", "t_s"])
@@ -201,6 +205,22 @@ class ProbeWriter:
             shutil.rmtree(self.folder)
         os.replace(self.tmp, self.folder)
         return self.folder
+
+    def close_async(self) -> None:
+        """No more frames: the writer thread writes what is queued, then the CSVs, and
+        renames the folder; the caller does not wait (a control loop must not)."""
+        self._queue.put(None)
+
+    def close(self, timeout_s: float | None = None) -> Path:
+        """Finish the folder and wait for it; raises ProbeError when a frame or the folder
+        could not be written."""
+        self.close_async()
+        self._thread.join(timeout_s)
+        if self.error:
+            raise ProbeError(self.error)
+        if self.done is None:
+            raise ProbeError(f"{self.tmp}: the recording is still being written")
+        return self.done
 
 
 def write_probe(folder: str | os.PathLike[str], cam: Camera, foam: Foam,

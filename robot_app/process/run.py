@@ -103,13 +103,21 @@ class Process:
         self._closed = True
         self.notifier.stopping()
         for step in (self.robot.gate.stop, self.port.close,
-                     *[d.close for d in self.drivers], self._close_store,
+                     *[d.close for d in self.drivers], self._finish_recordings,
+                     self._close_store,
                      *([self.sim.close] if self.sim is not None else []),
                      self.reactor.close):
             try:
                 step()
             except Exception:
                 log.exception("shutdown step failed", step=getattr(step, "__qualname__", ""))
+
+    def _finish_recordings(self) -> None:
+        for w in self.robot.ctx.extra.get("writers", []):
+            try:
+                w.close(timeout_s=30.0)
+            except RobotAppError as exc:
+                log.warning("probe recording not finished", error=str(exc))
 
     def _close_store(self) -> None:
         store = self.robot.ctx.extra.get("store")
