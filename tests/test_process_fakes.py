@@ -255,3 +255,17 @@ def test_an_exception_while_entering_a_state_goes_to_fault(proc, monkeypatch):
     f = status(proc)["faults"][0]
     assert f["kind"] == "internal" and "mapper would not start" in f["message"]
     assert proc.reactor.stats.errors == 0          # handled by the machine, not the loop
+
+
+def test_a_failing_command_handler_still_replies_once_and_faults(proc, monkeypatch):
+    run_until(proc, lambda: proc.robot.state == "idle")
+
+    def broken(cmd):
+        raise KeyError("a handler's bug")
+
+    entry = proc.robot.dispatcher.commands["TAGS"]
+    monkeypatch.setitem(proc.robot.dispatcher.commands, "TAGS",
+                        type(entry)(broken, entry.usage, entry.help, entry.params))
+    reply = send(proc, "TAGS")
+    assert reply.startswith("!! internal error: KeyError") and "\n" not in reply
+    assert proc.robot.state == "fault" and proc.base.cmd == (0.0, 0.0)

@@ -285,7 +285,14 @@ class Robot:
         """Answer one line from the port (or a test); the reply goes to the listeners."""
         self.counters["lines"] += 1
         t0 = time.perf_counter()
-        reply = self.dispatcher.handle(raw)
+        try:
+            reply = self.dispatcher.handle(raw)
+        except Exception as exc:        # a handler's bug: still one reply, then fault
+            log.error("command failed", line=raw[:80].decode("utf-8", "replace"),
+                      traceback=traceback.format_exc())
+            reply = f"!! internal error: {type(exc).__name__}: {exc} (the log has the " \
+                    f"traceback; the robot is in fault)"
+            self.callback_failed("command", exc)
         log.info("command", line=raw[:80].decode("utf-8", "replace"), reply=reply[:120],
                  ms=round(1000 * (time.perf_counter() - t0), 2))
         for write in self.listeners:
