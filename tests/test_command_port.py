@@ -79,3 +79,30 @@ def test_the_pty_is_linked_and_carries_lines_both_ways(tmp_path):
     finally:
         port.close()
     assert not link.exists()
+
+
+def test_a_serial_device_serves_as_the_command_port(tmp_path):
+    """[commands] port names a serial device: here a pty's slave stands in for a USB serial
+    adapter, the test writing on its master as the operator's terminal would."""
+    from drivers.pty_link import PtyLink
+    from robot_app.process.command_port import SerialTransport, open_transport
+    far = PtyLink(tmp_path / "adapter")
+    got = []
+    done = threading.Event()
+    transport = open_transport(str(far.path), 115200, tmp_path / "unused.tty")
+    assert isinstance(transport, SerialTransport)
+    port = CommandPort(transport, lambda raw: (got.append(raw), done.set()),
+                       lambda: None).open()
+    try:
+        far.write(b"HELP\r\n")
+        assert done.wait(5.0) and got == [b"HELP"]
+        port.write_line("ok listed")
+        buf, end = b"", time.monotonic() + 5.0
+        while not buf.endswith(b"\n") and time.monotonic() < end:
+            buf += far.read()
+            time.sleep(0.01)
+        assert buf == b"ok listed\n"
+        assert not (tmp_path / "unused.tty").exists()
+    finally:
+        port.close()
+        far.close()
