@@ -114,3 +114,46 @@ def test_a_box_in_the_only_door_is_pushed_by_the_plan(tmp_path):
         assert any("pushed obj_3.0_1.6" in x for x in lines)
     finally:
         proc.close()
+
+
+HEAVY = """
+walls = [[0.0, 0.0, 6.0, 0.0], [6.0, 0.0, 6.0, 5.0], [6.0, 5.0, 0.0, 5.0], [0.0, 5.0, 0.0, 0.0],
+         [3.0, 0.0, 3.0, 1.2], [3.0, 2.0, 3.0, 4.4]]
+[robot]
+start = [1.2, 1.6, 0.0]
+[[objects]]
+id = "box"
+box = [0.35, 0.35]
+pose = [3.0, 1.6, 0.0]
+mass_kg = 12.0
+mu_static = 0.3
+mu_dynamic = 0.28
+height_m = 0.4
+colour = [40, 110, 180]
+texture = "noise"
+"""
+
+
+def test_a_push_that_fails_at_the_capability_is_given_up_for_the_detour(tmp_path):
+    """The box in the door is far heavier than its stored tag says: the push stops at the
+    platform's capability, its edges go to infinity, and the robot drives the long way
+    round to the goal."""
+    proc, sim = sim_process(tmp_path, HEAVY, camera_fps=20.0)
+    lines = []
+    proc.robot.listeners.append(lines.append)
+    try:
+        _known(proc, "obj_3.0_1.6", {"static_friction_n": 6.0, "dynamic_friction_n": 5.5,
+                                     "drift": 0.03, "fixed": False, "fall": False,
+                                     "explorations": 2, "failures": 0})
+        assert send(proc, "GOTO X=5.0 Y=1.6 MODE=haptic").startswith("ok")
+        assert run_until(proc, lambda: proc.robot.state in ("idle", "fault"), 240.0)
+        text = "\\n".join(lines)
+        assert "push obj_3.0_1.6 failed" in text, text
+        assert proc.robot.state == "idle", "\\n".join(lines[-20:])
+        t = sim.world.robot_pose
+        assert abs(t.x - 5.0) < 0.15 and abs(t.y - 1.6) < 0.15
+        push = proc.robot.ctx.extra["pushes"][0]
+        assert not push["ok"] and push["peak_force_n"] >= 20.0
+        assert abs(sim.world.objects["box"].body.position.x - 3.0) < 0.05   # it never gave
+    finally:
+        proc.close()
