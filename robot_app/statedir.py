@@ -89,7 +89,9 @@ class StateDir:
         return sorted(p.stem for p in self.maps.glob("*.yaml"))
 
     def probe_count(self) -> int:
-        return sum(1 for p in self.probes.iterdir() if p.is_dir())
+        """Complete probe recordings (one cut short by a crash stays ``.partial``)."""
+        return sum(1 for p in self.probes.iterdir()
+                   if p.is_dir() and not p.name.endswith(".partial"))
 
     def save_map(self, grid: OccupancyGrid, name: str) -> Path:
         """``maps/NAME.yaml`` and ``NAME.pgm``, replacing an older map of that name."""

@@ -97,3 +97,4 @@ def test_kill_9_in_the_middle_of_exploring_loses_no_acknowledged_tag(tmp_path):
     done = [d.name for d in (state / "probes").iterdir() if not d.name.endswith(".partial")]
     assert any(n.startswith(SECOND) for n in done)
     assert all(n.startswith((FIRST, SECOND)) for n in os.listdir(state / "probes"))
+    assert StateDir(state).probe_count() == len(done)
