@@ -72,7 +72,10 @@ class TagStore:
         self.path = Path(path)
         fresh = not self.path.exists() or self.path.stat().st_size == 0
         try:
-            self.db = sqlite3.connect(self.path, isolation_level=None, timeout=5.0)
+            # one owner at a time, but not always the thread that opened it: the loop
+            # opens it while booting and the process may close it on its way out
+            self.db = sqlite3.connect(self.path, isolation_level=None, timeout=5.0,
+                                      check_same_thread=False)
             self.db.execute("PRAGMA foreign_keys = ON")
             app_id = self.db.execute("PRAGMA application_id").fetchone()[0]
             version = self.db.execute("PRAGMA user_version").fetchone()[0]

@@ -25,6 +25,12 @@ def _collect(sock: socket.socket, out: list, stop: threading.Event) -> None:
             pass
         except OSError:
             return
+    sock.setblocking(False)               # what arrived before the stop is read too
+    while True:
+        try:
+            out.append((time.monotonic(), sock.recv(4096).decode()))
+        except OSError:
+            return
 
 
 def test_ready_status_and_watchdog_pings_that_stop_when_the_loop_hangs(tmp_path):
@@ -33,7 +39,8 @@ def test_ready_status_and_watchdog_pings_that_stop_when_the_loop_hangs(tmp_path)
     rx.bind(addr)
     got: list[tuple[float, str]] = []
     stop = threading.Event()
-    threading.Thread(target=_collect, args=(rx, got, stop), daemon=True).start()
+    collector = threading.Thread(target=_collect, args=(rx, got, stop), daemon=True)
+    collector.start()
     watchdog_s = 0.4
     env = {"NOTIFY_SOCKET": addr, "WATCHDOG_USEC": str(int(watchdog_s * 1e6))}
     proc = fake_process(tmp_path, env=env, time_source=WallTime())
@@ -50,7 +57,7 @@ def test_ready_status_and_watchdog_pings_that_stop_when_the_loop_hangs(tmp_path)
     finally:
         proc.close()
         stop.set()
-        time.sleep(0.1)
+        collector.join(2.0)
         rx.close()
     texts = [m for _, m in got]
     assert texts.index("READY=1\nSTATUS=state idle") < texts.index("STATUS=state shutdown")
