@@ -54,7 +54,6 @@ class Mapping(Behavior):
         if mapper is not None and mapper.scans:
             fb = self.ctx.base.latest()
             odo = fb.odometry if fb is not None else Pose2D()
-            self.ctx.mapper = None
             self.ctx.use_map(live_grid(mapper), None, compose(self.ctx.pose_offset, odo))
             self.ctx.emit(f"mapping stopped: {len(mapper.scans)} scans, map "
                           f"{self.ctx.current_map.shape[1]}x{self.ctx.current_map.shape[0]} "

@@ -48,22 +48,33 @@ def test_probe_the_stool_stores_a_movable_tag_and_a_replayable_recording(tmp_pat
         proc.close()
 
 
-DOOR = """
-walls = [[0.0, 0.0, 6.0, 0.0], [6.0, 0.0, 6.0, 3.2], [6.0, 3.2, 0.0, 3.2], [0.0, 3.2, 0.0, 0.0],
-         [3.0, 0.0, 3.0, 1.2], [3.0, 2.0, 3.0, 3.2]]
+def _door_scene(height_m: float, door: tuple[float, float], box_kg: float) -> str:
+    """A room split by a wall at x = 3 m, its door (y from, to) with a box in it; the wall
+    stops 0.6 m short of the top, a long way round, when the room is taller than 3.2 m."""
+    top = height_m - 0.6 if height_m > 3.2 else height_m
+    return f"""
+walls = [[0.0, 0.0, 6.0, 0.0], [6.0, 0.0, 6.0, {height_m}], [6.0, {height_m}, 0.0, {height_m}],
+         [0.0, {height_m}, 0.0, 0.0], [3.0, 0.0, 3.0, {door[0]}], [3.0, {door[1]}, 3.0, {top}]]
 [robot]
 start = [1.2, 1.6, 0.0]
 [[objects]]
 id = "box"
 box = [0.35, 0.35]
 pose = [3.0, 1.6, 0.0]
-mass_kg = 2.0
+mass_kg = {box_kg}
 mu_static = 0.3
 mu_dynamic = 0.28
 height_m = 0.4
 colour = [40, 110, 180]
 texture = "noise"
 """
+
+
+DOOR = _door_scene(3.2, (1.2, 2.0), 2.0)           # the only way: through the door
+HEAVY = _door_scene(5.0, (1.2, 2.0), 12.0)         # far heavier than its tag; a long way
+#: what the store says of the box: light and movable
+LIGHT_TAG = {"static_friction_n": 6.0, "dynamic_friction_n": 5.5, "drift": 0.03,
+             "fixed": False, "fall": False, "explorations": 2, "failures": 0}
 
 
 def _known(proc, oid, tag):
@@ -92,9 +103,7 @@ def test_a_box_in_the_only_door_is_pushed_by_the_plan(tmp_path):
         assert send(proc, "RESET") == "ok reset", status(proc)["faults"]
         t = sim.world.robot_pose
         send(proc, f"POSE X={t.x} Y={t.y} A={t.theta}")
-        _known(proc, "obj_3.0_1.6", {"static_friction_n": 6.0, "dynamic_friction_n": 5.5,
-                                     "drift": 0.03, "fixed": False, "fall": False,
-                                     "explorations": 2, "failures": 0})
+        _known(proc, "obj_3.0_1.6", LIGHT_TAG)
         assert send(proc, "GOTO X=5.0 Y=1.6 MODE=haptic").startswith("ok")
         seen = set()
         assert run_until(proc, lambda: seen.add(proc.robot.state) or
@@ -116,23 +125,6 @@ def test_a_box_in_the_only_door_is_pushed_by_the_plan(tmp_path):
         proc.close()
 
 
-HEAVY = """
-walls = [[0.0, 0.0, 6.0, 0.0], [6.0, 0.0, 6.0, 5.0], [6.0, 5.0, 0.0, 5.0], [0.0, 5.0, 0.0, 0.0],
-         [3.0, 0.0, 3.0, 1.2], [3.0, 2.0, 3.0, 4.4]]
-[robot]
-start = [1.2, 1.6, 0.0]
-[[objects]]
-id = "box"
-box = [0.35, 0.35]
-pose = [3.0, 1.6, 0.0]
-mass_kg = 12.0
-mu_static = 0.3
-mu_dynamic = 0.28
-height_m = 0.4
-colour = [40, 110, 180]
-texture = "noise"
-"""
-
 
 def test_a_push_that_fails_at_the_capability_is_given_up_for_the_detour(tmp_path):
     """The box in the door is far heavier than its stored tag says: the push stops at the
@@ -142,9 +134,7 @@ def test_a_push_that_fails_at_the_capability_is_given_up_for_the_detour(tmp_path
     lines = []
     proc.robot.listeners.append(lines.append)
     try:
-        _known(proc, "obj_3.0_1.6", {"static_friction_n": 6.0, "dynamic_friction_n": 5.5,
-                                     "drift": 0.03, "fixed": False, "fall": False,
-                                     "explorations": 2, "failures": 0})
+        _known(proc, "obj_3.0_1.6", LIGHT_TAG)
         assert send(proc, "GOTO X=5.0 Y=1.6 MODE=haptic").startswith("ok")
         assert run_until(proc, lambda: proc.robot.state in ("idle", "fault"), 240.0)
         text = "\\n".join(lines)
