@@ -41,8 +41,7 @@ class Select(Behavior):
         again = self.ctx.extra.get("explore_again", False)
         while queue:
             target = queue.pop(0)
-            known = store is not None and target.object_id in {o.id for o in store.objects()} \
-                and store.tag_for(target.object_id) is not None
+            known = store is not None and store.tag_for(target.object_id) is not None
             if known and not again:
                 self.ctx.emit(f"explore: {target.object_id} has a tag already, skipped")
                 continue
