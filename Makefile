@@ -9,7 +9,7 @@ DEMO_OUT ?= demo-out
 PREFIX  ?= /opt/robot-app
 DESTDIR ?=
 
-.PHONY: demo test bench lint clean venv install
+.PHONY: demo graph-demo test bench lint clean venv install
 
 venv: $(STAMP)
 
@@ -18,7 +18,17 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
 	touch $(STAMP)
 
+# the paper's office experiment (Fig. 9): the stool blocks the short way from start to goal
+DEMO_SCENE ?= config/scenes/office.toml
+DEMO_FROM  ?= 2.0 2.4
+DEMO_TO    ?= 3.8 2.4
+
 demo: $(STAMP)
+	$(BIN)/robot-app experiment $(DEMO_SCENE) --from $(DEMO_FROM) --to $(DEMO_TO) \
+	    --out $(DEMO_OUT) > $(DEMO_OUT).json
+	@echo "demo: the experiment's JSON is in $(DEMO_OUT).json, its pictures in $(DEMO_OUT)/"
+
+graph-demo: $(STAMP)
 	$(BIN)/robot-app demo --out $(DEMO_OUT)
 
 test: $(STAMP)
@@ -33,6 +43,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/scene_bench.py
 	$(BIN)/python bench/sim_bench.py
 	$(BIN)/python bench/process_bench.py
+	$(BIN)/python bench/experiment_bench.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check robot_app drivers sim behaviors tests bench

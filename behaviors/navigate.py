@@ -31,6 +31,7 @@ from robot_app.planning.planner import NavigateStep, Plan, Planner, Unreachable
 BLOCKED_S = 1.5               # something in the stop zone this long: recover
 PUSH_APPROACH_M = 0.6         # near a push's contact the stop zone sees the object itself
 MAX_RECOVERIES = 4
+KEEP_SUMMARIES = 100          # the last GOTOs kept for a report; older ones are dropped
 DYNAMIC_RANGE_M = 2.0         # laser returns this near go into the dynamic layer
 RECOVERY_ACTIONS = (("back_up", -0.1, 0.0, 2.0), ("turn", 0.0, 0.8, 2.0),
                     ("wait", 0.0, 0.0, 2.0), ("back_up", -0.1, 0.0, 2.0))
@@ -57,6 +58,20 @@ class Navigation:
     why: str = ""
     travelled_m: float = 0.0
     started_s: float = 0.0
+    first_plan: Plan | None = None      # the plan made at the start, before any change
+    reached: bool = False
+
+    def summary(self, now: float) -> dict:
+        """What this GOTO did: its goal, the first plan, the drive (m, s), reached."""
+        p = self.first_plan
+        return {"goal": [self.goal.x, self.goal.y], "mode": self.goal.mode,
+                "planned": None if p is None else {
+                    "length_m": round(p.length_m, 3), "time_s": round(p.time_s, 3),
+                    "pushes": p.pushes},
+                "executed": {"length_m": round(self.travelled_m, 3),
+                             "time_s": round(now - self.started_s, 3),
+                             "reached": self.reached},
+                "why": self.why or None}
 
 
 def robot_pose(ctx: Context, inputs: Inputs) -> Pose2D | None:
@@ -124,6 +139,11 @@ class Navigate(Behavior):
     def exit(self, now: float) -> None:
         self.ctx.motors.stop()
         nav = self.ctx.extra.pop("navigation", None)
+        if nav is not None:
+            self.ctx.extra["last_plan"] = nav.first_plan
+            done = self.ctx.extra.setdefault("navigations", [])
+            done.append(nav.summary(now))
+            del done[:-KEEP_SUMMARIES]
         if nav is not None and self.ctx.extra.get("dynamic_map") is not None:
             self.ctx.extra.pop("dynamic_map")
             self.ctx.extra.pop("planner", None)        # plan on the map itself next time
@@ -146,6 +166,8 @@ class PlanRoute(Behavior):
             return "plan_failed"
         nav.step = 0
         p = nav.plan
+        if nav.first_plan is None:
+            nav.first_plan = p
         self.ctx.emit(f"plan ({p.mode}, {p.objective}): {p.length_m:.2f} m, {p.time_s:.1f} s, "
                       f"{p.pushes} pushes")
         return self._dispatch(nav)
@@ -193,6 +215,7 @@ class Follow(Behavior):
             self.ctx.motors.stop()
             nav.step += 1
             if nav.step >= len(nav.plan.steps):
+                nav.reached = True
                 self.ctx.emit(f"arrived at ({nav.goal.x:g}, {nav.goal.y:g}): "
                               f"{nav.travelled_m:.2f} m in {now - nav.started_s:.1f} s")
                 return "arrived"

@@ -104,9 +104,11 @@ class Probe(Behavior):
     def tick(self, now: float, inputs: Inputs) -> str | None:
         run: ProbeRun = self.ctx.extra["probe"]
         fb = inputs.feedback
-        if fb is not None and run.writer is not None:
-            o = fb.odometry
-            run.writer.add_odometry(fb.t_s, o.x, o.y, o.theta)
+        if fb is not None:
+            # the pose the session takes for a frame is recorded at the frame's time too,
+            # so a replay reads the same (frame and feedback times differ a little)
+            for t in sorted({fb.t_s} | ({inputs.frame.t_s} if inputs.frame else set())):
+                _record_odometry(run, t, fb.odometry)
         if inputs.frame is not None and fb is not None:
             run.last_frame_s = now
             run.session.step(inputs.frame.t_s, inputs.frame.image, (fb.odometry.x,
@@ -130,6 +132,13 @@ class Probe(Behavior):
             run.writer.close_async()
             self.ctx.extra.setdefault("writers", []).append(run.writer)
             run.writer = None
+
+
+def _record_odometry(run: ProbeRun, t_s: float, o: Pose2D) -> None:
+    """One odometry row (s, m, rad), kept only when later than the last one."""
+    w = run.writer
+    if w is not None and (not w.odometry or t_s > w.odometry[-1][0]):
+        w.add_odometry(t_s, o.x, o.y, o.theta)
 
 
 class _Phase(Behavior):

@@ -3,8 +3,8 @@ carrying out a plan's push step (SPEC section 10).
 
 - ``goto_contact``: to a point a little short of the planned contact, on the push line.
 - ``align``: turning to face along the push line.
-- ``push``: straight at the push speed while the foam's force is watched (the probe's
-  session reads every frame): at the platform's push capability the push has failed;
+- ``push``: straight, slowly over the first few cm and then at the plan's push speed
+  (the one its manipulation time assumed), while the foam's force is watched (the probe's session reads every frame): at the platform's push capability the push has failed;
   once the robot has driven the planned push length past the contact, the object's
   centre is at the target.
 - ``clear``: backing off. A push that succeeded moves the object in the map and the store
@@ -20,7 +20,8 @@ import numpy as np
 
 from behaviors.base import Behavior
 from behaviors.context import Inputs
-from behaviors.navigate import Navigation, planner_for, robot_pose, turn_towards
+from behaviors.navigate import (KEEP_SUMMARIES, Navigation, planner_for, robot_pose,
+                                turn_towards)
 from behaviors.probe import sensor_models
 from drivers.interfaces import wrap_angle
 from robot_app.control.pursuit import PurePursuit, PursuitParams
@@ -28,9 +29,12 @@ from robot_app.perception.probe import ProbeSession
 from robot_app.perception.tag_acquisition import ProbeParams
 from robot_app.planning.planner import PushStep
 
-PUSH_M_S = 0.04
 STANDOFF_M = 0.06             # goto_contact stops this far short of the contact
-CLEAR_M = 0.35
+SLOW_START_M = 0.12           # the first stretch of a push (m), the rod meeting the object
+SLOW_START_M_S = 0.04
+CLEAR_M = 0.1                 # backing off this far frees the rod of the object
+CLEAR_FAILED_M = 0.35
+CLEAR_M_S = 0.1
 ALIGN_RAD = 0.04
 OVER_CAPABILITY_S = 0.3       # the force held at the capability this long: the push fails
 
@@ -80,7 +84,9 @@ class Push(Behavior):
         self.ctx.extra.pop("push_reading", None)
         self.ctx.extra.pop("odometry_only", None)
         if run is not None:
-            self.ctx.extra.setdefault("pushes", []).append({
+            done = self.ctx.extra.setdefault("pushes", [])
+            del done[:-KEEP_SUMMARIES]
+            done.append({
                 "object": run.step.object_id, "from": list(run.pushed_from or ()),
                 "to": list(run.step.target_xy), "peak_force_n": round(run.peak_force_n, 2),
                 "ok": run.failed is None and run.pushed_from is not None})
@@ -151,7 +157,11 @@ class Pushing(Behavior):
         err = wrap_angle(run.heading - pose.theta)
         # hold the line: steer back onto it, gently, without lateral control of the object
         w = float(np.clip(1.5 * err - 2.0 * lateral, -0.3, 0.3))
-        self.ctx.motors.drive(PUSH_M_S, w)
+        # slowly until the object has given way, so an object heavier than its tag is
+        # stopped at the capability before it moves; then at the plan's speed
+        given = along >= SLOW_START_M and run.peak_force_n > 0.0
+        self.ctx.motors.drive(run.step.push_speed_m_s if given
+                              else min(SLOW_START_M_S, run.step.push_speed_m_s), w)
         return None
 
     def _object_centre(self, run: PushRun) -> np.ndarray:
@@ -171,8 +181,11 @@ class Clear(Behavior):
             return None
         if self.start is None:
             self.start = (pose.x, pose.y)
-        if math.dist(self.start, (pose.x, pose.y)) < CLEAR_M:
-            self.ctx.motors.drive(-PUSH_M_S, 0.0)
+        run: PushRun = self.ctx.extra["push"]
+        # after a failed push the object is where it was: room to turn away from it
+        back = CLEAR_M if run.failed is None else CLEAR_FAILED_M
+        if math.dist(self.start, (pose.x, pose.y)) < back:
+            self.ctx.motors.drive(-CLEAR_M_S, 0.0)
             return None
         self.ctx.motors.stop()
         self._update_map()

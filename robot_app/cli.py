@@ -235,6 +235,8 @@ def make_parser() -> argparse.ArgumentParser:
     add_sim_commands(sub)
     from robot_app.cli_run import add_commands as add_run_commands
     add_run_commands(sub)
+    from robot_app.cli_experiment import add_commands as add_experiment_commands
+    add_experiment_commands(sub)
 
     pl = sub.add_parser("plan", help="plan on the visuo-haptic graph: push or detour")
     pl.add_argument("map", metavar="MAP", help="map_server YAML, or a bare image (ipa maps)")

@@ -399,6 +399,27 @@ class World:
         obj.fell_towards = towards
         self.space.remove(obj.body, obj.shape, *obj.body.constraints)
 
+    def put_back(self) -> None:
+        """Every object back where the scene has it, at rest, standing (a fallen one
+        stands up again): the world as built, the robot where it is."""
+        for oid, obj in list(self.objects.items()):
+            if not obj.fallen:
+                self.space.remove(obj.body, obj.shape, *obj.body.constraints)
+            self.objects[oid] = self._add_object(obj.spec)
+        self._last_spring.clear()
+
+    def touching(self) -> list[tuple[str, str]]:
+        """What the robot's body (its ring, not the foam) touches now: ("wall", "") for a
+        wall or a map's occupied cell, ("object", id) for an object."""
+        by_shape = {id(o.shape): oid for oid, o in self.objects.items() if not o.fallen}
+        out = []
+        for info in self.space.shape_query(self.ring):
+            if not info.contact_point_set.points:
+                continue
+            oid = by_shape.get(id(info.shape))
+            out.append(("object", oid) if oid is not None else ("wall", ""))
+        return out
+
     def add_map_walls(self, grid) -> int:
         """The occupied cells of an occupancy grid (map_server map) as static boxes, one
         per horizontal run of cells (far fewer shapes than cells); returns how many."""

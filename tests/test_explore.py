@@ -3,6 +3,7 @@ probe start, probes it through the segmenter's phases, records the probe and sto
 tag; a restarted process does not probe a stored object again."""
 
 import json
+import math
 from pathlib import Path
 
 from robot_app.perception.probe import acquire_probe, read_probe
@@ -144,6 +145,8 @@ def test_a_push_that_fails_at_the_capability_is_given_up_for_the_detour(tmp_path
         assert abs(t.x - 5.0) < 0.15 and abs(t.y - 1.6) < 0.15
         push = proc.robot.ctx.extra["pushes"][0]
         assert not push["ok"] and push["peak_force_n"] >= 20.0
-        assert abs(sim.world.objects["box"].body.position.x - 3.0) < 0.05   # it never gave
+        # it never went through: pushed off square, it may turn a little in the door
+        box = sim.world.objects["box"].body.position
+        assert box.x < 3.25 and math.dist(box, push["to"]) > 0.3
     finally:
         proc.close()

@@ -215,7 +215,11 @@ def test_after_pushed_plans_pass_where_the_stool_stood(counts):
     p.pushed("stool")
     after = p.plan(START, GOAL)
     assert after.pushes == 0
-    assert after.time_s == pytest.approx(first.time_s - first.push_steps[0].t_mani_s)
+    # no t_mani any more: the drive through where it stood, at most as long as the
+    # drive to the contact and on
+    assert after.time_s < first.time_s - 0.5 * first.push_steps[0].t_mani_s
+    line = after.steps[0].route_xy
+    assert np.hypot(*(line - STOOL.mean(axis=0)).T).min() < 0.1     # through its old place
     assert counts == {"nav": 1, "haptic": 1}
     with pytest.raises(ValueError, match="no manipulation node"):
         p.pushed("stool")

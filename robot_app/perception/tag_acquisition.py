@@ -289,9 +289,14 @@ class TagSegmenter:
             core = b[1:-1] if len(b) >= 4 else b
             hf2 = float(np.mean([s.force for s in core]))
             pushed = b[-1].travel - b[0].travel
-            cs = [s.centre for s in b if s.centre is not None]
-            if len(cs) >= 2 and pushed > 1e-3:
-                hs = abs(cs[-1] - cs[0]) / pushed
+            # the sideways shift per metre: the slope of the contact's place along the rod
+            # over the travel, fitted to every frame (a push over the rod's width is a
+            # few cm, so the two ends alone would be mostly their tracking noise)
+            tc = [(s.travel, s.centre) for s in b if s.centre is not None]
+            if len(tc) >= 3 and pushed > 1e-3 and np.ptp([t for t, _ in tc]) > 1e-3:
+                hs = abs(float(np.polyfit(*np.array(tc).T, 1)[0]))
+            elif len(tc) >= 2 and pushed > 1e-3:
+                hs = abs(tc[-1][1] - tc[0][1]) / pushed
             # the turn per metre: the slope of the object's turn over the platform's
             # travel through (b), fitted to every frame (two ends alone carry their noise)
             tv = [(s.travel, s.turned) for s in b if s.turned is not None]

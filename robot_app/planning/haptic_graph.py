@@ -22,7 +22,7 @@ from scipy.sparse import csgraph
 from robot_app.haptic_tag import HapticTag
 from robot_app.planning.costmap import cost_map
 from robot_app.planning.navgraph import NavGraph
-from robot_app.planning.push import PushPlan, plan_push, prepare
+from robot_app.planning.push import PushPlan, plan_pushes, prepare
 from robot_app.planning.regions import grid_graph
 
 MANIPULATION = "manipulation"
@@ -52,6 +52,13 @@ class Obstacle:
     tag: HapticTag | None = None
 
 
+def push_speed(force_n: float, v_max: float, p: ManipulationParams) -> float:
+    """The push speed (m/s) for an object that takes ``force_n`` (N) to slide: the
+    heavier it is, the slower (the platform's spare force accelerates it), from
+    ``v_max`` (m/s) for a weightless one down to a fifth of it near the capability."""
+    return v_max * max(0.2, 1.0 - force_n / p.push_capability_n)
+
+
 def t_mani(tag: HapticTag | None, push_length_m: float, v_max: float,
            p: ManipulationParams) -> float:
     """Manipulation time (s): setup + push length / push speed + failure penalty; infinite
@@ -64,11 +71,50 @@ def t_mani(tag: HapticTag | None, push_length_m: float, v_max: float,
         return math.inf
     if tag.drift is not None and abs(tag.drift) * push_length_m > p.drift_limit_m:
         return math.inf
-    # the heavier the object, the slower the push (the platform's spare force drives it)
-    v_push = v_max * max(0.2, 1.0 - force / p.push_capability_n)
-    attempt = p.setup_s + push_length_m / v_push
+    attempt = p.setup_s + push_length_m / push_speed(force, v_max, p)
     penalty = attempt if p.failure_penalty_s is None else p.failure_penalty_s
     return attempt + (1.0 - tag.success_probability) * penalty
+
+
+@dataclass(frozen=True, eq=False)
+class LocalReach:
+    """The grid search from a manipulation node over its window of the map with the
+    object removed: cost (s) and path from the object's centre to any cell nearby. It
+    joins a start or goal near the object straight to the node, rather than by way of
+    the graph nodes of their regions (medial-axis detours that hide what a push saves)."""
+
+    r0: int
+    c0: int
+    shape: tuple[int, int]
+    vertex: np.ndarray          # window flat index -> search vertex, -1 where impassable
+    cells: np.ndarray           # search vertex -> window flat index
+    cost_s: np.ndarray          # search vertex -> cost from the centre (s)
+    pred: np.ndarray            # search vertex -> previous vertex towards the centre
+
+    def _v(self, row: int, col: int) -> int:
+        r, c = row - self.r0, col - self.c0
+        if not (0 <= r < self.shape[0] and 0 <= c < self.shape[1]):
+            return -1
+        return int(self.vertex[r * self.shape[1] + c])
+
+    def cost_to(self, row: int, col: int) -> float:
+        """Cost (s) from the object's centre to map cell (row, col); inf when the cell
+        is outside the window or not reachable in it."""
+        v = self._v(row, col)
+        return float(self.cost_s[v]) if v >= 0 else math.inf
+
+    def path_to(self, row: int, col: int) -> np.ndarray:
+        """Map cells (k, 2) from the object's centre to (row, col), both included
+        (empty when :meth:`cost_to` is inf)."""
+        v = self._v(row, col)
+        if v < 0 or not math.isfinite(self.cost_s[v]):
+            return np.zeros((0, 2), dtype=np.int64)
+        out = [v]
+        while self.pred[out[-1]] >= 0:
+            out.append(int(self.pred[out[-1]]))
+        flat = self.cells[np.asarray(out[::-1])]
+        w = self.shape[1]
+        return np.stack([flat // w + self.r0, flat % w + self.c0], axis=1)
 
 
 @dataclass
@@ -79,6 +125,10 @@ class ManipulationNode:
     t_mani_s: float
     neighbours: dict[int, float] = field(default_factory=dict)   # node -> cost incl. t/2
     benefit_s: float = 0.0
+    reach: LocalReach | None = None
+    #: every valid push, best first (``push`` is the first): one from another side may
+    #: suit a robot coming from there
+    pushes: tuple[PushPlan, ...] = ()
 
 
 @dataclass
@@ -91,6 +141,9 @@ class HapticGraph:
     manipulation: dict[str, ManipulationNode]
     skipped: dict[str, str]             # object id -> why it has no manipulation node
     moved: dict[str, Obstacle] = field(default_factory=dict)   # pushed, at their new place
+    #: the nodes of pushed objects, now navigation nodes (their local searches still
+    #: join a start or goal near where they stood)
+    pushed: dict[str, ManipulationNode] = field(default_factory=dict)
 
 
 def _reachable(nav: NavGraph, x: float, y: float) -> bool:
@@ -136,10 +189,11 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         rim[pad if r0 else 0:mc.shape[0] - (pad if r1 < grid.height else 0),
             pad if c0 else 0:mc.shape[1] - (pad if c1 < grid.width else 0)] = False
         mc[rim] = np.inf
-        push = plan_push(pp, p.r_mani_m, reachable=lambda x, y: _reachable(nav, x, y))
-        if isinstance(push, str):
-            skipped[ob.id] = push
+        pushes = plan_pushes(pp, p.r_mani_m, reachable=lambda x, y: _reachable(nav, x, y))
+        if isinstance(pushes, str):
+            skipped[ob.id] = pushes
             continue
+        push = pushes[0]
         tm = t_mani(ob.tag, push.push_length_m, nav.params.v_max_m_s, p)
         if not math.isfinite(tm):
             skipped[ob.id] = "not manipulable by this platform (force or drift)"
@@ -165,8 +219,9 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         # region, then down its potential MP to the neighbour node
         gg = grid_graph(mc, grid.resolution)
         w = mc.shape[1]
-        dist = csgraph.dijkstra(gg.matrix, directed=True,
-                                indices=int(gg.vertex[cr * w + cc]))
+        dist, pred = csgraph.dijkstra(gg.matrix, directed=True,
+                                      indices=int(gg.vertex[cr * w + cc]),
+                                      return_predecessors=True)
         cost = {}
         rr, rc = np.nonzero(ring & (region >= 0))
         vv = gg.vertex[rr * w + rc]
@@ -178,19 +233,28 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
             best = float(total[sel].min()) if sel.any() else math.inf
             if math.isfinite(best):
                 cost[n] = best + 0.5 * tm
-        # step 7: keep links that shorten some path between two neighbours
+        # step 7: keep links that shorten some path between two neighbours: between
+        # their nodes, or between their cells beside the object (the medial-axis detour
+        # through far nodes can hide a push that saves much to whoever stands there)
         ids = sorted(cost)
         base = _node_costs(nav, ids) if ids else np.zeros((0, 0))
+        local = _local_detours(nav, mc, rim, (r0, r1, c0, c1), rr, rc,
+                               np.where(ok, dist[np.maximum(vv, 0)], np.inf), ids)
         keep: set[int] = set()
         best_gain = 0.0
         for a_i, a in enumerate(ids):
-            for b in ids[a_i + 1:]:
-                via = cost[a] + cost[b]
-                before = base[a_i, b]
+            for b_i, b in enumerate(ids[a_i + 1:], start=a_i + 1):
+                via, before = cost[a] + cost[b], base[a_i, b]
                 if via < (1.0 - p.significant) * before:
                     keep.update((a, b))
                     best_gain = max(best_gain, before - via if math.isfinite(before)
                                     else math.inf)
+                # the way round beside the object, when the window holds it (else the
+                # nodes' costs above say what the push gains)
+                via, before = local[a_i, b_i, 0] + tm, local[a_i, b_i, 1]
+                if math.isfinite(before) and via < (1.0 - p.significant) * before:
+                    keep.update((a, b))
+                    best_gain = max(best_gain, before - via)
         if not keep:
             skipped[ob.id] = "pushing it shortens no path"
             continue
@@ -199,13 +263,50 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         x, y = pp.centre
         cr, cc = cr + r0, cc + c0
         gh.add_node(nid, cell=(cr, cc), x=x, y=y, kind=MANIPULATION, object=ob.id)
+        reach = LocalReach(r0, c0, mc.shape, gg.vertex, gg.cells, dist,
+                           np.where(pred < 0, -1, pred))
         mn = ManipulationNode(nid, ob, push, tm, {k: cost[k] for k in sorted(keep)},
-                              benefit_s=best_gain)
+                              benefit_s=best_gain, reach=reach, pushes=tuple(pushes))
         for k, c in mn.neighbours.items():
             gh.add_edge(nid, k, cost_s=c, length_m=float(np.hypot(
                 x - nav.graph.nodes[k]["x"], y - nav.graph.nodes[k]["y"])), manipulation=ob.id)
         mnodes[ob.id] = mn
     return HapticGraph(nav=nav, graph=gh, manipulation=mnodes, skipped=skipped)
+
+
+def _local_detours(nav: NavGraph, mc_free: np.ndarray, rim: np.ndarray, box, rr: np.ndarray,
+                   rc: np.ndarray, from_centre: np.ndarray, ids: list[int]) -> np.ndarray:
+    """For each pair of neighbour regions (a, b), beside the object: [0] the cheapest
+    way from a's cells next to it to b's through where it stood (s, the cell-to-centre
+    costs ``from_centre`` on both sides, no t_mani), [1] the cheapest way between those
+    cells round the object, searched in the window (inf when the way round leaves it).
+    The way round is costed at the speeds without the object (``mc_free``), only its
+    cells impassable: the crawl beside an object is not a saving that pushing it buys,
+    since the way through starts and ends beside it too."""
+    r0, r1, c0, c1 = box
+    region = nav.regions.region[r0:r1, c0:c1]
+    n = len(ids)
+    out = np.full((n, n, 2), np.inf)
+    if n < 2:
+        return out
+    mc = np.where(np.isfinite(nav.mc[r0:r1, c0:c1]), mc_free, np.inf)
+    mc[rim] = np.inf
+    gg = grid_graph(mc, nav.grid.resolution)
+    w = mc.shape[1]
+    vv = gg.vertex[rr * w + rc]
+    of = region[rr, rc]
+    for i, a in enumerate(ids):
+        src = vv[(of == a) & (vv >= 0)]
+        near_a = from_centre[of == a]
+        d = csgraph.dijkstra(gg.matrix, directed=True, indices=np.unique(src),
+                             min_only=True) if len(src) else None
+        for j in range(i + 1, n):
+            sel = of == ids[j]
+            via = float(near_a.min(initial=np.inf) + from_centre[sel].min(initial=np.inf))
+            tgt = vv[sel & (vv >= 0)]
+            before = float(d[tgt].min()) if d is not None and len(tgt) else math.inf
+            out[i, j] = out[j, i] = (via, before)
+    return out
 
 
 def node_path(graph: nx.Graph, a: int, b: int) -> tuple[list[int], float] | None:
@@ -236,10 +337,17 @@ def weighted(gh: HapticGraph, objective: str = "time") -> nx.Graph:
         oid = d.get("manipulation")
         if oid is None:
             continue
-        extra = 0.5 * PUSH_PENALTY_S if objective == "fewest_pushes" else \
-            0.5 * PUSH_PENALTY_S * (1.0 - by_obj[oid].obstacle.tag.success_probability)
-        d["cost_s"] = d["cost_s"] + extra
+        d["cost_s"] = d["cost_s"] + objective_extra_s(by_obj[oid], objective)
     return g
+
+
+def objective_extra_s(mn: ManipulationNode, objective: str) -> float:
+    """What one edge of ``mn`` costs on top of its time under ``objective`` (s)."""
+    if objective == "fewest_pushes":
+        return 0.5 * PUSH_PENALTY_S
+    if objective == "most_reliable":
+        return 0.5 * PUSH_PENALTY_S * (1.0 - mn.obstacle.tag.success_probability)
+    return 0.0
 
 
 def after_push(gh: HapticGraph, object_id: str) -> HapticGraph:
@@ -255,7 +363,8 @@ def after_push(gh: HapticGraph, object_id: str) -> HapticGraph:
     moved = Obstacle(mn.obstacle.id, mn.obstacle.polygon + shift, mn.obstacle.tag)
     rest = {k: v for k, v in gh.manipulation.items() if k != object_id}
     return HapticGraph(nav=gh.nav, graph=g, manipulation=rest, skipped=dict(gh.skipped),
-                       moved={**gh.moved, object_id: moved})
+                       moved={**gh.moved, object_id: moved},
+                       pushed={**gh.pushed, object_id: mn})
 
 
 def after_failed_push(gh: HapticGraph, object_id: str) -> HapticGraph:
@@ -268,7 +377,7 @@ def after_failed_push(gh: HapticGraph, object_id: str) -> HapticGraph:
     rest = {k: v for k, v in gh.manipulation.items() if k != object_id}
     return HapticGraph(nav=gh.nav, graph=g, manipulation=rest,
                        skipped={**gh.skipped, object_id: "the push failed"},
-                       moved=dict(gh.moved))
+                       moved=dict(gh.moved), pushed=dict(gh.pushed))
 
 
 def exploration_order(nav: NavGraph, robot_xy: tuple[float, float],

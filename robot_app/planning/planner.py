@@ -35,10 +35,13 @@ from robot_app.planning.haptic_graph import (
     build_haptic_graph,
     exploration_order,
     node_path,
+    objective_extra_s,
+    push_speed,
+    t_mani,
     weighted,
 )
 from robot_app.planning.navgraph import GraphParams, NavGraph, build_nav_graph
-from robot_app.planning.push import footprint_mask
+from robot_app.planning.push import PushPlan, footprint_mask
 from robot_app.planning.route import Route, Unreachable, check_point, no_path_message, route
 
 __all__ = ["MODES", "OBJECTIVES", "PRIOR", "NavigateStep", "Plan", "Planner", "PushStep",
@@ -94,7 +97,8 @@ class PushStep:
     along ``push_line`` (start = the contact, end = where the robot stops; the line runs
     through the object's centre) for ``push_length_m`` until the object's centre is at
     ``target_xy`` (m). ``expected_force_n`` is the tag's dynamic friction, else its static
-    friction; ``t_mani_s`` the manipulation time (setup + push + failure penalty)."""
+    friction; ``t_mani_s`` the manipulation time (setup + push + failure penalty),
+    reckoned at ``push_speed_m_s`` (m/s), the speed to push at."""
 
     object_id: str
     contact_xy: tuple[float, float]
@@ -103,6 +107,7 @@ class PushStep:
     push_length_m: float
     expected_force_n: float
     t_mani_s: float
+    push_speed_m_s: float = 0.05
 
     kind = "push"
 
@@ -170,14 +175,16 @@ def _navigate(pieces: list[np.ndarray], time_s: float, nodes: list[int]) -> Navi
     return NavigateStep(_readonly(pts), length, float(time_s), tuple(int(n) for n in nodes))
 
 
-def _push_step(mn: ManipulationNode) -> PushStep:
+def _push_step(mn: ManipulationNode, push: PushPlan, v_max: float, mp: ManipulationParams
+               ) -> PushStep:
     tag = mn.obstacle.tag
     force = tag.dynamic_friction_n if tag.dynamic_friction_n is not None \
         else tag.static_friction_n
-    c, u, length = mn.push.contact, mn.push.direction, mn.push.push_length_m
+    c, u, length = push.contact, push.direction, push.push_length_m
     end = (c[0] + length * u[0], c[1] + length * u[1])
-    return PushStep(mn.obstacle.id, tuple(c), tuple(mn.push.target), (tuple(c), end),
-                    float(length), float(force), float(mn.t_mani_s))
+    return PushStep(mn.obstacle.id, tuple(c), tuple(push.target), (tuple(c), end),
+                    float(length), float(force), t_mani(tag, length, v_max, mp),
+                    push_speed(float(force), v_max, mp))
 
 
 def _plan_of(steps: list[Step], mode: str, objective: str, nodes) -> Plan:
@@ -194,38 +201,111 @@ def _visual_plan(r: Route, mode: str, objective: str) -> Plan:
     return _plan_of([step], mode, objective, r.nodes)
 
 
-def _haptic_plan(gh: HapticGraph, start, goal, ends, path: list[int], objective: str
-                 ) -> Plan:
-    """Steps along a G_H node path: drive to a contact, push, carry on from the object's
-    old place. Navigate times are the path's edge costs without the t_mani / 2 terms (the
-    push step carries t_mani), plus the potentials MP at both ends."""
-    nav, g = gh.nav, gh.graph
+START, GOAL = "start", "goal"     # the query's ends, as temporary nodes of G_H
+
+
+def _with_ends(gh: HapticGraph, g: nx.Graph, ends, objective: str) -> nx.Graph:
+    """``g`` (G_H, weighted or not) with the start and goal as nodes: each joined to its
+    region's node down the potential MP, and straight to every manipulation node (the
+    object's local search plus t_mani / 2) and every pushed object's node (the search
+    alone) whose local search reaches it. ``g`` is changed in place: remove the two
+    nodes after use."""
+    nav = gh.nav
+    for name, (r, c) in zip((START, GOAL), ends, strict=True):
+        g.add_edge(name, int(nav.regions.region[r, c]),
+                   cost_s=float(nav.regions.potential[r, c]))
+        for mn, pushable in [(m, True) for m in gh.manipulation.values()] + \
+                [(m, False) for m in gh.pushed.values()]:
+            cost = mn.reach.cost_to(r, c) if mn.reach is not None else math.inf
+            if not math.isfinite(cost):
+                continue
+            extra = {"manipulation": mn.obstacle.id} if pushable else {}
+            g.add_edge(name, mn.id, reach=mn.reach, **extra,
+                       cost_s=cost + (0.5 * mn.t_mani_s + objective_extra_s(mn, objective)
+                                      if pushable else 0.0))
+    return g
+
+
+def _leg(nav: NavGraph, g: nx.Graph, by_node: dict[int, ManipulationNode], start, goal,
+         ends, leg: list, push: PushPlan | None) -> NavigateStep:
+    """One navigate step along ``leg``, a G_H node path (``g`` with the ends, unweighted)
+    from START or a pushed object's node to the next push's node or GOAL. Its time is the
+    edges' costs without the t_mani / 2 terms (the push steps carry them). A drive from
+    the start to ``push``'s contact is G's own route, smoothed (the object is still
+    there)."""
+    a, b = leg[0], leg[-1]
     (sr, sc), (gr, gc) = ends
-    by_node = {mn.id: mn for mn in gh.manipulation.values()}
-    steps: list[Step] = []
-    pieces = [np.array([start], dtype=float), _world(nav, nav.regions.descend(sr, sc))]
-    t = float(nav.regions.potential[sr, sc])
-    on_g = [path[0]]
-    for u, v in zip(path[:-1], path[1:], strict=True):
-        cost = float(g.edges[u, v]["cost_s"])
-        if v in by_node:                      # drive to the contact, push, carry on
-            mn = by_node[v]
-            pieces.append(np.array([mn.push.contact]))
-            steps.append(_navigate(pieces, t + cost - 0.5 * mn.t_mani_s, on_g))
-            steps.append(_push_step(mn))
-            pieces, t, on_g = [mn.obstacle.polygon.mean(axis=0)[None]], 0.0, []
-            continue
-        t += cost - (0.5 * by_node[u].t_mani_s if u in by_node else 0.0)
-        if nav.graph.has_edge(u, v):
+    if a == START and b in by_node and push is not None:
+        try:
+            r = route(nav, start, push.contact)
+            return NavigateStep(_readonly(r.polyline), float(r.length_m), float(r.time_s),
+                                tuple(r.nodes))
+        except Unreachable:
+            pass
+    pieces = [np.array([start], dtype=float) if a == START
+              else by_node[a].obstacle.polygon.mean(axis=0)[None]]
+    t = 0.0
+    for u, v in zip(leg[:-1], leg[1:], strict=True):
+        e = g.edges[u, v]
+        for m in (u, v):
+            if m in by_node:
+                t -= 0.5 * by_node[m].t_mani_s
+        t += float(e["cost_s"])
+        if "reach" in e:                       # an end straight to or from an object
+            end = ends[0] if START in (u, v) else ends[1]
+            cells = e["reach"].path_to(*end)
+            pieces.append(_world(nav, cells[::-1] if u == START else cells))
+        elif u == START:
+            pieces.append(_world(nav, nav.regions.descend(sr, sc)))
+        elif v == GOAL:
+            pieces.append(_world(nav, nav.regions.descend(gr, gc)[::-1]))
+        elif nav.graph.has_edge(u, v):
             pieces.append(_world(nav, nav.edge_cells(u, v))[1:])
-        else:       # to or from a node G does not have (a manipulation node, or a pushed one)
+        else:       # to or from a node G does not have (a manipulation or pushed one)
             pieces.append(np.array([[g.nodes[v]["x"], g.nodes[v]["y"]]]))
-        if v in nav.graph:
-            on_g.append(v)
-    t += float(nav.regions.potential[gr, gc])
-    pieces += [_world(nav, nav.regions.descend(gr, gc)[::-1]), np.array([goal], dtype=float)]
-    steps.append(_navigate(pieces, t, on_g))
-    return _plan_of(steps, "haptic", objective, path)
+    if b in by_node:
+        pieces[-1] = np.array([(push or by_node[b].push).contact], dtype=float)
+    else:
+        pieces.append(np.array([goal], dtype=float))
+    return _navigate(pieces, t, [n for n in leg if n in nav.graph])
+
+
+def _push_from(nav: NavGraph, mn: ManipulationNode, start, v_max: float,
+               mp: ManipulationParams) -> PushPlan | None:
+    """Of the object's valid pushes, the one quickest from ``start``: the drive to its
+    contact (G's route, the object in place) plus its manipulation time. None when no
+    contact is reachable from there."""
+    best, best_t = None, math.inf
+    for push in mn.pushes or (mn.push,):
+        try:
+            t = route(nav, start, push.contact).time_s
+        except Unreachable:
+            continue
+        t += t_mani(mn.obstacle.tag, push.push_length_m, v_max, mp)
+        if t < best_t:
+            best, best_t = push, t
+    return best
+
+
+def _haptic_plan(gh: HapticGraph, g: nx.Graph, start, goal, ends, path: list,
+                 objective: str, mp: ManipulationParams) -> Plan:
+    """Steps along a G_H path from START to GOAL (``g``: G_H with the ends, unweighted):
+    drive to a contact, push, carry on from the object's old place."""
+    by_node = {mn.id: mn for mn in gh.manipulation.values()}
+    v_max = gh.nav.params.v_max_m_s
+    steps: list[Step] = []
+    leg = [path[0]]
+    for v in path[1:]:
+        leg.append(v)
+        if v in by_node or v == GOAL:
+            push = _push_from(gh.nav, by_node[v], start, v_max, mp) \
+                if v in by_node and leg[0] == START else None
+            steps.append(_leg(gh.nav, g, by_node, start, goal, ends, leg, push))
+            if v in by_node:
+                steps.append(_push_step(by_node[v], push or by_node[v].push, v_max, mp))
+            leg = [v]
+    nodes = [n for n in path if n not in (START, GOAL)]
+    return _plan_of(steps, "haptic", objective, nodes)
 
 
 class Planner:
@@ -391,12 +471,16 @@ class Planner:
                 raise Unreachable(no_path_message(start, goal, " (every object fixed)"))
             return _visual_plan(visual, mode, objective)
         gh = self.haptic_graph
-        if gh.graph.number_of_nodes() == nav.graph.number_of_nodes():
+        g = self._weighted_graph(objective)
+        if not gh.manipulation and not gh.pushed \
+                and gh.graph.number_of_nodes() == nav.graph.number_of_nodes():
             found = None                       # G_H adds nothing to G
         else:
-            (sr, sc), (gr, gc) = ends
-            ns, ng = int(nav.regions.region[sr, sc]), int(nav.regions.region[gr, gc])
-            found = node_path(self._weighted_graph(objective), ns, ng)
+            g = _with_ends(gh, g, ends, objective)
+            try:
+                found = node_path(g, START, GOAL)
+            finally:
+                g.remove_nodes_from((START, GOAL))
             if found is not None and not math.isfinite(found[1]):
                 found = None                   # only through failed pushes
         if found is None:
@@ -406,11 +490,19 @@ class Planner:
             return _visual_plan(visual, mode, objective)
         path, _cost = found
         # G_H holds G, so its cheapest path passes a manipulation node only where the push
-        # beats every drive on the same graph; the smoothed visual route's time is no
-        # measure against a graph path's (the graph's edges run along the medial axis)
-        if visual is not None and all(n in nav.graph for n in path):
+        # beats every drive on the same graph
+        if visual is not None and all(n in nav.graph or n in (START, GOAL) for n in path):
             return _visual_plan(visual, mode, objective)     # no push pays off
-        return _haptic_plan(gh, start, goal, ends, path, objective)
+        g = _with_ends(gh, gh.graph, ends, "time")
+        try:
+            plan = _haptic_plan(gh, g, start, goal, ends, path, objective, self.mp)
+        finally:
+            g.remove_nodes_from((START, GOAL))
+        # the graph's detours are over-estimates; the smoothed visual route is not, so a
+        # push that saves time on the graph may still lose against it
+        if visual is not None and objective == "time" and plan.time_s >= visual.time_s:
+            return _visual_plan(visual, mode, objective)
+        return plan
 
     def _weighted_graph(self, objective: str) -> nx.Graph:
         gh = self.haptic_graph

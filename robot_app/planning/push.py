@@ -8,16 +8,20 @@ A target ``y`` is valid by Eqn. 7: ``md(y) > r_obj`` and at most one sub-path of
 circle ``pi(y)`` at ``r_rob`` around the placed object is blocked (it may rest against one
 wall, never between two obstacles, which would block a passage such as a door); it lies
 within ``r_mani``; the object and the robot behind it stay clear along the whole push;
-and the object ends clear of its old place so the passage it blocked opens.
+and the passage it blocked opens: with the object at ``y``, the robot can reach every
+place around the old one that it could reach with no object at all, but for those the
+object now covers (:func:`opens`). An object pushed just clear of a doorway, with no room
+left to get round it, opens nothing.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
+from scipy import ndimage
 
 from robot_app.planning.costmap import distance_map
 from robot_app.planning.grid import CellState, OccupancyGrid
@@ -42,6 +46,8 @@ class PushProblem:
     centre: tuple[float, float]
     r_obj: float
     r_rob: float
+    #: unit normals of the footprint's sides (k, 2): a push square onto a side is stable
+    normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def footprint_mask(grid: OccupancyGrid, polygon: np.ndarray) -> np.ndarray:
@@ -61,8 +67,26 @@ def prepare(grid: OccupancyGrid, polygon: np.ndarray, r_rob: float) -> PushProbl
     state[mask & (state == CellState.OCCUPIED)] = CellState.FREE
     md = distance_map(state, grid.resolution)
     r_obj = float(np.max(np.hypot(*(polygon - centre).T)))
+    sides = np.roll(polygon, -1, axis=0) - polygon
+    length = np.hypot(*sides.T)
+    sides = sides[length > 1e-9] / length[length > 1e-9, None]
+    normals = np.stack([-sides[:, 1], sides[:, 0]], axis=1)
     return PushProblem(OccupancyGrid.from_state(state, grid.resolution, grid.origin),
-                       md, (float(centre[0]), float(centre[1])), r_obj, r_rob)
+                       md, (float(centre[0]), float(centre[1])), r_obj, r_rob, normals)
+
+
+#: what pushing off square costs, in metres of push per unit of (1 - cos) of the angle
+#: between the push and the nearest side's normal: 20 degrees onto a box weighs like
+#: 6 cm more push, 45 degrees like 0.3 m (an oblique push turns the object)
+OBLIQUE_M = 1.0
+
+
+def obliquity(pp: PushProblem, u: np.ndarray) -> float:
+    """1 - |cos| of the angle between push direction ``u`` and the nearest side normal
+    (0 square onto a side; 0 for any direction when the footprint has no sides)."""
+    if not len(pp.normals):
+        return 0.0
+    return float(1.0 - np.max(np.abs(pp.normals @ u)))
 
 
 def _md_at(pp: PushProblem, pts: np.ndarray) -> np.ndarray:
@@ -93,9 +117,71 @@ def m_goal(pp: PushProblem, y: np.ndarray) -> bool:
     return bool(_md_at(pp, y[None])[0] > pp.r_obj) and blocked_subpaths(pp, y) <= 1
 
 
+def _crop_around(pp: PushProblem, centre: np.ndarray, half_m: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[int, int]]:
+    """md and the world x, y of the cell centres in a window around ``centre`` (m)."""
+    g = pp.grid
+    r, c = (int(v) for v in g.world_to_cell(*centre))
+    h = int(math.ceil(half_m / g.resolution))
+    r0, r1 = max(r - h, 0), min(r + h + 1, g.height)
+    c0, c1 = max(c - h, 0), min(c + h + 1, g.width)
+    rows, cols = np.mgrid[r0:r1, c0:c1]
+    xs, ys = g.cell_to_world(rows, cols)
+    return pp.md[r0:r1, c0:c1], xs, ys, (r0, c0)
+
+
+def opens(pp: PushProblem, y: np.ndarray, samples: int = 36) -> bool:
+    """Whether an object moved from its centre to ``y`` opens the place it stood: on the
+    ring of radius ``r_obj + 2 r_rob`` around the old centre, every point the robot
+    could stand at with no object and that the object at ``y`` leaves free
+    is connected to the old centre in the robot's free space with the object at ``y``
+    (a disc of ``r_obj``), with room to spare: ``1.5 r_rob`` from anything, so the
+    robot gets round it at more than a crawl. Checked within a window around the two places; a way round
+    outside it is not seen, so the answer errs on the side of "no"."""
+    c = np.asarray(pp.centre, float)
+    y = np.asarray(y, float)
+    ring_r = pp.r_obj + 2.0 * pp.r_rob
+    half = float(np.hypot(*(y - c))) + ring_r + 3.0 * pp.r_rob
+    md, xs, ys, (r0, c0) = _crop_around(pp, c, half)
+    d_obj = np.hypot(xs - y[0], ys - y[1]) - pp.r_obj
+    room = 1.5 * pp.r_rob
+    free = (np.minimum(md, d_obj) > room) & (pp.grid.state[r0:r0 + md.shape[0],
+                                                               c0:c0 + md.shape[1]]
+                                                  == CellState.FREE)
+    lab, _ = ndimage.label(free, structure=np.ones((3, 3)))
+
+    def label_at(pts: np.ndarray) -> np.ndarray:
+        rows, cols = pp.grid.world_to_cell(pts[:, 0], pts[:, 1])
+        rows, cols = rows - r0, cols - c0
+        ok = (rows >= 0) & (rows < lab.shape[0]) & (cols >= 0) & (cols < lab.shape[1])
+        out = np.zeros(len(pts), int)
+        out[ok] = lab[rows[ok], cols[ok]]
+        return out
+
+    home = label_at(c[None])[0]
+    if home == 0:
+        return False
+    a = np.linspace(0, 2 * np.pi, samples, endpoint=False)
+    ring = c + ring_r * np.stack([np.cos(a), np.sin(a)], axis=1)
+    was_free = _md_at(pp, ring) > room
+    left_free = np.hypot(*(ring - y).T) - pp.r_obj > room
+    want = was_free & left_free
+    return bool(np.all(label_at(ring[want]) == home))
+
+
 def plan_push(pp: PushProblem, r_mani: float, reachable=None, directions: int = 36,
               step_m: float | None = None) -> PushPlan | str:
-    """The shortest valid straight push, or the reason none exists.
+    """The best valid straight push (the shortest, square pushes preferred: see
+    :data:`OBLIQUE_M`), or the reason none exists (see :func:`plan_pushes`)."""
+    found = plan_pushes(pp, r_mani, reachable, directions, step_m)
+    return found if isinstance(found, str) else found[0]
+
+
+def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int = 36,
+                step_m: float | None = None) -> list[PushPlan] | str:
+    """Every valid straight push, one per direction, best first (the shortest, square
+    pushes preferred: see :data:`OBLIQUE_M`), or the reason none exists. Pushes from
+    different sides suit robots coming from different sides.
 
     ``reachable(x, y) -> bool`` says whether the robot can drive to a contact point
     (default: any free point counts)."""
@@ -104,7 +190,7 @@ def plan_push(pp: PushProblem, r_mani: float, reachable=None, directions: int = 
     step = step_m or 0.5 * pp.grid.resolution
     stand = pp.r_obj + pp.r_rob
     reasons = {"contact": 0, "reach": 0, "sweep": 0, "target": 0}
-    best: PushPlan | None = None
+    valid: list[tuple[float, PushPlan]] = []
     min_len = pp.r_obj + pp.r_rob            # the old place must clear for the passage
     for a in np.linspace(0, 2 * np.pi, directions, endpoint=False):
         u = np.array([math.cos(a), math.sin(a)])   # push direction
@@ -124,18 +210,18 @@ def plan_push(pp: PushProblem, r_mani: float, reachable=None, directions: int = 
         for k in range(free_until):
             if lengths[k] < min_len:
                 continue
-            if m_goal(pp, obj_path[k]):
-                if best is None or lengths[k] < best.push_length_m:
-                    best = PushPlan((float(contact[0]), float(contact[1])),
-                                    (float(obj_path[k, 0]), float(obj_path[k, 1])),
-                                    float(lengths[k]), (float(u[0]), float(u[1])))
+            if m_goal(pp, obj_path[k]) and opens(pp, obj_path[k]):
+                valid.append((lengths[k] + OBLIQUE_M * obliquity(pp, u), PushPlan(
+                    (float(contact[0]), float(contact[1])),
+                    (float(obj_path[k, 0]), float(obj_path[k, 1])),
+                    float(lengths[k]), (float(u[0]), float(u[1])))))
                 found = True
                 break
         if not found:
             blocked_early = free_until == 0 or lengths[free_until - 1] < min_len
             reasons["sweep" if blocked_early else "target"] += 1
-    if best is not None:
-        return best
+    if valid:
+        return [p for _, p in sorted(valid, key=lambda sp: sp[0])]
     return (f"no push: of {directions} directions, {reasons['contact']} have no free "
             f"contact point, {reasons['reach']} no reachable one, {reasons['sweep']} are "
             f"blocked along the push, {reasons['target']} reach no valid target (Eqn. 7) "

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from behaviors.context import DriveRequest
 from behaviors.mapping import live_grid
-from behaviors.navigate import NavGoal, Navigation
+from behaviors.navigate import NavGoal, Navigation, planner_for
 from behaviors.probe import ProbeTarget
 from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
@@ -158,6 +158,27 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
             out.setdefault(o.id, ProbeTarget(o.id, list(o.footprint)))
         return out
 
+    def exploration_queue(targets: dict[str, ProbeTarget]) -> list[ProbeTarget]:
+        """The targets by Eqn. 6's benefit against the drive there (the planner's
+        exploration order, unexplored objects taken as light and movable), from the
+        robot's pose. The store learns the map's candidates it did not know, untagged,
+        so the planner has them all."""
+        store = ctx.extra["store"]
+        known = {o.id for o in store.objects()}
+        new = [t for t in targets.values() if t.object_id not in known]
+        for t in new:
+            store.add_object(t.object_id, t.footprint)
+        if new:
+            ctx.extra.pop("planner", None)
+        pose = robot.pose() or Pose2D()
+        try:
+            order = planner_for(ctx).exploration_order((pose.x, pose.y), list(targets))
+        except (RobotAppError, ValueError) as exc:   # a map the planner cannot use
+            ctx.emit(f"explore: nearest first ({exc})")
+            order = sorted(targets, key=lambda i: math.dist(targets[i].centre,
+                                                            (pose.x, pose.y)))
+        return [targets[i] for i in order]
+
     def start_exploring(cmd: Command, ids: list[str] | None, again: bool) -> str:
         if "explore" not in robot.machine.get_triggers(robot.state):
             raise _not_in(cmd, robot, "idle", robot.refusal("explore"))
@@ -173,9 +194,7 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
                                    f"{', '.join(targets) or 'none in this map'})")
             queue = [targets[i] for i in ids]
         else:
-            pose = robot.pose() or Pose2D()
-            queue = sorted(targets.values(), key=lambda t: math.dist(
-                t.centre, (pose.x, pose.y)))
+            queue = exploration_queue(targets)
         ctx.extra["explore_queue"] = queue
         ctx.extra["explore_again"] = again
         robot.fire("explore")
@@ -216,7 +235,7 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
                "most_reliable]", "plan on the current map and drive to (X, Y) m; visual "
                "treats every object as fixed", ("X", "Y", "MODE", "OBJECTIVE"))
     d.register("EXPLORE", explore, "EXPLORE [IDS=a,b] [AGAIN=1]", "probe the current map's "
-               "candidate objects (or these), nearest first, skipping those with a tag unless "
+               "candidate objects (or these), by Eqn. 6 benefit and nearness, skipping those with a tag unless "
                "AGAIN=1", ("IDS", "AGAIN"))
     d.register("PROBE", probe, "PROBE ID= [AGAIN=0]", "go to one object and probe it (again, "
                "unless AGAIN=0)", ("ID", "AGAIN"))

@@ -32,6 +32,8 @@ from robot_app.statedir import StateDir
 log = structlog.get_logger("robot")
 
 BASE_PERIOD_S = 0.02          # the Kobuki's feedback rate, 50 Hz
+READS_FRAMES = ("explore.probe", "navigate.push")   # states that read every frame
+IDLE_FRAME_S = 0.2            # the camera's period in every other state (s)
 
 
 class Robot:
@@ -220,15 +222,19 @@ class Robot:
 
     def camera_tick(self, now: float) -> float:
         """Take the camera's newest frame for the next base tick; frames it skipped are
-        counted as dropped."""
+        counted as dropped. Every frame only while a state reads the rod (probing,
+        pushing); otherwise a few a second, enough to see that the camera lives."""
+        watching = self.state.startswith(READS_FRAMES)
         frame = self.ctx.camera.latest()
         if frame is not None and frame.index != self._frame_index:
-            if self._frame_index is not None and frame.index > self._frame_index + 1:
+            if watching and self._frame_index is not None \
+                    and frame.index > self._frame_index + 1:
                 self.counters["frames_dropped"] += frame.index - self._frame_index - 1
-            self._frame_index = frame.index
+            self._frame_index = frame.index if watching else None
             self._new_frame = frame
             self.counters["frames"] += 1
-        return self._next("camera", now, 1.0 / self.cfg.camera.fps)
+        period = 1.0 / self.cfg.camera.fps
+        return self._next("camera", now, period if watching else max(period, IDLE_FRAME_S))
 
     def button(self, name: str) -> None:
         """A debounced press of ``name``: its configured event, acknowledged by a sound."""
