@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml
 # the paper's office experiment (Fig. 9): the stool blocks the short way from start to goal
 DEMO_SCENE ?= config/scenes/office.toml
 DEMO_FROM  ?= 2.0 2.4
-DEMO_TO    ?= 3.8 2.4
+DEMO_TO    ?= 4.2 1.6
 
 demo: $(STAMP)
 	$(BIN)/robot-app experiment $(DEMO_SCENE) --from $(DEMO_FROM) --to $(DEMO_TO) \

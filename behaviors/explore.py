@@ -24,6 +24,7 @@ from behaviors.probe import ProbeRun, ProbeTarget, probe_start
 from robot_app.control.pursuit import PurePursuit, PursuitParams
 from robot_app.haptic_tag import HapticTag
 from robot_app.planning.planner import Unreachable
+from robot_app.planning.route import check_point
 
 ALIGN_RAD = 0.05
 
@@ -64,7 +65,16 @@ class Goto(Behavior):
             return None
         target: ProbeTarget = ctx.extra["probe_target"]
         if self.pursuit is None:
-            self.goal = probe_start(target, pose, ctx.config.robot.radius_m)
+            nav = planner_for(ctx).nav
+
+            def free(x: float, y: float) -> bool:
+                try:
+                    check_point(nav, "probe start", x, y)
+                except Unreachable:
+                    return False
+                return True
+
+            self.goal = probe_start(target, pose, ctx.config.robot.radius_m, free=free)
             try:
                 plan = planner_for(ctx).plan((pose.x, pose.y), (self.goal.x, self.goal.y),
                                              "visual")

@@ -87,7 +87,8 @@ def turn_towards(ctx: Context, pose: Pose2D, heading: float, tolerance_rad: floa
     if abs(err) <= tolerance_rad:
         ctx.motors.stop()
         return True
-    ctx.motors.drive(0.0, math.copysign(min(0.6, 2.0 * abs(err)), err))
+    # proportional, with a floor so the last degrees do not creep
+    ctx.motors.drive(0.0, math.copysign(min(0.8, max(0.2, 2.5 * abs(err))), err))
     return False
 
 
@@ -144,6 +145,9 @@ class Navigate(Behavior):
             done = self.ctx.extra.setdefault("navigations", [])
             done.append(nav.summary(now))
             del done[:-KEEP_SUMMARIES]
+        planner = self.ctx.extra.get("planner")
+        if planner is not None:
+            planner.release()                 # a new trip may push what this one did
         if nav is not None and self.ctx.extra.get("dynamic_map") is not None:
             self.ctx.extra.pop("dynamic_map")
             self.ctx.extra.pop("planner", None)        # plan on the map itself next time
@@ -256,11 +260,13 @@ class Recover(Behavior):
         pose = robot_pose(self.ctx, inputs)
         scan = self.ctx.laser.latest()
         if pose is not None and scan is not None and self.ctx.current_map is not None:
-            base = self.ctx.extra.get("dynamic_map") or self.ctx.current_map
+            planner = planner_for(self.ctx)
+            # on the planner's own grid: objects pushed since the map was made stand at
+            # their new places there, their old ones free
+            base = self.ctx.extra.get("dynamic_map") or planner.grid
             dyn = with_scan(base, pose, scan.ranges_m, scan.angles_rad,
                             self.ctx.config.laser.mount_x_m)
             self.ctx.extra["dynamic_map"] = dyn
-            planner = planner_for(self.ctx)
             planner.update_map(dyn)
             self.ctx.extra["planner_map"] = self.ctx.current_map
         nav.plan = None

@@ -19,6 +19,7 @@ as a failed exploration, never as a tag. The recording goes to the state directo
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 import time
 from dataclasses import dataclass, field
 
@@ -226,14 +227,42 @@ class Retreat(_Phase):
         return None
 
 
-def probe_start(target: ProbeTarget, here: Pose2D, radius_m: float, gap_m: float = 0.05
-                ) -> Pose2D:
-    """Where a probe starts: facing the object's centre from ``here``, the rod ``gap_m``
-    short of the footprint's near side (map m, rad)."""
-    cx, cy = target.centre
-    heading = math.atan2(cy - here.y, cx - here.x)
-    a = np.asarray(target.footprint, float) - (cx, cy)
-    near = max(-(a[:, 0] * math.cos(heading) + a[:, 1] * math.sin(heading)))
-    back = near + gap_m + radius_m
-    return Pose2D(cx - back * math.cos(heading), cy - back * math.sin(heading), heading)
+#: metres of walk one unit of obliquity is worth when choosing where to probe from
+OBLIQUE_PROBE_M = 3.0
 
+
+def probe_start(target: ProbeTarget, here: Pose2D, radius_m: float, gap_m: float = 0.05,
+                free: Callable[[float, float], bool] | None = None) -> Pose2D:
+    """Where a probe starts (map m, rad): facing the object's centre, the rod ``gap_m``
+    short of the footprint's near side. Of the headings square onto one of the
+    footprint's sides and the one straight from ``here``, the best by the walk there
+    (m) plus :data:`OBLIQUE_PROBE_M` per unit of obliquity (1 - cos of the angle to the
+    nearest side's normal: a rod meeting a corner reads its strain, not the object's
+    friction), among the starts ``free(x, y)`` accepts (default: all)."""
+    cx, cy = target.centre
+    a = np.asarray(target.footprint, float) - (cx, cy)
+    sides = np.roll(a, -1, axis=0) - a
+    length = np.hypot(*sides.T)
+    sides = sides[length > 1e-9] / length[length > 1e-9, None]
+    normals = np.stack([sides[:, 1], -sides[:, 0]], axis=1)   # either way round: |cos|
+    heads = [math.atan2(cy - here.y, cx - here.x)]
+    heads += [math.atan2(n[1], n[0]) for n in normals] + \
+        [math.atan2(-n[1], -n[0]) for n in normals]
+    best, best_score = None, math.inf
+    for h in heads:
+        u = np.array([math.cos(h), math.sin(h)])
+        near = max(-(a @ u))
+        back = near + gap_m + radius_m
+        pose = Pose2D(cx - back * u[0], cy - back * u[1], h)
+        if free is not None and not free(pose.x, pose.y):
+            continue
+        oblique = 1.0 - float(np.max(np.abs(normals @ u))) if len(normals) else 0.0
+        score = math.hypot(pose.x - here.x, pose.y - here.y) + OBLIQUE_PROBE_M * oblique
+        if score < best_score:
+            best, best_score = pose, score
+    if best is None:            # no start is free: the straight one, for the error
+        h = heads[0]
+        u = np.array([math.cos(h), math.sin(h)])
+        back = max(-(a @ u)) + gap_m + radius_m
+        best = Pose2D(cx - back * u[0], cy - back * u[1], h)
+    return best

@@ -4,8 +4,9 @@ carrying out a plan's push step (SPEC section 10).
 - ``goto_contact``: to a point a little short of the planned contact, on the push line.
 - ``align``: turning to face along the push line.
 - ``push``: straight, slowly over the first few cm and then at the plan's push speed
-  (the one its manipulation time assumed), while the foam's force is watched (the probe's session reads every frame): at the platform's push capability the push has failed;
-  once the robot has driven the planned push length past the contact, the object's
+  (the one its manipulation time assumed), while the foam's force is watched (the
+  probe's session reads every frame): at the platform's push capability the push has
+  failed; once the robot has driven the planned push length past the contact, the object's
   centre is at the target.
 - ``clear``: backing off. A push that succeeded moves the object in the map and the store
   (its footprint at the target) and the graphs follow; a failed one sets its edges to
@@ -20,8 +21,14 @@ import numpy as np
 
 from behaviors.base import Behavior
 from behaviors.context import Inputs
-from behaviors.navigate import (KEEP_SUMMARIES, Navigation, planner_for, robot_pose,
-                                turn_towards)
+from behaviors.navigate import (
+    KEEP_SUMMARIES,
+    Navigation,
+    planner_for,
+    robot_pose,
+    turn_towards,
+    with_scan,
+)
 from behaviors.probe import sensor_models
 from drivers.interfaces import wrap_angle
 from robot_app.control.pursuit import PurePursuit, PursuitParams
@@ -30,8 +37,8 @@ from robot_app.perception.tag_acquisition import ProbeParams
 from robot_app.planning.planner import PushStep
 
 STANDOFF_M = 0.06             # goto_contact stops this far short of the contact
-SLOW_START_M = 0.12           # the first stretch of a push (m), the rod meeting the object
-SLOW_START_M_S = 0.04
+SLOW_START_M = 0.08           # the first stretch of a push (m), the rod meeting the object
+SLOW_START_M_S = 0.05
 CLEAR_M = 0.1                 # backing off this far frees the rod of the object
 CLEAR_FAILED_M = 0.35
 CLEAR_M_S = 0.1
@@ -188,10 +195,23 @@ class Clear(Behavior):
             self.ctx.motors.drive(-CLEAR_M_S, 0.0)
             return None
         self.ctx.motors.stop()
-        self._update_map()
+        self._update_map(pose)
         return "cleared"
 
-    def _update_map(self) -> None:
+    def _seen_now(self, planner, pose) -> None:
+        """The laser's near returns into the planner's map (the dynamic layer): a pushed
+        object seldom ends exactly at its planned target, and the next plan should pass
+        where it really is."""
+        ctx = self.ctx
+        scan = ctx.laser.latest()
+        if scan is None:
+            return
+        dyn = with_scan(planner.grid, pose, scan.ranges_m, scan.angles_rad,
+                        ctx.config.laser.mount_x_m)
+        ctx.extra["dynamic_map"] = dyn
+        planner.update_map(dyn)
+
+    def _update_map(self, pose) -> None:
         ctx = self.ctx
         nav: Navigation = ctx.extra["navigation"]
         run: PushRun = ctx.extra["push"]
@@ -205,6 +225,8 @@ class Clear(Behavior):
             poly = np.asarray(ob.polygon, float)
             moved = poly - poly.mean(axis=0) + np.asarray(run.step.target_xy, float)
             planner.moved(oid, moved)
+            planner.hold(oid)               # out of the way now: this trip goes round it
+            self._seen_now(planner, pose)
             store = ctx.extra.get("store")
             if store is not None:
                 store.add_object(oid, [tuple(map(float, p)) for p in moved])

@@ -8,7 +8,6 @@ import argparse
 import json
 import sys
 import tempfile
-from pathlib import Path
 
 #: the paper's office (Sec. IV-C): the visual and the haptic run, planned = executed
 PAPER = {"visual": (6.0, 26.0), "haptic": (1.8, 14.0)}
@@ -31,7 +30,7 @@ def table(doc: dict) -> str:
              _row("visual", doc["visual"]), _row("haptic", doc["haptic"])]
     h = doc["haptic"]
     pushes = h["pushes"] if h else []
-    lines.append(f"pushes in the haptic run: " + (", ".join(
+    lines.append("pushes in the haptic run: " + (", ".join(
         f"{p['object']} ({'ok' if p['ok'] else 'failed'}, peak {p['peak_force_n']:.1f} N)"
         for p in pushes) or "none") + " (paper: one, the stool)")
     if doc["visual"] and h and doc["visual"]["executed"]["time_s"]:

@@ -99,7 +99,9 @@ def test_the_same_process_runs_in_process_on_the_simulated_clock(tmp_path):
         assert 0.3 < moved < 0.45                          # 0.2 m/s for 2 s, ramps
         st = status(proc)
         assert abs(st["pose"]["x"] - sim.world.robot_pose.x) < 0.02
-        assert st["counters"]["frames"] >= 20
+        # driving, the camera is read a few times a second (every frame only while
+        # probing or pushing), with no drops counted
+        assert st["counters"]["frames"] >= 8 and st["counters"]["frames_dropped"] == 0
         # turn to the wall behind and drive into it: the bumper stops the robot
         send(proc, f"DRIVE V=0 W=1.0 T={math.pi:.4f}")
         run_until(proc, lambda: proc.robot.state == "idle", 10.0)

@@ -63,3 +63,36 @@ def test_a_return_in_the_stop_zone_stops_the_robot():
     side = far.copy()
     side[0] = 0.3                    # beside, not ahead
     assert not pp.step(Pose2D(), None, side, angles).blocked
+
+
+def _wall_ahead(distance_m: float, half_width_m: float = 0.3):
+    """A scan (ranges, angles) of a wall across the robot's way ``distance_m`` ahead of
+    the laser (at the robot's centre)."""
+    a = np.linspace(-1.2, 1.2, 241)
+    r = np.full(a.shape, np.inf)
+    hit = np.abs(distance_m * np.tan(a)) <= half_width_m
+    r[hit] = distance_m / np.cos(a[hit])
+    return r, a
+
+
+def test_blocked_ahead_but_the_route_turns_away_the_robot_turns_in_place():
+    # the route leaves to the left; something stands straight ahead
+    pp = PurePursuit(np.array([[0.0, 0.0], [0.0, 2.0]]), PursuitParams(laser_mount_x_m=0.0))
+    r, a = _wall_ahead(0.3)
+    cmd = pp.step(Pose2D(0.0, 0.0, 0.0), None, r, a)
+    assert not cmd.blocked and cmd.v_m_s == 0.0 and cmd.omega_rad_s > 0.0
+    # facing the route with the thing in the way: blocked
+    r, a = _wall_ahead(0.3)
+    cmd = PurePursuit(np.array([[0.0, 0.0], [2.0, 0.0]]), PursuitParams(
+        laser_mount_x_m=0.0)).step(Pose2D(0.0, 0.0, 0.0), None, r, a)
+    assert cmd.blocked and cmd.v_m_s == 0.0 and cmd.omega_rad_s == 0.0
+
+
+def test_what_lies_beyond_the_goal_does_not_block():
+    r, a = _wall_ahead(0.18 + 0.2)          # 0.2 m past the front
+    far = PurePursuit(np.array([[0.0, 0.0], [2.0, 0.0]]), PursuitParams(laser_mount_x_m=0.0))
+    assert far.step(Pose2D(0.0, 0.0, 0.0), None, r, a).blocked
+    near = PurePursuit(np.array([[0.0, 0.0], [0.15, 0.0]]),
+                       PursuitParams(laser_mount_x_m=0.0))
+    cmd = near.step(Pose2D(0.0, 0.0, 0.0), None, r, a)
+    assert not cmd.blocked and cmd.v_m_s > 0.0

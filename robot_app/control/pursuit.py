@@ -22,13 +22,15 @@ class PursuitParams:
     the robot's front (m) and its half width beyond the robot's radius (m)."""
 
     lookahead_m: float = 0.35
+    min_lookahead_m: float = 0.12        # the lookahead at the crawl speed near obstacles
     v_max_m_s: float = 0.3
     v_min_m_s: float = 0.05
     omega_max_rad_s: float = 1.5
     goal_tolerance_m: float = 0.08
     turn_in_place_rad: float = 0.9       # heading error beyond which the robot turns first
+    aligned_rad: float = 0.15            # blocked ahead: turn in place to within this first
     stop_zone_m: float = 0.25
-    stop_margin_m: float = 0.03
+    stop_margin_m: float = 0.0          # the route keeps r_rob from what the map has
     radius_m: float = 0.18
     laser_mount_x_m: float = 0.1
 
@@ -81,9 +83,13 @@ class PurePursuit:
         return self.route[k] + u * (self.route[k + 1] - self.route[k])
 
     def blocked(self, ranges_m: np.ndarray | None, angles_rad: np.ndarray | None,
-                reverse: bool = False) -> bool:
-        """Whether a laser return lies in the box ahead of the robot's front (robot frame:
-        x from the front to ``stop_zone_m`` beyond it, |y| within radius + margin)."""
+                reverse: bool = False, zone_m: float | None = None,
+                pose: Pose2D | None = None) -> bool:
+        """Whether a laser return lies in the stop zone: the corridor the robot sweeps
+        along the route from just ahead of its centre to ``zone_m`` (default
+        ``stop_zone_m``) past its front, as wide as the robot plus ``stop_margin_m`` on
+        each side, and only in front of the robot. Without ``pose``, the box straight
+        ahead (robot frame: x from the front to ``zone_m`` beyond it)."""
         if ranges_m is None or reverse:
             return False
         r = np.asarray(ranges_m, float)
@@ -92,9 +98,25 @@ class PurePursuit:
         x = self.p.laser_mount_x_m + r[ok] * np.cos(a[ok])
         y = r[ok] * np.sin(a[ok])
         front = self.p.radius_m
-        inside = (x > front) & (x < front + self.p.stop_zone_m) & \
-            (np.abs(y) < self.p.radius_m + self.p.stop_margin_m)
-        return bool(inside.any())
+        depth = self.p.stop_zone_m if zone_m is None else zone_m
+        half = self.p.radius_m + self.p.stop_margin_m
+        if pose is None:
+            inside = (x > front) & (x < front + depth) & (np.abs(y) < half)
+            return bool(inside.any())
+        ahead = (x > 0.5 * front) & (np.hypot(x, y) < front + depth + half)
+        if not ahead.any():
+            return False
+        c, s_ = math.cos(pose.theta), math.sin(pose.theta)
+        pts = np.stack([pose.x + c * x[ahead] - s_ * y[ahead],
+                        pose.y + s_ * x[ahead] + c * y[ahead]], axis=1)
+        s0 = self._progress + 0.5 * front
+        along = np.arange(s0, min(self.length_m, self._progress + front + depth) + 1e-9,
+                          0.02)
+        if not len(along):
+            return False
+        path = np.array([self._point_at(v) for v in along])
+        d = np.hypot(pts[:, None, 0] - path[None, :, 0], pts[:, None, 1] - path[None, :, 1])
+        return bool((d.min(axis=1) < half).any())
 
     def step(self, pose: Pose2D, speed_limit_m_s: float | None = None,
              ranges_m: np.ndarray | None = None, angles_rad: np.ndarray | None = None
@@ -109,7 +131,14 @@ class PurePursuit:
         if to_goal <= p.goal_tolerance_m or (self.length_m - self._progress < 1e-3
                                             and to_goal < 2 * p.goal_tolerance_m):
             return Command(0.0, 0.0, done=True, progress_m=self._progress)
-        target = self._point_at(self._progress + p.lookahead_m)
+        # the lookahead shrinks with the speed the cost map allows (as regulated pure
+        # pursuit does): near obstacles the robot keeps to the route instead of cutting
+        # the corner it bends round
+        look = p.lookahead_m
+        if speed_limit_m_s is not None and math.isfinite(speed_limit_m_s):
+            look = float(np.clip(p.lookahead_m * speed_limit_m_s / p.v_max_m_s,
+                                 p.min_lookahead_m, p.lookahead_m))
+        target = self._point_at(self._progress + look)
         dx, dy = target - xy
         alpha = wrap_angle(math.atan2(dy, dx) - pose.theta)
         if abs(alpha) > p.turn_in_place_rad:
@@ -122,7 +151,13 @@ class PurePursuit:
         dist = max(math.hypot(dx, dy), 1e-6)
         w = float(np.clip(2.0 * v * math.sin(alpha) / dist, -p.omega_max_rad_s,
                           p.omega_max_rad_s))
-        if self.blocked(ranges_m, angles_rad):
+        # what lies beyond the goal is not in the way: near it the zone ends there
+        if self.blocked(ranges_m, angles_rad, zone_m=min(p.stop_zone_m, to_goal), pose=pose):
+            if abs(alpha) > p.aligned_rad:
+                # a round robot turns in place without touching anything: face the route
+                # first (say away from an object just pushed), then see what is ahead
+                w = math.copysign(min(p.omega_max_rad_s, 1.5 * abs(alpha)), alpha)
+                return Command(0.0, w, progress_m=self._progress)
             return Command(0.0, 0.0, blocked=True, progress_m=self._progress)
         return Command(v, w, progress_m=self._progress)
 

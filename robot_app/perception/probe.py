@@ -306,10 +306,14 @@ class ProbeSession:
             self._start = odometry_xy
         m = tracker.track(image)
         centres, prim, step = [], None, None
+        last = len(m.s_m) - 1
         for c in m.contacts:
             sl = slice(c.i0, c.i1 + 1)
             w = np.maximum(m.delta_m[sl], 0)
-            centres.append(float(np.sum(m.s_m[sl] * w) / max(w.sum(), 1e-12)))
+            # a contact over an end of the rod (a face wider than it) has no place along
+            # it to follow: its weighted centre moves with the face's tilt, not the object
+            centres.append(None if c.i0 <= 0 or c.i1 >= last else
+                           float(np.sum(m.s_m[sl] * w) / max(w.sum(), 1e-12)))
         main = None
         if m.contacts:
             main = max(m.contacts, key=lambda c: c.force_n)

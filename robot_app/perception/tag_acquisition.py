@@ -108,7 +108,8 @@ class TagSegmenter:
                contact_centres: list[float] | None = None, saturated: bool = False,
                primitive: str | None = None, object_step: ObjectStep | None = None) -> None:
         """One frame: its time (s), the platform's odometry position (m), the foam's
-        contacts (forces N) with their centres along the rod (m), whether any strain is
+        contacts (forces N) with their centres along the rod (m; None for a contact
+        whose place along the rod cannot be told, one over an end of it), whether any strain is
         past the calibration (the main contact's own ``saturated`` counts too), the main
         contact's primitive kind and the object's step. The main contact is the one with
         the largest force."""

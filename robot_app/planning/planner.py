@@ -202,6 +202,7 @@ def _visual_plan(r: Route, mode: str, objective: str) -> Plan:
 
 
 START, GOAL = "start", "goal"     # the query's ends, as temporary nodes of G_H
+LINE_UP_M = 0.25                  # a drive to a push's contact ends on its line this long
 
 
 def _with_ends(gh: HapticGraph, g: nx.Graph, ends, objective: str) -> nx.Graph:
@@ -236,12 +237,19 @@ def _leg(nav: NavGraph, g: nx.Graph, by_node: dict[int, ManipulationNode], start
     a, b = leg[0], leg[-1]
     (sr, sc), (gr, gc) = ends
     if a == START and b in by_node and push is not None:
-        try:
-            r = route(nav, start, push.contact)
-            return NavigateStep(_readonly(r.polyline), float(r.length_m), float(r.time_s),
-                                tuple(r.nodes))
-        except Unreachable:
-            pass
+        # arrive on the push line, a little before the contact, so the robot meets the
+        # contact facing along the push (no turn on the spot there)
+        before = (push.contact[0] - LINE_UP_M * push.direction[0],
+                  push.contact[1] - LINE_UP_M * push.direction[1])
+        for via, tail in ((before, [push.contact]), (push.contact, [])):
+            try:
+                r = route(nav, start, via)
+            except Unreachable:
+                continue
+            pts = np.vstack([r.polyline, np.asarray(tail, float).reshape(-1, 2)])
+            extra = float(np.hypot(*(pts[-1] - r.polyline[-1]))) / nav.params.v_max_m_s
+            return NavigateStep(_readonly(pts), float(r.length_m) + extra * nav.params.v_max_m_s,
+                                float(r.time_s) + extra, tuple(r.nodes))
     pieces = [np.array([start], dtype=float) if a == START
               else by_node[a].obstacle.polygon.mean(axis=0)[None]]
     t = 0.0
@@ -270,18 +278,41 @@ def _leg(nav: NavGraph, g: nx.Graph, by_node: dict[int, ManipulationNode], start
     return _navigate(pieces, t, [n for n in leg if n in nav.graph])
 
 
-def _push_from(nav: NavGraph, mn: ManipulationNode, start, v_max: float,
+#: what leaving a pushed object on the straight way on to the goal is reckoned to cost (s)
+IN_THE_WAY_S = 10.0
+
+
+def _to_segment(p, a, b) -> float:
+    """Distance (m) from point ``p`` to the segment ``a``-``b``."""
+    p, a, b = (np.asarray(v, float) for v in (p, a, b))
+    d = b - a
+    u = float(np.clip(np.dot(p - a, d) / max(float(np.dot(d, d)), 1e-12), 0.0, 1.0))
+    return float(np.hypot(*(p - a - u * d)))
+
+
+def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
                mp: ManipulationParams) -> PushPlan | None:
     """Of the object's valid pushes, the one quickest from ``start``: the drive to its
-    contact (G's route, the object in place) plus its manipulation time. None when no
-    contact is reachable from there."""
+    contact (G's route, the object in place) plus its manipulation time, plus
+    :data:`IN_THE_WAY_S` when it leaves the object on the straight way from its old place
+    to ``goal``; never one that leaves the object where the robot could not stand at
+    ``goal``. None when no contact is reachable from there."""
+    poly = mn.obstacle.polygon
+    r_obj = float(np.max(np.hypot(*(poly - poly.mean(axis=0)).T)))
     best, best_t = None, math.inf
+    centre = poly.mean(axis=0)
+    clear = r_obj + nav.params.radius_m
     for push in mn.pushes or (mn.push,):
+        if math.dist(push.target, goal) < clear:
+            continue
         try:
             t = route(nav, start, push.contact).time_s
         except Unreachable:
             continue
         t += t_mani(mn.obstacle.tag, push.push_length_m, v_max, mp)
+        # an object pushed onto the straight way on to the goal is still in the way
+        if _to_segment(push.target, centre, goal) < clear:
+            t += IN_THE_WAY_S
         if t < best_t:
             best, best_t = push, t
     return best
@@ -298,7 +329,7 @@ def _haptic_plan(gh: HapticGraph, g: nx.Graph, start, goal, ends, path: list,
     for v in path[1:]:
         leg.append(v)
         if v in by_node or v == GOAL:
-            push = _push_from(gh.nav, by_node[v], start, v_max, mp) \
+            push = _push_from(gh.nav, by_node[v], start, goal, v_max, mp) \
                 if v in by_node and leg[0] == START else None
             steps.append(_leg(gh.nav, g, by_node, start, goal, ends, leg, push))
             if v in by_node:
@@ -357,6 +388,7 @@ class Planner:
         self._weighted: dict[str, nx.Graph] = {}
         self._pushed: list[str] = []          # pushed, the map not yet updated (moved)
         self._failed: set[str] = set()
+        self._held: set[str] = set()          # pushed once already: left where they are
         #: how many times each graph was built (G, G_H, the prior G_H for benefits)
         self.builds = {"nav": 0, "haptic": 0, "prior": 0}
         #: seconds the last build of each took
@@ -412,7 +444,7 @@ class Planner:
             for oid in self._pushed:
                 if oid in gh.manipulation:
                     gh = after_push(gh, oid)
-            for oid in sorted(self._failed):
+            for oid in sorted(self._failed | self._held):
                 if oid in gh.manipulation:
                     gh = after_failed_push(gh, oid)
             self._gh = gh
@@ -591,6 +623,21 @@ class Planner:
         if self._gh is not None and object_id in self._gh.manipulation:
             self._gh = after_failed_push(self._gh, object_id)
             self._weighted.clear()
+
+    def hold(self, object_id: str) -> None:
+        """Plan as if ``object_id`` could not be pushed (say it was pushed once on this
+        trip already: pushing it on and on is not what a person would expect), until
+        :meth:`release`. G kept; G_H rebuilt on next use."""
+        self._object(object_id)
+        if object_id not in self._held:
+            self._held.add(object_id)
+            self._invalidate(nav=False)
+
+    def release(self) -> None:
+        """Every held object may be pushed again."""
+        if self._held:
+            self._held.clear()
+            self._invalidate(nav=False)
 
     def forget_failures(self) -> None:
         """Allow pushing the objects whose push failed again (say after probing them

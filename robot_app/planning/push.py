@@ -135,16 +135,17 @@ def opens(pp: PushProblem, y: np.ndarray, samples: int = 36) -> bool:
     ring of radius ``r_obj + 2 r_rob`` around the old centre, every point the robot
     could stand at with no object and that the object at ``y`` leaves free
     is connected to the old centre in the robot's free space with the object at ``y``
-    (a disc of ``r_obj``), with room to spare: ``1.5 r_rob`` from anything, so the
-    robot gets round it at more than a crawl. Checked within a window around the two places; a way round
-    outside it is not seen, so the answer errs on the side of "no"."""
+    (a disc of ``r_obj``), with room to spare: ``2 r_rob`` from anything, so the
+    robot gets round it at more than a crawl. Checked within a window around the two
+    places; a way round outside it is not seen, so the answer errs on the side of
+    "no"."""
     c = np.asarray(pp.centre, float)
     y = np.asarray(y, float)
     ring_r = pp.r_obj + 2.0 * pp.r_rob
     half = float(np.hypot(*(y - c))) + ring_r + 3.0 * pp.r_rob
     md, xs, ys, (r0, c0) = _crop_around(pp, c, half)
     d_obj = np.hypot(xs - y[0], ys - y[1]) - pp.r_obj
-    room = 1.5 * pp.r_rob
+    room = 2.0 * pp.r_rob
     free = (np.minimum(md, d_obj) > room) & (pp.grid.state[r0:r0 + md.shape[0],
                                                                c0:c0 + md.shape[1]]
                                                   == CellState.FREE)

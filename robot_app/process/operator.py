@@ -235,8 +235,8 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
                "most_reliable]", "plan on the current map and drive to (X, Y) m; visual "
                "treats every object as fixed", ("X", "Y", "MODE", "OBJECTIVE"))
     d.register("EXPLORE", explore, "EXPLORE [IDS=a,b] [AGAIN=1]", "probe the current map's "
-               "candidate objects (or these), by Eqn. 6 benefit and nearness, skipping those with a tag unless "
-               "AGAIN=1", ("IDS", "AGAIN"))
+               "candidate objects (or these), by Eqn. 6 benefit and nearness, skipping "
+               "those with a tag unless AGAIN=1", ("IDS", "AGAIN"))
     d.register("PROBE", probe, "PROBE ID= [AGAIN=0]", "go to one object and probe it (again, "
                "unless AGAIN=0)", ("ID", "AGAIN"))
     d.register("SHUTDOWN", shutdown, "SHUTDOWN", "stop the motors, close the store, exit 0")

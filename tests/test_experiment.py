@@ -1,0 +1,43 @@
+"""The office experiment end to end, by the firmware process in the simulator: the
+documented JSON, the visual run, exploration's categories, the haptic plan's push."""
+
+import json
+import math
+from pathlib import Path
+
+from robot_app.cli import main
+
+OFFICE = Path(__file__).resolve().parent.parent / "config" / "scenes" / "office.toml"
+
+
+def test_the_office_experiment(tmp_path, capsys):
+    rc = main(["experiment", str(OFFICE), "--from", "2.0", "2.4", "--to", "4.2", "1.6",
+               "--out", str(tmp_path / "out"), "--state-dir", str(tmp_path / "state")])
+    assert rc == 0
+    captured = capsys.readouterr()
+    doc = json.loads(captured.out.strip().splitlines()[-1])
+    assert set(doc) == {"visual", "haptic", "exploration", "localisation", "collisions",
+                        "faults"}
+    v = doc["visual"]
+    assert set(v) == {"planned", "executed"} and v["executed"]["reached"]
+    assert v["planned"]["length_m"] > 4.0                  # the long way round
+    ex = doc["exploration"]
+    tags = ex["tags"]
+    assert len(ex["probed"]) >= 5 and ex["time_s"] > 0
+    assert tags["obj_3.0_2.4"]["fixed"] is False            # the stool: movable
+    assert 5.0 < tags["obj_3.0_2.4"]["static_friction_n"] < 12.0
+    assert tags["obj_1.2_4.6"]["fixed"] is True             # the PC tower
+    assert tags["obj_5.5_1.5"]["fixed"] is True             # the cushion stool
+    assert tags["obj_6.0_4.0"]["fall"] is True              # the cleaner
+    h = doc["haptic"]
+    assert h["planned"]["length_m"] < 0.7 * v["planned"]["length_m"]
+    assert h["planned"]["time_s"] < 0.8 * v["planned"]["time_s"]
+    assert h["executed"]["reached"] and not doc["faults"]
+    assert [p["object"] for p in h["pushes"]] == ["obj_3.0_2.4"] and h["pushes"][0]["ok"]
+    assert 4.0 < h["pushes"][0]["peak_force_n"] < 20.0
+    loc = doc["localisation"]
+    assert loc["rms_m"] <= 0.05 and loc["rms_rad"] <= math.radians(2.0)
+    assert doc["collisions"] == 0
+    for name in ("trajectories.png", "timeline.png", "pushed_stool.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 1000
+    assert "haptic / visual executed time" in captured.err
