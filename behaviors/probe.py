@@ -19,8 +19,8 @@ as a failed exploration, never as a tag. The recording goes to the state directo
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np

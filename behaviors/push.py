@@ -37,8 +37,11 @@ from robot_app.perception.tag_acquisition import ProbeParams
 from robot_app.planning.planner import PushStep
 
 STANDOFF_M = 0.06             # goto_contact stops this far short of the contact
-SLOW_START_M = 0.08           # the first stretch of a push (m), the rod meeting the object
+SLOW_START_M = 0.03           # slowly until the object has moved this far with the rod
 SLOW_START_M_S = 0.05
+MEET_M_S = 0.1                # towards the object until the rod meets it
+TOUCH_N = 0.5                 # the rod has met the object at this force
+UNMET_M = 0.3                 # driven this far past the push length without a touch: over
 CLEAR_M = 0.1                 # backing off this far frees the rod of the object
 CLEAR_FAILED_M = 0.35
 CLEAR_M_S = 0.1
@@ -57,6 +60,7 @@ class PushRun:
         self.direction = ((x1 - x0) / n, (y1 - y0) / n)
         self.heading = math.atan2(self.direction[1], self.direction[0])
         self.peak_force_n = 0.0
+        self.touched_at: float | None = None     # how far along the line the rod met it
         self.failed: str | None = None
         self.pushed_from: tuple[float, float] | None = None
         self.over_since: float | None = None
@@ -157,7 +161,12 @@ class Pushing(Behavior):
             run.over_since = None
         (x0, y0), _ = run.step.push_line
         along = (pose.x - x0) * run.direction[0] + (pose.y - y0) * run.direction[1]
-        if along >= run.step.push_length_m:
+        if run.touched_at is None and last is not None and last.force_n >= TOUCH_N:
+            run.touched_at = along
+        # the object moves once the rod meets it: a face may lie nearer the centre than
+        # the planned contact's circle, so the push is counted from the touch
+        pushed = along - run.touched_at if run.touched_at is not None else 0.0
+        if pushed >= run.step.push_length_m or along >= run.step.push_length_m + UNMET_M:
             self.ctx.motors.stop()
             return "pushed"
         lateral = -(pose.x - x0) * run.direction[1] + (pose.y - y0) * run.direction[0]
@@ -166,9 +175,12 @@ class Pushing(Behavior):
         w = float(np.clip(1.5 * err - 2.0 * lateral, -0.3, 0.3))
         # slowly until the object has given way, so an object heavier than its tag is
         # stopped at the capability before it moves; then at the plan's speed
-        given = along >= SLOW_START_M and run.peak_force_n > 0.0
-        self.ctx.motors.drive(run.step.push_speed_m_s if given
-                              else min(SLOW_START_M_S, run.step.push_speed_m_s), w)
+        v = run.step.push_speed_m_s
+        if run.touched_at is None:
+            v = min(v, MEET_M_S)            # the rod has not met it yet
+        elif pushed < SLOW_START_M:
+            v = min(v, SLOW_START_M_S)
+        self.ctx.motors.drive(v, w)
         return None
 
     def _object_centre(self, run: PushRun) -> np.ndarray:

@@ -20,9 +20,10 @@ from scipy import ndimage
 from scipy.sparse import csgraph
 
 from robot_app.haptic_tag import HapticTag
-from robot_app.planning.costmap import cost_map
+from robot_app.planning.costmap import cost_map, distance_map
+from robot_app.planning.grid import CellState, OccupancyGrid
 from robot_app.planning.navgraph import NavGraph
-from robot_app.planning.push import PushPlan, plan_pushes, prepare
+from robot_app.planning.push import PushPlan, footprint_mask, plan_pushes, prepare
 from robot_app.planning.regions import grid_graph
 
 MANIPULATION = "manipulation"
@@ -90,6 +91,33 @@ class LocalReach:
     cells: np.ndarray           # search vertex -> window flat index
     cost_s: np.ndarray          # search vertex -> cost from the centre (s)
     pred: np.ndarray            # search vertex -> previous vertex towards the centre
+    window: OccupancyGrid | None = None     # the window's map, the object removed
+    rim: np.ndarray | None = None           # window cells whose distances are unreliable
+
+    def cost_with_object_at(self, polygon: np.ndarray, frm: tuple[float, float],
+                            to: tuple[float, float], r_rob: float, v_min: float,
+                            v_max: float) -> float:
+        """Cost (s) of the way from ``frm`` to ``to`` (world m) in the window with the
+        object standing at ``polygon`` (world m): what a push to there leaves for the
+        drive on. inf when either end is outside the window or no way joins them in it."""
+        if self.window is None:
+            return math.inf
+        win = self.window
+        state = win.state.copy()
+        state[footprint_mask(win, np.asarray(polygon, float))] = CellState.OCCUPIED
+        mc = cost_map(distance_map(state, win.resolution), state, r_rob, v_min, v_max)
+        mc[self.rim] = np.inf
+        ends = []
+        for x, y in (frm, to):
+            r, c = (int(v) for v in win.world_to_cell(x, y))
+            if not win.contains(r, c):
+                return math.inf
+            ends.append(r * mc.shape[1] + c)
+        gg = grid_graph(mc, win.resolution)
+        a, b = (int(gg.vertex[e]) for e in ends)
+        if a < 0 or b < 0:
+            return math.inf
+        return float(csgraph.dijkstra(gg.matrix, directed=True, indices=a)[b])
 
     def _v(self, row: int, col: int) -> int:
         r, c = row - self.r0, col - self.c0
@@ -264,7 +292,7 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         cr, cc = cr + r0, cc + c0
         gh.add_node(nid, cell=(cr, cc), x=x, y=y, kind=MANIPULATION, object=ob.id)
         reach = LocalReach(r0, c0, mc.shape, gg.vertex, gg.cells, dist,
-                           np.where(pred < 0, -1, pred))
+                           np.where(pred < 0, -1, pred), pp.grid, rim)
         mn = ManipulationNode(nid, ob, push, tm, {k: cost[k] for k in sorted(keep)},
                               benefit_s=best_gain, reach=reach, pushes=tuple(pushes))
         for k, c in mn.neighbours.items():

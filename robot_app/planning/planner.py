@@ -278,8 +278,11 @@ def _leg(nav: NavGraph, g: nx.Graph, by_node: dict[int, ManipulationNode], start
     return _navigate(pieces, t, [n for n in leg if n in nav.graph])
 
 
-#: what leaving a pushed object on the straight way on to the goal is reckoned to cost (s)
+#: what leaving a pushed object on the straight way on to the goal is reckoned to cost (s),
+#: when the goal is too far for the drive on to be searched
 IN_THE_WAY_S = 10.0
+#: how many of the quickest pushes have their drive on searched
+DRIVE_ON_CHECKED = 8
 
 
 def _to_segment(p, a, b) -> float:
@@ -292,16 +295,19 @@ def _to_segment(p, a, b) -> float:
 
 def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
                mp: ManipulationParams) -> PushPlan | None:
-    """Of the object's valid pushes, the one quickest from ``start``: the drive to its
-    contact (G's route, the object in place) plus its manipulation time, plus
-    :data:`IN_THE_WAY_S` when it leaves the object on the straight way from its old place
-    to ``goal``; never one that leaves the object where the robot could not stand at
+    """Of the object's valid pushes, the one quickest from ``start`` to ``goal``: the
+    drive to its contact (G's route, the object in place), its manipulation time, and the
+    drive on round the object where it leaves it (searched in the object's window; when
+    the goal is beyond it, :data:`IN_THE_WAY_S` for leaving the object on the straight
+    way there). Never one that leaves the object where the robot could not stand at
     ``goal``. None when no contact is reachable from there."""
     poly = mn.obstacle.polygon
     r_obj = float(np.max(np.hypot(*(poly - poly.mean(axis=0)).T)))
     best, best_t = None, math.inf
     centre = poly.mean(axis=0)
     clear = r_obj + nav.params.radius_m
+    gp = nav.params
+    scored = []
     for push in mn.pushes or (mn.push,):
         if math.dist(push.target, goal) < clear:
             continue
@@ -309,10 +315,23 @@ def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
             t = route(nav, start, push.contact).time_s
         except Unreachable:
             continue
-        t += t_mani(mn.obstacle.tag, push.push_length_m, v_max, mp)
-        # an object pushed onto the straight way on to the goal is still in the way
-        if _to_segment(push.target, centre, goal) < clear:
-            t += IN_THE_WAY_S
+        scored.append((t + t_mani(mn.obstacle.tag, push.push_length_m, v_max, mp), push))
+    scored.sort(key=lambda tp: tp[0])
+    for t, push in scored[:DRIVE_ON_CHECKED]:
+        # the drive on from where the push leaves the robot, round the object where the
+        # push leaves it (in the object's window; else: is it on the straight way on?)
+        u = np.asarray(push.direction)
+        end = np.asarray(push.contact) + (push.push_length_m - 0.1) * u
+        on = mn.reach.cost_with_object_at(poly - centre + push.target, tuple(end), goal,
+                                          gp.radius_m, gp.v_min_m_s, gp.v_max_m_s) \
+            if mn.reach is not None else math.inf
+        if math.isfinite(on):
+            t += on
+        else:
+            t += mn.reach.cost_to(*nav.grid.world_to_cell(*goal)) \
+                if mn.reach is not None else 0.0
+            if _to_segment(push.target, centre, goal) < clear:
+                t += IN_THE_WAY_S
         if t < best_t:
             best, best_t = push, t
     return best

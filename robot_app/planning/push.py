@@ -48,6 +48,8 @@ class PushProblem:
     r_rob: float
     #: unit normals of the footprint's sides (k, 2): a push square onto a side is stable
     normals: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: the footprint (k, 2), world m
+    polygon: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 def footprint_mask(grid: OccupancyGrid, polygon: np.ndarray) -> np.ndarray:
@@ -72,7 +74,8 @@ def prepare(grid: OccupancyGrid, polygon: np.ndarray, r_rob: float) -> PushProbl
     sides = sides[length > 1e-9] / length[length > 1e-9, None]
     normals = np.stack([-sides[:, 1], sides[:, 0]], axis=1)
     return PushProblem(OccupancyGrid.from_state(state, grid.resolution, grid.origin),
-                       md, (float(centre[0]), float(centre[1])), r_obj, r_rob, normals)
+                       md, (float(centre[0]), float(centre[1])), r_obj, r_rob, normals,
+                       polygon)
 
 
 #: what pushing off square costs, in metres of push per unit of (1 - cos) of the angle
@@ -130,13 +133,28 @@ def _crop_around(pp: PushProblem, centre: np.ndarray, half_m: float
     return pp.md[r0:r1, c0:c1], xs, ys, (r0, c0)
 
 
+def _object_distance(pp: PushProblem, y: np.ndarray, corner: tuple[int, int],
+                     shape: tuple[int, int], xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Distance (m) from each cell of a window (top-left ``corner``, ``shape``; cell
+    centres ``xs``, ``ys``) to the object's footprint moved to centre ``y``; a disc of
+    ``r_obj`` when the footprint is not known."""
+    if not len(pp.polygon):
+        return np.hypot(xs - y[0], ys - y[1]) - pp.r_obj
+    r0, c0 = corner
+    win = pp.grid.crop(r0, r0 + shape[0], c0, c0 + shape[1])
+    poly = np.asarray(pp.polygon, float) - np.asarray(pp.centre) + y
+    state = np.full(shape, CellState.FREE, dtype=pp.grid.state.dtype)
+    state[footprint_mask(win, poly)] = CellState.OCCUPIED
+    return distance_map(state, pp.grid.resolution)
+
+
 def opens(pp: PushProblem, y: np.ndarray, samples: int = 36) -> bool:
     """Whether an object moved from its centre to ``y`` opens the place it stood: on the
     ring of radius ``r_obj + 2 r_rob`` around the old centre, every point the robot
     could stand at with no object and that the object at ``y`` leaves free
     is connected to the old centre in the robot's free space with the object at ``y``
-    (a disc of ``r_obj``), with room to spare: ``2 r_rob`` from anything, so the
-    robot gets round it at more than a crawl. Checked within a window around the two
+    (its footprint moved there), with room to spare: ``2 r_rob`` from anything (or what
+    the passage itself has, if less), so the robot gets round it at more than a crawl. Checked within a window around the two
     places; a way round outside it is not seen, so the answer errs on the side of
     "no"."""
     c = np.asarray(pp.centre, float)
@@ -144,8 +162,13 @@ def opens(pp: PushProblem, y: np.ndarray, samples: int = 36) -> bool:
     ring_r = pp.r_obj + 2.0 * pp.r_rob
     half = float(np.hypot(*(y - c))) + ring_r + 3.0 * pp.r_rob
     md, xs, ys, (r0, c0) = _crop_around(pp, c, half)
-    d_obj = np.hypot(xs - y[0], ys - y[1]) - pp.r_obj
-    room = 2.0 * pp.r_rob
+    d_obj = _object_distance(pp, y, (r0, c0), md.shape, xs, ys)
+    # the room asked for: 2 r_rob, but never more than the passage itself gives (its
+    # clearance where the object stood, less a cell for the grid's rounding)
+    hr, hc = (int(v) for v in pp.grid.world_to_cell(*c))
+    around = pp.md[max(hr - 1, 0):hr + 2, max(hc - 1, 0):hc + 2]
+    room = max(pp.r_rob, min(2.0 * pp.r_rob, float(around.max(initial=0.0))
+                             - pp.grid.resolution))
     free = (np.minimum(md, d_obj) > room) & (pp.grid.state[r0:r0 + md.shape[0],
                                                                c0:c0 + md.shape[1]]
                                                   == CellState.FREE)
@@ -159,13 +182,22 @@ def opens(pp: PushProblem, y: np.ndarray, samples: int = 36) -> bool:
         out[ok] = lab[rows[ok], cols[ok]]
         return out
 
-    home = label_at(c[None])[0]
+    # the old place: its cell of the most clearance (the passage's middle, when the
+    # object's centre sits off it)
+    k = int(np.argmax(around))
+    ar, ac = max(hr - 1, 0) + k // around.shape[1], max(hc - 1, 0) + k % around.shape[1]
+    home = lab[ar - r0, ac - c0] if 0 <= ar - r0 < lab.shape[0] and \
+        0 <= ac - c0 < lab.shape[1] else 0
     if home == 0:
         return False
     a = np.linspace(0, 2 * np.pi, samples, endpoint=False)
     ring = c + ring_r * np.stack([np.cos(a), np.sin(a)], axis=1)
     was_free = _md_at(pp, ring) > room
-    left_free = np.hypot(*(ring - y).T) - pp.r_obj > room
+    rr, rc = pp.grid.world_to_cell(ring[:, 0], ring[:, 1])
+    rr, rc = rr - r0, rc - c0
+    inside = (rr >= 0) & (rr < md.shape[0]) & (rc >= 0) & (rc < md.shape[1])
+    left_free = np.zeros(len(ring), bool)
+    left_free[inside] = d_obj[rr[inside], rc[inside]] > room
     want = was_free & left_free
     return bool(np.all(label_at(ring[want]) == home))
 
