@@ -41,3 +41,24 @@ def test_the_office_experiment(tmp_path, capsys):
     for name in ("trajectories.png", "timeline.png", "pushed_stool.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000
     assert "haptic / visual executed time" in captured.err
+
+
+def test_a_second_layout_a_hallway_with_a_crate_in_the_near_opening(tmp_path, capsys):
+    """Not the office: a hallway and a room joined by two openings, a light crate in the
+    near one. The visual run takes the far opening; the haptic run pushes the crate."""
+    scene = OFFICE.parent / "hallway.toml"
+    rc = main(["experiment", str(scene), "--from", "2.5", "0.6", "--to", "2.5", "2.6",
+               "--state-dir", str(tmp_path / "state")])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    v, h = doc["visual"], doc["haptic"]
+    assert v["executed"]["reached"] and v["planned"]["length_m"] > 8.0
+    tags = doc["exploration"]["tags"]
+    assert tags["obj_2.5_1.4"]["fixed"] is False                 # the crate
+    assert tags["obj_5.0_3.6"]["fixed"] is True                  # the cabinet
+    assert tags["obj_1.0_3.0"]["fixed"] is False and tags["obj_1.0_3.0"]["fall"] is False
+    assert [p["object"] for p in h["pushes"]] == ["obj_2.5_1.4"] and h["pushes"][0]["ok"]
+    assert h["executed"]["reached"] and not doc["faults"]
+    assert h["planned"]["length_m"] < 0.5 * v["planned"]["length_m"]
+    assert h["executed"]["time_s"] < v["executed"]["time_s"]
+    assert doc["collisions"] == 0 and doc["localisation"]["rms_m"] <= 0.05

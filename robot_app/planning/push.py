@@ -150,13 +150,13 @@ def _object_distance(pp: PushProblem, y: np.ndarray, corner: tuple[int, int],
 
 def opens(pp: PushProblem, y: np.ndarray, samples: int = 36) -> bool:
     """Whether an object moved from its centre to ``y`` opens the place it stood: on the
-    ring of radius ``r_obj + 2 r_rob`` around the old centre, every point the robot
-    could stand at with no object and that the object at ``y`` leaves free
-    is connected to the old centre in the robot's free space with the object at ``y``
-    (its footprint moved there), with room to spare: ``2 r_rob`` from anything (or what
-    the passage itself has, if less), so the robot gets round it at more than a crawl. Checked within a window around the two
-    places; a way round outside it is not seen, so the answer errs on the side of
-    "no"."""
+    ring of radius ``r_obj + 2 r_rob`` around the old centre, every point the robot could
+    stand at with no object and that the object at ``y`` leaves free is connected to the
+    old centre in the robot's free space with the object at ``y`` (its footprint moved
+    there), with room to spare: ``2 r_rob`` from anything (or what the passage itself
+    has, if less), so the robot gets round it at more than a crawl. Checked within a
+    window around the two places; a way round outside it is not seen, so the answer errs
+    on the side of "no"."""
     c = np.asarray(pp.centre, float)
     y = np.asarray(y, float)
     ring_r = pp.r_obj + 2.0 * pp.r_rob
