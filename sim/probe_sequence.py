@@ -24,6 +24,7 @@ import numpy as np
 
 from robot_app.perception.camera import Camera
 from robot_app.perception.foam import Foam
+from robot_app.perception.tag_acquisition import stop_rule
 from sim.foam_camera import Scene, SceneObject, Truth, deform, render
 from sim.foam_rod import Circle, Polygon
 
@@ -202,10 +203,11 @@ def _face_share(foam: Foam, obj: SceneObject, px: float, k_n_m: float) -> float:
 
 def _stop(foam: Foam, truth: Truth | None, force: float, past_contact_m: float,
           capability_n: float, fell: bool) -> bool:
-    # a fall is the perception's to notice: the platform drives on to its travel budget
-    if truth is not None and np.max(truth.delta_m) / foam.width_m >= foam.strain_range[1]:
-        return True
-    return force >= capability_n or past_contact_m > foam.width_m
+    """The probe's one stop rule, on the ground truth. A fall is the perception's to
+    notice: the platform drives on to its travel budget."""
+    dense = truth is not None and np.max(truth.delta_m) / foam.width_m >= foam.strain_range[1]
+    return stop_rule(bool(dense), force, past_contact_m, False, capability_n,
+                     foam.width_m) is not None
 
 
 def _true_tag(body: ProbeBody, st: _State) -> dict:

@@ -35,6 +35,25 @@ from robot_app.perception.foam import Contact
 from robot_app.perception.scene_tracking import ObjectStep
 
 
+def stop_rule(densified: bool, force_n: float, past_contact_m: float, fell: bool,
+              capability_n: float, width_m: float) -> str | None:
+    """The probe's stop rule (SPEC section 7), once for every caller: "densification"
+    (the strain reached the foam's densification), "capability" (``force_n`` at least
+    ``capability_n``, N), "moved_past_width" (the platform ``past_contact_m`` beyond
+    where the contact began, more than the rod's ``width_m``, m), "fall", in that order;
+    None while pushing should go on. The segmenter applies it to what it perceives; a
+    simulator driving a platform by ground truth applies it to the truth."""
+    if densified:
+        return "densification"
+    if force_n >= capability_n:
+        return "capability"
+    if past_contact_m > width_m:
+        return "moved_past_width"
+    if fell:
+        return "fall"
+    return None
+
+
 @dataclass(frozen=True)
 class ProbeParams:
     """Thresholds: forces N, lengths m, times s."""
@@ -232,16 +251,10 @@ class TagSegmenter:
         not a stop condition: it is what follows a stop."""
         if self._t_contact is None:
             return None
-        dense, capable, past = self._conditions()
-        if dense:
-            return "densification"
-        if capable:
-            return "capability"
-        if past:
-            return "moved_past_width"
-        if self.has("fall"):
-            return "fall"
-        return None
+        p = self.params
+        return stop_rule(self._dense_now, self._force_now,
+                         math.dist(self._contact_xy, self._xy_now), self.has("fall"),
+                         p.push_capability_n, p.width_m)
 
     @property
     def in_contact(self) -> bool:
