@@ -20,7 +20,7 @@ import numpy as np
 from behaviors.base import Behavior
 from behaviors.context import Inputs
 from behaviors.navigate import planner_for, robot_pose, store_obstacles, turn_towards
-from behaviors.probe import ProbeRun, ProbeTarget, probe_start
+from behaviors.probe import ProbeRun, ProbeTarget, probe_settings, probe_start
 from robot_app.control.pursuit import PurePursuit, PursuitParams
 from robot_app.haptic_tag import HapticTag
 from robot_app.planning.planner import Unreachable
@@ -74,7 +74,8 @@ class Goto(Behavior):
                     return False
                 return True
 
-            self.goal = probe_start(target, pose, ctx.config.robot.radius_m, free=free)
+            self.goal = probe_start(target, pose, ctx.config.robot.radius_m,
+                                    probe_settings(ctx).gap_m, free=free)
             try:
                 plan = planner_for(ctx).plan((pose.x, pose.y), (self.goal.x, self.goal.y),
                                              "visual")

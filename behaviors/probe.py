@@ -43,6 +43,22 @@ WAIT_S = 1.5                  # standing after the push (a door swings on about 
 RETREAT_M = 0.10
 
 
+@dataclass(frozen=True)
+class ProbeSettings:
+    """How a probe is driven: its speed (m/s), how long it stands after the push (s, the
+    door's swing), and how far short of the object it starts (m). A process or a tool
+    may set its own in ``ctx.extra["probe_settings"]``."""
+
+    speed_m_s: float = PROBE_M_S
+    wait_s: float = WAIT_S
+    gap_m: float = 0.05
+
+
+def probe_settings(ctx: Context) -> ProbeSettings:
+    """The probe settings in force (the defaults unless the process set others)."""
+    return ctx.extra.get("probe_settings") or ProbeSettings()
+
+
 @dataclass
 class ProbeTarget:
     """What to probe: its id and footprint (map m), and its centre."""
@@ -96,7 +112,8 @@ class Probe(Behavior):
                              width_m=foam.width_m)
         stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
         folder = self.ctx.state_dir.probes / f"{target.object_id}-{stamp}"
-        writer = ProbeWriter(folder, cam, foam, params.push_capability_n, PROBE_M_S)
+        writer = ProbeWriter(folder, cam, foam, params.push_capability_n,
+                             probe_settings(self.ctx).speed_m_s)
         self.ctx.extra["probe"] = ProbeRun(target, ProbeSession(cam, foam, params), writer,
                                            now, folder=str(folder))
         self.ctx.emit(f"probing {target.object_id}")
@@ -167,7 +184,8 @@ class Approach(_Phase):
         if last is None:                     # the idle rod is not seen yet: stand
             self.ctx.motors.stop()
             return None
-        self.ctx.motors.drive(PROBE_M_S if self._near(inputs) else APPROACH_M_S, 0.0)
+        speed = probe_settings(self.ctx).speed_m_s
+        self.ctx.motors.drive(speed if self._near(inputs) else max(speed, APPROACH_M_S), 0.0)
         return None
 
     def _near(self, inputs: Inputs) -> bool:
@@ -195,7 +213,7 @@ class Motion(_Phase):
             return "stop_rule"
         if self.watch_motion and run.session.moving:
             return "motion"
-        self.ctx.motors.drive(PROBE_M_S, 0.0)
+        self.ctx.motors.drive(probe_settings(self.ctx).speed_m_s, 0.0)
         return None
 
 
@@ -213,7 +231,7 @@ class Stop(_Phase):
     def tick(self, now: float, inputs: Inputs) -> str | None:
         self.ctx.motors.stop()
         run: ProbeRun = self.ctx.extra["probe"]
-        return "waited" if now - run.phase_t0 >= WAIT_S else None
+        return "waited" if now - run.phase_t0 >= probe_settings(self.ctx).wait_s else None
 
 
 class Retreat(_Phase):
@@ -223,7 +241,7 @@ class Retreat(_Phase):
             self.ctx.motors.stop()
             run.result = run.session.result()
             return "retreated"
-        self.ctx.motors.drive(-PROBE_M_S * 2, 0.0)
+        self.ctx.motors.drive(-2.0 * probe_settings(self.ctx).speed_m_s, 0.0)
         return None
 
 

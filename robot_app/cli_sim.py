@@ -29,7 +29,6 @@ from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
 from robot_app.perception.camera import load_camera
 from robot_app.perception.foam import load_foam
-from robot_app.perception.probe import write_probe
 from robot_app.planning.mapio import load_map
 from robot_app.render import write_png
 from sim.foam_camera import Scene
@@ -213,114 +212,19 @@ def cmd_sim(args: argparse.Namespace, cfg) -> int:
     return 0
 
 
-def probe_start(scene: SimScene, object_id: str, world_radius: float, gap_m: float) -> Pose2D:
-    """A pose facing the object's centre from the robot's start, the rod ``gap_m`` short
-    of the object's near side."""
-    obj = next((o for o in scene.objects if o.id == object_id), None)
-    if obj is None:
-        raise RobotAppError(f"{scene.path}: no object {object_id!r} (objects: "
-                            f"{', '.join(o.id for o in scene.objects)})")
-    s, o = scene.start, obj.pose
-    heading = math.atan2(o.y - s.y, o.x - s.x)
-    if obj.radius_m:
-        near = obj.radius_m
-    else:
-        # how far the shape reaches from its centre towards the robot (its support)
-        a = heading - o.theta
-        near = max(-(vx * math.cos(a) + vy * math.sin(a)) for vx, vy in obj.vertices)
-    back = near + gap_m + world_radius + 0.02
-    return Pose2D(o.x - back * math.cos(heading), o.y - back * math.sin(heading), heading)
-
-
 def cmd_sim_probe(args: argparse.Namespace, cfg) -> int:
-    if not args.fps > 0:
-        raise RobotAppError(f"--fps {args.fps:g}: must be above 0 (the recording's frames)")
-    scene = load_sim_scene(args.scene)
-    start = probe_start(scene, args.object, cfg.robot.radius_m, args.gap)
-    world, base, _, cam = build(scene, cfg, args.camera, args.seed, args.fps, start)
-    base.open()
-    cam.open()
-    clock = SimClock(world)
-    foam = world.foam
-    capability = args.capability
-    frames, times, odo = [], [], []
-    obj = world.objects[args.object]
-    contact_x = stopped_at = None
-    home = obj.body.position
-    moved_at = None
-    max_before = 0.0
-    deform_at_max = 0.0          # 1 - foam compression / platform travel at that force
-    delta_at_contact = 0.0
-    turn_from = turn_to = None   # (object's angle, platform pose) as (b) begins and ends
-    sliding = []
-    last_move_t = None
-    last_frame = None
-    phase = "push"
-    t_phase = 0.0
-    while world.t < args.max_s:
-        v = {"push": args.speed, "wait": 0.0, "back": -args.speed}[phase]
-        base.drive(v, 0.0)
-        clock.advance(CONTROL_S)
-        fb = base.latest()
-        odo.append((fb.t_s, fb.odometry.x, fb.odometry.y, fb.odometry.theta))
-        f = world.reading.force_n.get(args.object, 0.0)
-        pos = obj.body.position
-        moving = (obj.body.velocity.length > 2e-3) and not obj.fallen
-        if contact_x is None and f > 0.05:
-            contact_x = world.robot_pose
-            delta_at_contact = float(np.max(world.reading.delta_m))
-        if moved_at is None and (pos - home).length > 5e-4:
-            moved_at = world.t
-            turn_from = (obj.body.angle, world.robot_pose)
-        if moved_at is None:
-            if f > max_before and contact_x is not None:
-                travel = math.dist((contact_x.x, contact_x.y),
-                                   (world.robot_pose.x, world.robot_pose.y))
-                squeezed = float(np.max(world.reading.delta_m)) - delta_at_contact
-                deform_at_max = max(0.0, 1.0 - squeezed / travel) if travel > 1e-3 else 0.0
-            max_before = max(max_before, f)
-        elif phase == "push":
-            sliding.append(f)
-        if moving:
-            last_move_t = world.t
-        if phase == "push" and contact_x is not None:
-            travel = math.dist((contact_x.x, contact_x.y),
-                               (world.robot_pose.x, world.robot_pose.y))
-            dens = np.max(world.reading.delta_m) / foam.width_m >= foam.strain_range[1]
-            # a fall is the perception's to notice: the platform drives on to its budget
-            if dens or f >= capability or travel > foam.width_m:
-                phase, t_phase, stopped_at = "wait", world.t, world.t
-                turn_to = (obj.body.angle, world.robot_pose)
-        elif phase == "wait" and world.t - t_phase >= args.wait:
-            phase, t_phase = "back", world.t
-        elif phase == "back" and world.t - t_phase >= 0.1 / args.speed:
-            break
-        frame = cam.latest()
-        if frame is not last_frame:              # a new camera period began
-            last_frame = frame
-            frames.append(frame.image)
-            times.append(frame.t_s)
-    if contact_x is None:
-        raise RobotAppError(f"sim-probe: the robot never touched {args.object!r} within "
-                            f"{args.max_s} s")
-    slid = bool(sliding) and not obj.fallen
-    rotation = None
-    if slid and turn_to is not None:
-        # the object's turn per metre the platform pushed it (phase b)
-        (a0, p0), (a1, p1) = turn_from, turn_to
-        pushed = math.dist((p0.x, p0.y), (p1.x, p1.y))
-        rotation = round((a1 - a0) / pushed, 4) if pushed > 1e-3 else None
-    out = Path(args.out)
-    write_probe(out, cam.camera, foam, capability, args.speed, frames, times, odo)
-    truth = {"static_friction_n": round(max_before, 4),
-             "dynamic_friction_n": round(float(np.mean(sliding)), 4) if slid else None,
-             "deceleration_s": (round(max(0.0, (last_move_t or stopped_at) - stopped_at), 3)
-                                if slid and stopped_at is not None else None),
-             "deformability": round(deform_at_max, 4), "rotation_rad_per_m": rotation,
-             "fixed": moved_at is None and not obj.fallen, "fall": obj.fallen}
-    (out / "true_tag.json").write_text(json.dumps(truth, indent=1) + "\n")
-    print(f"sim-probe: {args.object}: {len(frames)} frames, {world.t:.1f} s; truth "
-          f"{json.dumps(truth)}; wrote {out}")
+    from robot_app.process.sim_probe import sim_probe
+    for name, v in (("--fps", args.fps), ("--speed", args.speed), ("--max-s", args.max_s),
+                    ("--capability", args.capability)):
+        if not v > 0:
+            raise RobotAppError(f"{name} {v:g}: must be above 0")
+    for name, v in (("--gap", args.gap), ("--wait", args.wait)):
+        if not v >= 0:
+            raise RobotAppError(f"{name} {v:g}: must not be below 0")
+    truth = sim_probe(args.scene, args.object, args.out, cfg, camera=args.camera,
+                      speed_m_s=args.speed, gap_m=args.gap, capability_n=args.capability,
+                      wait_s=args.wait, fps=args.fps, max_s=args.max_s, seed=args.seed)
+    print(f"sim-probe: {args.object}: truth {json.dumps(truth)}; wrote {args.out}")
     return 0
 
 
@@ -339,8 +243,8 @@ def add_commands(sub) -> None:
     s.add_argument("--real-time", action="store_true",
                    help="pace the simulation to the wall clock (default: as fast as it can)")
     s.set_defaults(func=cmd_sim)
-    p = sub.add_parser("sim-probe", help="probe an object in the simulator, write a probe "
-                       "recording")
+    p = sub.add_parser("sim-probe", help="probe an object in the simulator with the "
+                       "firmware's probe behaviour, write a probe recording")
     p.add_argument("scene", metavar="SCENE")
     p.add_argument("object", metavar="OBJECT_ID")
     p.add_argument("--out", default="probe-out", help="probe folder (default: probe-out)")

@@ -57,3 +57,9 @@ def find_candidates(grid: OccupancyGrid, min_size_m: float = 0.1, max_size_m: fl
                                                     float(foot[:, 1].mean())),
                              size_m=(float(small), float(large)), cells=int(len(rows))))
     return out
+
+
+def candidate_id(centre: tuple[float, float]) -> str:
+    """A candidate's id from its centre (map m): ``obj_X_Y`` at 0.1 m, ``m`` for a minus,
+    so the same map gives the same ids after a restart."""
+    return f"obj_{centre[0]:.1f}_{centre[1]:.1f}".replace("-", "m")

@@ -16,7 +16,7 @@ from behaviors.navigate import NavGoal, Navigation, planner_for
 from behaviors.probe import ProbeTarget
 from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
-from robot_app.planning.candidates import find_candidates
+from robot_app.planning.candidates import candidate_id, find_candidates
 from robot_app.planning.planner import MODES, OBJECTIVES
 from robot_app.process.commands import Command, CommandError, Dispatcher
 from robot_app.statedir import check_name
@@ -151,7 +151,7 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
         out: dict[str, ProbeTarget] = {}
         cand = cfg.candidates
         for c in find_candidates(ctx.current_map, cand.min_size_m, cand.max_size_m):
-            oid = f"obj_{c.centre[0]:.1f}_{c.centre[1]:.1f}".replace("-", "m")
+            oid = candidate_id(c.centre)
             out[oid] = ProbeTarget(oid, [tuple(map(float, p)) for p in c.footprint])
         store = ctx.extra.get("store")
         for o in store.objects() if store is not None else ():

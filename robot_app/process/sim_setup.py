@@ -68,7 +68,7 @@ class SimSetup:
     hokuyo_emulator = SimHokuyoEmulator
 
     def __init__(self, scene_path: str, cfg: Config, real_time: bool = False,
-                 seed: int = 0) -> None:
+                 seed: int = 0, camera_path: str | None = None) -> None:
         self.scene = load_sim_scene(scene_path)
         world = World(load_foam(DEFAULT_FOAM), self.scene.objects, self.scene.walls,
                       RobotSpec(radius_m=cfg.robot.radius_m, rod_offset_m=cfg.robot.radius_m),
@@ -78,7 +78,8 @@ class SimSetup:
         self.world = world
         self.clock = SimClock(world, real_time=real_time)
         self.lock = threading.Lock()
-        self.provider = SimDrivers(world, load_camera(DEFAULT_CAMERA), self.scene.looks,
+        self.provider = SimDrivers(world, load_camera(camera_path or DEFAULT_CAMERA),
+                                   self.scene.looks,
                                    seed=seed, fps=cfg.camera.fps)
         self.emulators: list = []
 
