@@ -30,7 +30,10 @@ from robot_app.config import Config, load_config
 from robot_app.errors import RobotAppError
 from robot_app.mapping.localise import grid_from_segments
 from robot_app.planning.grid import OccupancyGrid
+from robot_app.planning.haptic_graph import ManipulationParams, Obstacle
 from robot_app.planning.mapio import load_map
+from robot_app.planning.navgraph import GraphParams
+from robot_app.planning.planner import Planner
 from robot_app.process.run import Process
 from robot_app.process.sim_setup import SimSetup
 from robot_app.statedir import StateDir
@@ -72,7 +75,7 @@ class Experiment:
     objects_before: dict[str, tuple[float, float, float]]
     objects_after: dict[str, tuple[float, float, float]]
     planned: dict[str, list[np.ndarray]]
-    planner: object = None
+    planner: Planner | None = None
 
 
 def _config(base: Config | None) -> Config:
@@ -299,10 +302,14 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
         doc["localisation"] = _rms(runner.trace, ("visual", "haptic"))
         doc["collisions"] = runner.collisions
         after = _object_poses(sim)
+        # the visuo-haptic graph of the map with every tag learned, for its picture
+        planner = Planner(grid, [Obstacle(o.id, np.asarray(o.footprint, float), o.tag)
+                                 for o in store.objects()], GraphParams.from_config(cfg),
+                          ManipulationParams(push_capability_n=cfg.robot.push_capability_n))
         progress(f"done in {time.monotonic() - wall0:.1f} s wall time "
                  f"({runner.trace.t_s[-1] if runner.trace.t_s else 0:.1f} s simulated)")
         return Experiment(doc, runner.trace, grid, scene_objects, before, after, planned,
-                          proc.robot.ctx.extra.get("planner"))
+                          planner)
     finally:
         proc.close()
         sim.close()

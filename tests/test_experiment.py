@@ -24,11 +24,20 @@ def test_the_office_experiment(tmp_path, capsys):
     ex = doc["exploration"]
     tags = ex["tags"]
     assert len(ex["probed"]) >= 5 and ex["time_s"] > 0
-    assert tags["obj_3.0_2.4"]["fixed"] is False            # the stool: movable
-    assert 5.0 < tags["obj_3.0_2.4"]["static_friction_n"] < 12.0
+    # Table I: each object in its category, its friction near the paper's figures
+    for oid, (lo, hi) in {"obj_3.0_2.4": (5.0, 12.0),      # stool 8.1 / 7.5 N
+                          "obj_2.0_0.6": (0.8, 3.0),       # paper bin 1.5 / 1.4 N
+                          "obj_2.6_0.6": (4.0, 10.0),      # full paper bin 6.5 / 6.1 N
+                          "obj_6.0_1.0": (0.3, 1.5)}.items():   # vase 0.6 / 0.6 N
+        t = tags[oid]
+        assert t["fixed"] is False and t["fall"] is False, (oid, t)
+        assert lo < t["static_friction_n"] < hi and t["dynamic_friction_n"] is not None
     assert tags["obj_1.2_4.6"]["fixed"] is True             # the PC tower
+    assert tags["obj_1.2_4.6"]["deformability"] < 0.1
     assert tags["obj_5.5_1.5"]["fixed"] is True             # the cushion stool
+    assert 0.1 < tags["obj_5.5_1.5"]["deformability"] < 0.35     # Table I: 0.2
     assert tags["obj_6.0_4.0"]["fall"] is True              # the cleaner
+    assert "obj_1.2_4.6" not in [p["object"] for p in doc["haptic"]["pushes"]]
     h = doc["haptic"]
     assert h["planned"]["length_m"] < 0.7 * v["planned"]["length_m"]
     assert h["planned"]["time_s"] < 0.8 * v["planned"]["time_s"]
@@ -38,7 +47,7 @@ def test_the_office_experiment(tmp_path, capsys):
     loc = doc["localisation"]
     assert loc["rms_m"] <= 0.05 and loc["rms_rad"] <= math.radians(2.0)
     assert doc["collisions"] == 0
-    for name in ("trajectories.png", "timeline.png", "pushed_stool.png"):
+    for name in ("trajectories.png", "timeline.png", "pushed_stool.png", "haptic_graph.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000
     assert "haptic / visual executed time" in captured.err
 
