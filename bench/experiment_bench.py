@@ -41,6 +41,19 @@ def main() -> None:
             calls.append(time.perf_counter() - t0)
 
     planner_mod.Planner.plan = timed
+    builds: dict[str, list[float]] = {"G": [], "G_H": []}
+
+    def timing(name, fn):
+        def wrapper(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return fn(*a, **k)
+            finally:
+                builds[name].append(time.perf_counter() - t0)
+        return wrapper
+
+    planner_mod.build_nav_graph = timing("G", planner_mod.build_nav_graph)
+    planner_mod.build_haptic_graph = timing("G_H", planner_mod.build_haptic_graph)
     loops: list[dict] = []
     import robot_app.process.run as run_mod
     close = run_mod.Process.close
@@ -51,7 +64,7 @@ def main() -> None:
 
     run_mod.Process.close = keep_stats
     t0 = time.perf_counter()
-    e = run_experiment(OFFICE, (2.0, 2.4), (3.8, 2.4), tempfile.mkdtemp(),
+    e = run_experiment(OFFICE, (2.0, 2.4), (4.2, 1.6), tempfile.mkdtemp(),
                        progress=lambda _: None)
     wall = time.perf_counter() - t0
     sim_s = e.trace.t_s[-1] - e.trace.t_s[0]
@@ -67,11 +80,11 @@ def main() -> None:
           f"{sim_s / wall:.2f}")
     print(f"  baseline, the physics alone for the same simulated time: {physics:.1f} s "
           f"(the firmware, sensors and rendering cost {wall / physics:.1f}x it)")
-    p = e.planner
-    if p is not None:
-        print(f"  longest planner calls: G build {p.build_s['nav'] * 1e3:.0f} ms, G_H build "
-              f"{p.build_s['haptic'] * 1e3:.0f} ms, prior G_H {p.build_s['prior'] * 1e3:.0f} "
-              f"ms, plan query max {max(calls) * 1e3:.0f} ms over {len(calls)} calls")
+    def longest(xs: list[float]) -> str:
+        return f"{max(xs) * 1e3:.0f} ms (of {len(xs)})" if xs else "none"
+
+    print(f"  longest synchronous planner calls in a tick: G build {longest(builds['G'])}, "
+          f"G_H build {longest(builds['G_H'])}, plan query {longest(calls)}")
     if loops:
         st = loops[-1]
         print(f"  loop p50 {st.get('p50_ms')} ms, p99 {st.get('p99_ms')} ms "
