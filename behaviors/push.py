@@ -6,7 +6,8 @@ carrying out a plan's push step (SPEC section 10).
 - ``push``: straight, slowly over the first few cm and then at the plan's push speed
   (the one its manipulation time assumed), while the foam's force is watched (the
   probe's session reads every frame): at the platform's push capability the push has
-  failed; once the robot has driven the planned push length past the contact, the object's
+  failed, and so it has when the object turns out of bounds or slides off the rod; once
+  the robot has driven the planned push length past where the rod met the object, its
   centre is at the target.
 - ``clear``: backing off. A push that succeeded moves the object in the map and the store
   (its footprint at the target) and the graphs follow; a failed one sets its edges to
@@ -41,6 +42,8 @@ SLOW_START_M = 0.03           # slowly until the object has moved this far with 
 SLOW_START_M_S = 0.05
 MEET_M_S = 0.1                # towards the object until the rod meets it
 TOUCH_N = 0.5                 # the rod has met the object at this force
+MAX_TURN_RAD = 1.0            # an object turning more is out of the push's bounds
+OFF_ROD_S = 0.5               # no force this long after the touch: it slid off the rod
 UNMET_M = 0.3                 # driven this far past the push length without a touch: over
 CLEAR_M = 0.1                 # backing off this far frees the rod of the object
 CLEAR_FAILED_M = 0.35
@@ -61,6 +64,7 @@ class PushRun:
         self.heading = math.atan2(self.direction[1], self.direction[0])
         self.peak_force_n = 0.0
         self.touched_at: float | None = None     # how far along the line the rod met it
+        self.off_since: float | None = None      # the rod has felt nothing since
         self.failed: str | None = None
         self.pushed_from: tuple[float, float] | None = None
         self.over_since: float | None = None
@@ -163,6 +167,11 @@ class Pushing(Behavior):
         along = (pose.x - x0) * run.direction[0] + (pose.y - y0) * run.direction[1]
         if run.touched_at is None and last is not None and last.force_n >= TOUCH_N:
             run.touched_at = along
+        lost = self._lost(run, now, last)
+        if lost is not None:
+            run.failed = lost
+            self.ctx.motors.stop()
+            return "push_failed"
         # the object moves once the rod meets it: a face may lie nearer the centre than
         # the planned contact's circle, so the push is counted from the touch
         pushed = along - run.touched_at if run.touched_at is not None else 0.0
@@ -181,6 +190,25 @@ class Pushing(Behavior):
         elif pushed < SLOW_START_M:
             v = min(v, SLOW_START_M_S)
         self.ctx.motors.drive(v, w)
+        return None
+
+    @staticmethod
+    def _lost(run: PushRun, now: float, last) -> str | None:
+        """Why the push is out of bounds, or None: the object turned more than
+        :data:`MAX_TURN_RAD` (it will not end where planned) or slid off the rod (no
+        force for :data:`OFF_ROD_S` after the touch)."""
+        if run.touched_at is None:
+            return None
+        samples = run.session.segmenter.samples
+        turned = samples[-1].turned if samples else None
+        if turned is not None and abs(turned) > MAX_TURN_RAD:
+            return f"the object turned {math.degrees(turned):.0f} degrees"
+        if last is not None and last.force_n < TOUCH_N:
+            run.off_since = now if run.off_since is None else run.off_since
+            if now - run.off_since >= OFF_ROD_S:
+                return "the object slid off the rod"
+        else:
+            run.off_since = None
         return None
 
     def _object_centre(self, run: PushRun) -> np.ndarray:

@@ -1,0 +1,112 @@
+"""The push phase with scripted perception: every way out of ``navigate.push.push`` (the
+planned length pushed from the touch, the force held at the capability, the object
+turned out of bounds, the object slid off the rod), without a simulator."""
+
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
+import pytest
+
+from behaviors.context import Inputs
+from behaviors.push import MAX_TURN_RAD, OFF_ROD_S, OVER_CAPABILITY_S, Pushing, PushRun
+from drivers.interfaces import BaseFeedback, Pose2D
+from robot_app.planning.planner import PushStep
+from tests.process_helpers import fake_config
+
+
+@dataclass
+class Sample:
+    turned: float | None = None
+
+
+@dataclass
+class FakeSession:
+    """What the push reads of the probe session: the last step's force and the
+    segmenter's samples (the object's turn)."""
+
+    force_n: float = 0.0
+    turned: float | None = None
+    samples: list = field(default_factory=list)
+
+    @property
+    def last(self):
+        return SimpleNamespace(force_n=self.force_n)
+
+    @property
+    def segmenter(self):
+        return SimpleNamespace(samples=[Sample(self.turned)])
+
+
+class Motors:
+    def __init__(self):
+        self.cmds = []
+
+    def drive(self, v, w):
+        self.cmds.append((v, w))
+
+    def stop(self):
+        self.cmds.append((0.0, 0.0))
+
+
+STEP = PushStep("box", (0.0, 0.0), (0.5, 0.0), ((0.0, 0.0), (0.5, 0.0)), 0.5, 5.0, 8.0,
+                0.15)
+
+
+def _run(script, cap=20.0):
+    """Tick the push with the robot at x = ``script[k][0]`` and the session reading
+    ``script[k][1:]`` (force N, turn rad) every 0.02 s; the event and the commands."""
+    cfg = fake_config()
+    session = FakeSession()
+    run = PushRun(STEP, session)
+    run.pushed_from = (0.3, 0.0)
+    ctx = SimpleNamespace(config=cfg, motors=Motors(), extra={"push": run},
+                          pose_offset=Pose2D())
+    beh = Pushing(ctx)
+    t = 0.0
+    for x, force, turned in script:
+        session.force_n, session.turned = force, turned
+        fb = BaseFeedback(t_s=t, stamp_s=t, odometry=Pose2D(x, 0.0, 0.0),
+                          wheel_speed_m_s=(0.0, 0.0), gyro_heading_rad=0.0,
+                          gyro_rate_rad_s=0.0)
+        ev = beh.tick(t, Inputs(now=t, state="navigate.push.push", feedback=fb))
+        if ev is not None:
+            return ev, run, ctx.motors.cmds
+        t += 0.02
+    return None, run, ctx.motors.cmds
+
+
+def test_the_push_counts_from_the_touch_and_ends_at_the_planned_length():
+    # the rod meets the object 0.1 m past the contact: 0.5 m more to push
+    script = [(0.01 * k, 0.0 if k < 10 else 6.0, 0.0) for k in range(80)]
+    ev, run, cmds = _run(script)
+    assert ev == "pushed" and run.touched_at == pytest.approx(0.10)
+    assert run.failed is None
+    # before the touch at the meeting speed, then slowly, then at the plan's speed
+    assert cmds[0][0] == pytest.approx(0.1) and max(v for v, _ in cmds) == pytest.approx(0.15)
+
+
+def test_a_force_held_at_the_capability_fails_the_push():
+    n = int(OVER_CAPABILITY_S / 0.02) + 3
+    ev, run, _ = _run([(0.1, 25.0, 0.0)] * n)
+    assert ev == "push_failed" and "capability" in run.failed
+
+
+def test_one_frame_over_the_capability_does_not():
+    script = [(0.1 + 0.01 * k, 25.0 if k == 3 else 6.0, 0.0) for k in range(20)]
+    ev, run, _ = _run(script)
+    assert ev is None and run.failed is None
+
+
+def test_an_object_turning_out_of_bounds_fails_the_push():
+    script = [(0.1 + 0.01 * k, 6.0, 0.1 * k) for k in range(30)]
+    ev, run, _ = _run(script)
+    # the first frame past the bound: 1.1 rad
+    assert ev == "push_failed" and run.failed == "the object turned 63 degrees"
+    assert 1.0 == MAX_TURN_RAD
+
+
+def test_an_object_sliding_off_the_rod_fails_the_push():
+    n = int(OFF_ROD_S / 0.02) + 3
+    script = [(0.1, 6.0, 0.0)] * 3 + [(0.12, 0.0, 0.0)] * n
+    ev, run, _ = _run(script)
+    assert ev == "push_failed" and "slid off" in run.failed
