@@ -71,6 +71,9 @@ def test_bumper_stops_the_base_until_a_new_command(rig):
     assert wait_for(lambda: base.latest().safety_stop and emu.state.speed_mm_s == 0)
     assert base.latest().bumpers == {"centre"}
     emu.state.bumper = 0
+    # the driver must have seen the bumper clear before the new command (a loaded machine
+    # may deliver that feedback late)
+    assert wait_for(lambda: not base.latest().bumpers)
     base.drive(-0.05, 0.0)                     # back off: a new command after it cleared
     assert wait_for(lambda: emu.state.speed_mm_s == -50)
 
