@@ -128,8 +128,8 @@ class _Runner:
         extra = robot.ctx.extra
         target = extra.get("probe_target")
         if robot.state.startswith("navigate.push") and "push" in extra:
-            centre = np.asarray(extra["push"].step.target_xy, float)
-            centre = np.asarray(extra["push"].pushed_from or centre, float)
+            run = extra["push"]     # the object where the push began, else nearest its contact
+            centre = np.asarray(run.pushed_from or run.step.contact_xy, float)
         elif target is not None:
             centre = np.asarray(target.footprint, float).mean(axis=0)
         else:
