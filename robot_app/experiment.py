@@ -292,6 +292,10 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
         doc["exploration"] = {
             "probed": probed, "time_s": round(proc.reactor.monotonic() - t0, 3),
             "tags": {o.id: o.tag.to_json() for o in store.objects() if o.tag is not None}}
+        # the visuo-haptic graph the haptic run plans on: the map, every tag learned
+        planner = Planner(grid, [Obstacle(o.id, np.asarray(o.footprint, float), o.tag)
+                                 for o in store.objects()], GraphParams.from_config(cfg),
+                          ManipulationParams(push_capability_n=cfg.robot.push_capability_n))
         goto("return", start, "visual")
         sim.world.put_back()
         # the robot keeps its own pose estimate and what it learned
@@ -302,10 +306,6 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
         doc["localisation"] = _rms(runner.trace, ("visual", "haptic"))
         doc["collisions"] = runner.collisions
         after = _object_poses(sim)
-        # the visuo-haptic graph of the map with every tag learned, for its picture
-        planner = Planner(grid, [Obstacle(o.id, np.asarray(o.footprint, float), o.tag)
-                                 for o in store.objects()], GraphParams.from_config(cfg),
-                          ManipulationParams(push_capability_n=cfg.robot.push_capability_n))
         progress(f"done in {time.monotonic() - wall0:.1f} s wall time "
                  f"({runner.trace.t_s[-1] if runner.trace.t_s else 0:.1f} s simulated)")
         return Experiment(doc, runner.trace, grid, scene_objects, before, after, planned,
