@@ -29,7 +29,8 @@ import numpy as np
 from robot_app.config import Config, load_config
 from robot_app.errors import RobotAppError
 from robot_app.mapping.localise import grid_from_segments
-from robot_app.planning.grid import OccupancyGrid
+from robot_app.planning.costmap import distance_map
+from robot_app.planning.grid import CellState, OccupancyGrid
 from robot_app.planning.haptic_graph import ManipulationParams, Obstacle
 from robot_app.planning.mapio import load_map
 from robot_app.planning.navgraph import GraphParams
@@ -45,6 +46,10 @@ PHASE_LIMIT_S = {"visual": 300.0, "explore": 1800.0, "return": 300.0, "haptic": 
 #: states in which the robot's body may touch an object: the one probed or pushed
 TOUCHING_STATES = ("explore.probe", "navigate.push")
 MAP_NAME = "experiment"
+
+
+class _Stuck(Exception):
+    """The robot stays in fault after a phase (RESET refused): the rest is skipped."""
 
 
 class ExperimentError(RobotAppError):
@@ -234,6 +239,12 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
             x0, y0, x1, y1 = grid.extent()
             raise ExperimentError(f"{name} {p[0]:g} {p[1]:g} is outside the map "
                                   f"{grid.source} (x {x0:g}..{x1:g}, y {y0:g}..{y1:g} m)")
+    r, c = (int(v) for v in grid.world_to_cell(*start))
+    clearance = float(distance_map(grid.state, grid.resolution)[r, c])
+    if grid.state[r, c] != CellState.FREE or clearance < cfg.robot.radius_m:
+        raise ExperimentError(f"--from {start[0]:g} {start[1]:g}: the robot (radius "
+                              f"{cfg.robot.radius_m:g} m) cannot stand there, "
+                              f"{clearance:.2f} m from an obstacle in {grid.source}")
     theta = _heading(start, goal)
     sim.world.robot.position = start
     sim.world.robot.angle = theta
@@ -252,8 +263,17 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
             raise ExperimentError(f"the robot did not come up: {proc.robot.status()}")
         runner.send(f"MAP LOAD NAME={MAP_NAME}")
         runner.send(f"POSE X={start[0]} Y={start[1]} A={theta}")
-        doc: dict = {"faults": []}
+        doc: dict = {"visual": None, "haptic": None,
+                     "exploration": {"probed": [], "time_s": 0.0, "tags": {}},
+                     "faults": []}
         planned: dict[str, list[np.ndarray]] = {}
+        planner: Planner | None = None
+
+        def reset(phase: str) -> None:
+            reply = proc.robot.handle_line(proc.reactor.monotonic(), b"RESET")
+            if not reply.startswith("ok"):
+                doc["faults"].append(f"{phase}: the robot stays in fault ({reply})")
+                raise _Stuck(phase)
 
         def goto(phase: str, to: tuple[float, float], mode: str) -> dict | None:
             runner.phase = phase
@@ -262,13 +282,13 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
             ok = runner.until_idle(PHASE_LIMIT_S[phase])
             if proc.robot.state == "fault":
                 doc["faults"] += [f"{phase}: {f}" for f in proc.robot.status()["faults"]]
-                runner.send("RESET")
+                reset(phase)
             elif not ok:
                 doc["faults"].append(f"{phase}: not done within "
                                      f"{PHASE_LIMIT_S[phase]:g} s of simulated time")
                 runner.send("STOP")
                 runner.until_idle(1.0)
-                runner.send("RESET")
+                reset(phase)
             truth = sim.world.robot_pose
             reached = math.dist((truth.x, truth.y), to) <= REACHED_M
             nav = _navigation(proc)
@@ -277,32 +297,35 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
                 planned[phase] = [s.route_xy for s in plan.steps if s.kind == "navigate"]
             return _run_summary(nav, reached)
 
-        doc["visual"] = goto("visual", goal, "visual")
-        runner.phase = "explore"
-        progress("explore: EXPLORE")
-        t0 = proc.reactor.monotonic()
-        runner.send("EXPLORE")
-        if not runner.until_idle(PHASE_LIMIT_S["explore"]):
-            doc["faults"].append("explore: did not finish")
-        if proc.robot.state == "fault":
-            doc["faults"] += [f"explore: {f}" for f in proc.robot.status()["faults"]]
-            runner.send("RESET")
-        store = proc.robot.ctx.extra["store"]
-        probed = list(proc.robot.ctx.extra.get("explored", []))
-        doc["exploration"] = {
-            "probed": probed, "time_s": round(proc.reactor.monotonic() - t0, 3),
-            "tags": {o.id: o.tag.to_json() for o in store.objects() if o.tag is not None}}
-        # the visuo-haptic graph the haptic run plans on: the map, every tag learned
-        planner = Planner(grid, [Obstacle(o.id, np.asarray(o.footprint, float), o.tag)
-                                 for o in store.objects()], GraphParams.from_config(cfg),
-                          ManipulationParams(push_capability_n=cfg.robot.push_capability_n))
-        goto("return", start, "visual")
-        sim.world.put_back()
-        # the robot keeps its own pose estimate and what it learned
-        n_pushes = len(proc.robot.ctx.extra.get("pushes", []))
-        doc["haptic"] = goto("haptic", goal, "haptic")
-        if doc["haptic"] is not None:
-            doc["haptic"]["pushes"] = proc.robot.ctx.extra.get("pushes", [])[n_pushes:]
+        try:
+            doc["visual"] = goto("visual", goal, "visual")
+            runner.phase = "explore"
+            progress("explore: EXPLORE")
+            t0 = proc.reactor.monotonic()
+            runner.send("EXPLORE")
+            if not runner.until_idle(PHASE_LIMIT_S["explore"]):
+                doc["faults"].append("explore: did not finish")
+            if proc.robot.state == "fault":
+                doc["faults"] += [f"explore: {f}" for f in proc.robot.status()["faults"]]
+                reset("explore")
+            store = proc.robot.ctx.extra["store"]
+            probed = list(proc.robot.ctx.extra.get("explored", []))
+            doc["exploration"] = {
+                "probed": probed, "time_s": round(proc.reactor.monotonic() - t0, 3),
+                "tags": {o.id: o.tag.to_json() for o in store.objects() if o.tag is not None}}
+            # the visuo-haptic graph the haptic run plans on: the map, every tag learned
+            planner = Planner(grid, [Obstacle(o.id, np.asarray(o.footprint, float), o.tag)
+                                     for o in store.objects()], GraphParams.from_config(cfg),
+                              ManipulationParams(push_capability_n=cfg.robot.push_capability_n))
+            goto("return", start, "visual")
+            sim.world.put_back()
+            # the robot keeps its own pose estimate and what it learned
+            n_pushes = len(proc.robot.ctx.extra.get("pushes", []))
+            doc["haptic"] = goto("haptic", goal, "haptic")
+            if doc["haptic"] is not None:
+                doc["haptic"]["pushes"] = proc.robot.ctx.extra.get("pushes", [])[n_pushes:]
+        except _Stuck as stuck:      # the later phases stay null
+            progress(f"{stuck}: the robot stays in fault; the later phases are skipped")
         doc["localisation"] = _rms(runner.trace, ("visual", "haptic"))
         doc["collisions"] = runner.collisions
         after = _object_poses(sim)

@@ -71,3 +71,13 @@ def test_a_second_layout_a_hallway_with_a_crate_in_the_near_opening(tmp_path, ca
     assert h["planned"]["length_m"] < 0.5 * v["planned"]["length_m"]
     assert h["executed"]["time_s"] < v["executed"]["time_s"]
     assert doc["collisions"] == 0 and doc["localisation"]["rms_m"] <= 0.05
+
+
+def test_a_start_the_robot_cannot_stand_at_is_refused_with_its_reason(tmp_path, capsys):
+    rc = main(["experiment", str(OFFICE), "--from", "0.05", "0.05", "--to", "4.2", "1.6",
+               "--state-dir", str(tmp_path / "state")])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "--from 0.05 0.05: the robot (radius 0.18 m) cannot stand there" in err
+    rc = main(["experiment", str(OFFICE), "--from", "20", "2.4", "--to", "4.2", "1.6"])
+    assert rc == 2 and "--from 20 2.4 is outside the map" in capsys.readouterr().err
