@@ -131,6 +131,19 @@ def with_scan(grid: OccupancyGrid, pose: Pose2D, ranges: np.ndarray, angles: np.
                                     source=f"{grid.source} + laser")
 
 
+def scan_into_map(ctx: Context, planner: Planner, pose: Pose2D) -> None:
+    """The laser's near returns into the planner's map, the dynamic layer (kept until
+    the navigation ends): on the planner's own grid, where objects pushed since the map
+    was made stand at their new places. Nothing without a scan."""
+    scan = ctx.laser.latest()
+    if scan is None:
+        return
+    dyn = with_scan(planner.grid, pose, scan.ranges_m, scan.angles_rad,
+                    ctx.config.laser.mount_x_m)
+    ctx.extra["dynamic_map"] = dyn
+    planner.update_map(dyn)
+
+
 class Navigate(Behavior):
     def enter(self, now: float) -> None:
         nav = self.ctx.extra.get("navigation")
@@ -258,16 +271,8 @@ class Recover(Behavior):
             return None
         self.ctx.motors.stop()
         pose = robot_pose(self.ctx, inputs)
-        scan = self.ctx.laser.latest()
-        if pose is not None and scan is not None and self.ctx.current_map is not None:
-            planner = planner_for(self.ctx)
-            # on the planner's own grid: objects pushed since the map was made stand at
-            # their new places there, their old ones free
-            base = self.ctx.extra.get("dynamic_map") or planner.grid
-            dyn = with_scan(base, pose, scan.ranges_m, scan.angles_rad,
-                            self.ctx.config.laser.mount_x_m)
-            self.ctx.extra["dynamic_map"] = dyn
-            planner.update_map(dyn)
+        if pose is not None and self.ctx.current_map is not None:
+            scan_into_map(self.ctx, planner_for(self.ctx), pose)
             self.ctx.extra["planner_map"] = self.ctx.current_map
         nav.plan = None
         return "retry"

@@ -27,8 +27,8 @@ from behaviors.navigate import (
     Navigation,
     planner_for,
     robot_pose,
+    scan_into_map,
     turn_towards,
-    with_scan,
 )
 from behaviors.probe import sensor_models
 from drivers.interfaces import wrap_angle
@@ -238,19 +238,6 @@ class Clear(Behavior):
         self._update_map(pose)
         return "cleared"
 
-    def _seen_now(self, planner, pose) -> None:
-        """The laser's near returns into the planner's map (the dynamic layer): a pushed
-        object seldom ends exactly at its planned target, and the next plan should pass
-        where it really is."""
-        ctx = self.ctx
-        scan = ctx.laser.latest()
-        if scan is None:
-            return
-        dyn = with_scan(planner.grid, pose, scan.ranges_m, scan.angles_rad,
-                        ctx.config.laser.mount_x_m)
-        ctx.extra["dynamic_map"] = dyn
-        planner.update_map(dyn)
-
     def _update_map(self, pose) -> None:
         ctx = self.ctx
         nav: Navigation = ctx.extra["navigation"]
@@ -266,7 +253,9 @@ class Clear(Behavior):
             moved = poly - poly.mean(axis=0) + np.asarray(run.step.target_xy, float)
             planner.moved(oid, moved)
             planner.hold(oid)               # out of the way now: this trip goes round it
-            self._seen_now(planner, pose)
+            # a pushed object seldom ends exactly at its planned target: the next plan
+            # passes where the laser sees it
+            scan_into_map(ctx, planner, pose)
             store = ctx.extra.get("store")
             if store is not None:
                 store.add_object(oid, [tuple(map(float, p)) for p in moved])

@@ -17,7 +17,6 @@ documented JSON; :mod:`robot_app.render_experiment` draws the pictures.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable
@@ -36,7 +35,7 @@ from robot_app.planning.mapio import load_map
 from robot_app.planning.navgraph import GraphParams
 from robot_app.planning.planner import Planner
 from robot_app.process.run import Process
-from robot_app.process.sim_setup import SimSetup
+from robot_app.process.sim_setup import SimSetup, on_simulator
 from robot_app.statedir import StateDir
 
 #: a phase's goal counts as reached within this distance of the simulator's truth (m)
@@ -81,14 +80,6 @@ class Experiment:
     objects_after: dict[str, tuple[float, float, float]]
     planned: dict[str, list[np.ndarray]]
     planner: Planner | None = None
-
-
-def _config(base: Config | None) -> Config:
-    cfg = base or load_config()
-    changes = {"base": {"driver": "sim"}, "laser": {"driver": "sim"},
-               "camera": {"driver": "sim"}}
-    return dataclasses.replace(cfg, **{n: dataclasses.replace(getattr(cfg, n), **kv)
-                                       for n, kv in changes.items()})
 
 
 def experiment_map(sim: SimSetup, map_path: str | None) -> OccupancyGrid:
@@ -227,7 +218,7 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
     """Run the three phases on ``scene`` from ``start`` to ``goal`` (map m) with the
     process's state in ``state_dir`` (a fresh directory: tags, probes, map). Raises
     :class:`ExperimentError` when it cannot start (an unusable scene, map or point)."""
-    cfg = _config(cfg)
+    cfg = on_simulator(cfg or load_config())
     try:
         sim = SimSetup(str(scene), cfg, real_time=real_time)
     except RobotAppError as exc:

@@ -27,7 +27,7 @@ from robot_app.experiment import MAP_NAME, experiment_map
 from robot_app.perception.camera import load_camera
 from robot_app.perception.foam import load_foam
 from robot_app.process.run import Process, replace_section
-from robot_app.process.sim_setup import SimSetup
+from robot_app.process.sim_setup import SimSetup, on_simulator
 from robot_app.statedir import StateDir
 from sim.probe_truth import ProbeTruth
 
@@ -50,10 +50,8 @@ def sim_probe(scene: str | Path, object_id: str, out: str | Path, cfg: Config, *
               max_s: float = 20.0, seed: int = 0) -> dict:
     """Probe ``object_id`` of ``scene`` with the firmware; writes the recording (the
     documented probe layout) and ``true_tag.json`` into ``out``; returns the truth."""
-    cfg = replace_section(cfg, "base", driver="sim")
-    cfg = replace_section(cfg, "laser", driver="sim")
-    cfg = replace_section(cfg, "camera", driver="sim", fps=float(fps))
-    cfg = replace_section(cfg, "robot", push_capability_n=float(capability_n))
+    cfg = replace_section(on_simulator(cfg, fps), "robot",
+                          push_capability_n=float(capability_n))
     sim = SimSetup(str(scene), cfg, seed=seed, camera_path=camera)
     if object_id not in sim.world.objects:
         raise RobotAppError(f"sim-probe: no object {object_id!r} in {sim.scene.path} "

@@ -60,6 +60,16 @@ class _LockedProvider:
         return _Locked(self._p.camera(section), self._lock)
 
 
+def on_simulator(cfg: Config, camera_fps: float | None = None) -> Config:
+    """``cfg`` with the base, laser and camera on the simulator's in-process drivers (the
+    loop on the simulated clock), the camera at ``camera_fps`` (Hz) if given."""
+    from robot_app.process.run import replace_section
+    cfg = replace_section(cfg, "base", driver="sim")
+    cfg = replace_section(cfg, "laser", driver="sim")
+    extra = {} if camera_fps is None else {"fps": float(camera_fps)}
+    return replace_section(cfg, "camera", driver="sim", **extra)
+
+
 class SimSetup:
     """The world of a scene file, its clock, and the drivers the config asks for. The
     emulator classes are attributes, so a benchmark can time what the base receives."""
