@@ -3,9 +3,10 @@ on the current map.
 
 - ``plan`` asks the planner (graphs built once per map and tag change) for a route from
   the localised pose; an unreachable goal goes to ``recover``.
-- ``follow`` drives the route's navigate steps by pure pursuit at the cost map's speed,
-  with a laser stop zone ahead. Something in the zone for ``BLOCKED_S`` (an obstacle the
-  map does not have) goes to ``recover``.
+- ``follow`` drives the route's navigate steps by pure pursuit at the cost map's speed
+  (on the way to a push, the cost map without the object to be pushed, which the robot
+  drives up to), with a laser stop zone ahead. Something in the zone for ``BLOCKED_S``
+  (an obstacle the map does not have) goes to ``recover``.
 - ``recover`` runs one recovery action of a fixed rotation (back up, turn, wait), as
   Nav2's recovery behaviours do, adds what the laser sees around the robot to the map as
   a dynamic layer, and plans again; after ``MAX_RECOVERIES`` the robot goes to fault
@@ -211,6 +212,19 @@ class Follow(Behavior):
         nxt = nav.step + 1
         return nxt < len(nav.plan.steps) and not isinstance(nav.plan.steps[nxt], NavigateStep)
 
+    def _speed_limit(self, planner: Planner, nav: Navigation, pose: Pose2D) -> float | None:
+        """The cost map's speed (m/s) at ``pose``; on the way to a push, the object to be
+        pushed does not slow the robot (it drives up to it to touch it, as the plan's
+        time for this leg assumes)."""
+        if self._to_push(nav):
+            mn = planner.haptic_graph.manipulation.get(nav.plan.steps[nav.step + 1].object_id)
+            reach = mn.reach if mn is not None else None
+            if reach is not None and reach.mc is not None and reach.window is not None:
+                limit = speed_limit(reach.mc, reach.window, pose)
+                if limit is not None:
+                    return limit
+        return speed_limit(planner.nav.mc, planner.grid, pose)
+
     def tick(self, now: float, inputs: Inputs) -> str | None:
         nav: Navigation = self.ctx.extra["navigation"]
         pose = robot_pose(self.ctx, inputs)
@@ -221,7 +235,7 @@ class Follow(Behavior):
             nav.travelled_m += math.hypot(pose.x - self.last.x, pose.y - self.last.y)
         self.last = pose
         planner = planner_for(self.ctx)
-        limit = speed_limit(planner.nav.mc, planner.grid, pose)
+        limit = self._speed_limit(planner, nav, pose)
         scan = self.ctx.laser.latest()
         cmd = self.pursuit.step(pose, limit, *(scan.ranges_m, scan.angles_rad)
                                 if scan is not None else (None, None))

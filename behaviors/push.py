@@ -3,15 +3,19 @@ carrying out a plan's push step (SPEC section 10).
 
 - ``goto_contact``: to a point a little short of the planned contact, on the push line.
 - ``align``: turning to face along the push line.
-- ``push``: straight, slowly over the first few cm and then at the plan's push speed
-  (the one its manipulation time assumed), while the foam's force is watched (the
+- ``push``: straight, at the plan's push speed (the one its manipulation time assumed)
+  but slowly from just short of where the rod may meet the object and over the first few
+  cm after, while the foam's force is watched (the
   probe's session reads every frame): at the platform's push capability the push has
   failed, and so it has when the object turns out of bounds or slides off the rod; once
   the robot has driven the planned push length past where the rod met the object, its
   centre is at the target.
 - ``clear``: backing off. A push that succeeded moves the object in the map and the store
   (its footprint at the target) and the graphs follow; a failed one sets its edges to
-  infinity. Either way ``navigate.plan`` plans again from where the robot stands.
+  infinity. After a success the way on is planned at once, and when it leads back along
+  the push line the robot backs along it (a stretch it has just swept) instead of
+  turning round; ``navigate.plan`` then follows that plan, or plans again from where the
+  robot stands.
 """
 
 from __future__ import annotations
@@ -32,15 +36,16 @@ from behaviors.navigate import (
 )
 from behaviors.probe import sensor_models
 from drivers.interfaces import wrap_angle
-from robot_app.control.pursuit import PurePursuit, PursuitParams
+from robot_app.control.pursuit import PurePursuit, PursuitParams, speed_limit
 from robot_app.perception.probe import ProbeSession
 from robot_app.perception.tag_acquisition import ProbeParams
-from robot_app.planning.planner import PushStep
+from robot_app.planning.planner import NavigateStep, PushStep, Unreachable
 
 STANDOFF_M = 0.06             # goto_contact stops this far short of the contact
 SLOW_START_M = 0.03           # slowly until the object has moved this far with the rod
 SLOW_START_M_S = 0.05
 MEET_M_S = 0.1                # towards the object until the rod meets it
+MEET_ZONE_M = 0.05            # that slowly from this far short of where it may meet it
 TOUCH_N = 0.5                 # the rod has met the object at this force
 MAX_TURN_RAD = 1.0            # an object turning more is out of the push's bounds
 OFF_ROD_S = 0.5               # no force this long after the touch: it slid off the rod
@@ -48,8 +53,42 @@ UNMET_M = 0.3                 # driven this far past the push length without a t
 CLEAR_M = 0.1                 # backing off this far frees the rod of the object
 CLEAR_FAILED_M = 0.35
 CLEAR_M_S = 0.1
+CLEAR_MAX_M = 0.5             # backing further along the push line, when the way on does
+BACK_ALONG_TOL_M = 0.05       # a route point this near the push line lies along it
+BACK_MAX_M_S = 0.2            # backing along it no faster than this (the laser looks ahead)
 ALIGN_RAD = 0.04
 OVER_CAPABILITY_S = 0.3       # the force held at the capability this long: the push fails
+
+
+def meet_along(polygon: np.ndarray, push_line, front_m: float) -> float:
+    """How far along ``push_line`` (m from its start, the planned contact) the rod's
+    outer edge, ``front_m`` ahead of the robot's centre, may first meet the footprint
+    ``polygon`` (world m), less :data:`MEET_ZONE_M`; 0 when that is behind the start.
+    The contact lies on the circle round the footprint, and a side can be nearer than
+    that; a wide rod meets whatever lies furthest back towards it first."""
+    (x0, y0), (x1, y1) = push_line
+    u = np.array([x1 - x0, y1 - y0], float)
+    u /= max(float(np.hypot(*u)), 1e-12)
+    centre = polygon.mean(axis=0)
+    stand = float((centre - (x0, y0)) @ u)          # contact to centre along the line
+    reach = float(((centre - polygon) @ u).max())
+    return max(0.0, stand - reach - front_m - MEET_ZONE_M)
+
+
+def back_along(route_xy: np.ndarray, at: tuple[float, float], behind: tuple[float, float],
+               limit_m: float) -> float:
+    """How far (m, at most ``limit_m``) a route from ``at`` runs straight back along the
+    unit direction ``behind``: its points up to the first that leaves the line by more
+    than :data:`BACK_ALONG_TOL_M` (or goes forward of ``at``)."""
+    b = np.asarray(behind, float)
+    rel = np.asarray(route_xy, float) - np.asarray(at, float)
+    along = rel @ b
+    off = np.abs(rel[:, 0] * b[1] - rel[:, 1] * b[0])
+    bad = (off > BACK_ALONG_TOL_M) | (along < -BACK_ALONG_TOL_M)
+    upto = len(rel) if not bad.any() else int(np.argmax(bad))
+    if upto < 2:
+        return 0.0
+    return float(np.clip(along[:upto].max(), 0.0, limit_m))
 
 
 class PushRun:
@@ -68,6 +107,8 @@ class PushRun:
         self.failed: str | None = None
         self.pushed_from: tuple[float, float] | None = None
         self.over_since: float | None = None
+        #: along the line (m) from where the rod may meet the object: slowly from here
+        self.meet_along = 0.0
 
 
 class Push(Behavior):
@@ -77,12 +118,22 @@ class Push(Behavior):
         cam, foam = sensor_models(self.ctx)
         params = ProbeParams(push_capability_n=self.ctx.config.robot.push_capability_n,
                              width_m=foam.width_m)
-        self.ctx.extra["push"] = PushRun(step, ProbeSession(cam, foam, params))
+        run = PushRun(step, ProbeSession(cam, foam, params))
+        run.meet_along = self._meet_along(run, foam.width_m)
+        self.ctx.extra["push"] = run
         # the object moves with the robot and the laser sees it where the map has it not:
         # localise on odometry alone until the push is over
         self.ctx.extra["odometry_only"] = True
         self.ctx.emit(f"push {step.object_id}: {step.push_length_m:.2f} m, expected "
                       f"{step.expected_force_n:.1f} N")
+
+    def _meet_along(self, run: PushRun, foam_width_m: float) -> float:
+        ob = next((o for o in planner_for(self.ctx).obstacles
+                   if o.id == run.step.object_id), None)
+        if ob is None:
+            return 0.0
+        return meet_along(np.asarray(ob.polygon, float), run.step.push_line,
+                          self.ctx.config.robot.radius_m + foam_width_m)
 
     def tick(self, now: float, inputs: Inputs) -> str | None:
         run: PushRun = self.ctx.extra["push"]
@@ -186,7 +237,8 @@ class Pushing(Behavior):
         # stopped at the capability before it moves; then at the plan's speed
         v = run.step.push_speed_m_s
         if run.touched_at is None:
-            v = min(v, MEET_M_S)            # the rod has not met it yet
+            if along >= run.meet_along:
+                v = min(v, MEET_M_S)        # the rod is about to meet it
         elif pushed < SLOW_START_M:
             v = min(v, SLOW_START_M_S)
         self.ctx.motors.drive(v, w)
@@ -221,6 +273,7 @@ class Pushing(Behavior):
 class Clear(Behavior):
     def enter(self, now: float) -> None:
         self.start = None
+        self.back_m: float | None = None     # set once the way on is planned
 
     def tick(self, now: float, inputs: Inputs) -> str | None:
         pose = robot_pose(self.ctx, inputs)
@@ -230,13 +283,51 @@ class Clear(Behavior):
             self.start = (pose.x, pose.y)
         run: PushRun = self.ctx.extra["push"]
         # after a failed push the object is where it was: room to turn away from it
-        back = CLEAR_M if run.failed is None else CLEAR_FAILED_M
+        back = self.back_m if self.back_m is not None else \
+            CLEAR_M if run.failed is None else CLEAR_FAILED_M
         if math.dist(self.start, (pose.x, pose.y)) < back:
-            self.ctx.motors.drive(-CLEAR_M_S, 0.0)
+            v = CLEAR_M_S
+            if self.back_m is not None:
+                # on along the way on, at the speed the map (the object in its new
+                # place) allows there, as forwards
+                planner = planner_for(self.ctx)
+                limit = speed_limit(planner.nav.mc, planner.grid, pose)
+                v = min(BACK_MAX_M_S, max(CLEAR_M_S, limit or CLEAR_M_S))
+            self.ctx.motors.drive(-v, 0.0)
             return None
         self.ctx.motors.stop()
-        self._update_map(pose)
+        if self.back_m is None:
+            self._update_map(pose)
+            self.back_m = back + self._way_back(pose, run)
+            if self.back_m > back + 0.01:
+                return None
         return "cleared"
+
+    def _way_back(self, pose, run: PushRun) -> float:
+        """How much further (m) to back off: as far as the way on leads straight back
+        along the push line (the robot swept it, so backing along it is safe where the
+        laser, looking ahead, sees nothing), at most to where the push began and
+        :data:`CLEAR_MAX_M` in all. Backing there beats turning round to drive it.
+        Plans the way on (kept for ``navigate.plan``); 0 when it does not lead back."""
+        nav: Navigation = self.ctx.extra["navigation"]
+        if run.failed is not None:
+            return 0.0
+        try:
+            nav.plan = planner_for(self.ctx).plan(
+                (pose.x, pose.y), (nav.goal.x, nav.goal.y), nav.goal.mode,
+                nav.goal.objective)
+        except Unreachable:
+            return 0.0                 # navigate.plan finds it so and says why
+        nav.step = 0
+        first = nav.plan.steps[0]
+        if not isinstance(first, NavigateStep):
+            return 0.0
+        (x0, y0), _ = run.step.push_line
+        swept = (pose.x - x0) * run.direction[0] + (pose.y - y0) * run.direction[1] \
+            + STANDOFF_M
+        return back_along(first.route_xy, (pose.x, pose.y),
+                          (-run.direction[0], -run.direction[1]),
+                          min(swept, CLEAR_MAX_M - CLEAR_M))
 
     def _update_map(self, pose) -> None:
         ctx = self.ctx

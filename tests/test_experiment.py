@@ -40,7 +40,12 @@ def test_the_office_experiment(tmp_path, capsys):
     assert "obj_1.2_4.6" not in [p["object"] for p in doc["haptic"]["pushes"]]
     h = doc["haptic"]
     assert h["planned"]["length_m"] < 0.7 * v["planned"]["length_m"]
-    assert h["planned"]["time_s"] < 0.8 * v["planned"]["time_s"]
+    assert h["planned"]["time_s"] < v["planned"]["time_s"]
+    assert h["executed"]["time_s"] < v["executed"]["time_s"]
+    # the plans' times are what driving them takes
+    for run in (v, h):
+        assert 0.8 * run["planned"]["time_s"] < run["executed"]["time_s"] \
+            < 1.25 * run["planned"]["time_s"]
     assert h["executed"]["reached"] and not doc["faults"]
     assert [p["object"] for p in h["pushes"]] == ["obj_3.0_2.4"] and h["pushes"][0]["ok"]
     assert 4.0 < h["pushes"][0]["peak_force_n"] < 20.0

@@ -137,3 +137,13 @@ def test_contacts_the_robot_cannot_reach_are_not_used(nav):
     gh = build_haptic_graph(nav, [Obstacle("stool", STOOL, MOVABLE)])
     assert _reachable(nav, *gh.manipulation["stool"].push.contact)
     assert not _reachable(nav, 0.02, 0.02)                 # inside the corner walls
+
+
+def test_the_push_speed_falls_with_the_load_from_the_drives_top_speed():
+    from robot_app.planning.haptic_graph import push_speed
+    p = ManipulationParams(push_capability_n=20.0, top_speed_m_s=0.7)
+    assert push_speed(1.0, 0.3, p) == pytest.approx(0.3)         # light: at v_max
+    assert push_speed(12.0, 0.3, p) == pytest.approx(0.7 * 0.4)  # loaded: the drive's curve
+    assert push_speed(19.5, 0.3, p) == pytest.approx(0.06)       # near the capability: floor
+    speeds = [push_speed(f, 0.3, p) for f in np.linspace(0.0, 20.0, 41)]
+    assert all(a >= b for a, b in zip(speeds, speeds[1:], strict=False))

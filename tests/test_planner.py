@@ -283,3 +283,54 @@ def test_benefits_and_exploration_order_from_the_cached_graphs():
     b = p.benefits()
     assert b["stool"] > 5.0 and p.plan(START, GOAL).pushes == 1
     assert p.builds == {"nav": 1, "haptic": 2, "prior": 2}
+
+
+def test_the_push_chosen_is_the_quickest_of_all_lengths_and_sides():
+    """Every valid push (each side, each length) is scored: the drive to its contact,
+    t_mani, the drive on round the object where it leaves it. The plan takes the best;
+    with further targets on offer it is never worse than the first-per-side ones."""
+    from robot_app.planning.haptic_graph import t_mani
+    from robot_app.planning.planner import _push_from, route
+    p = make()
+    gh = p.haptic_graph
+    mn = gh.manipulation["stool"]
+    gp, mp = gh.nav.params, p.mp
+    assert len({q.direction for q in mn.pushes}) < len(mn.pushes)   # longer ones offered
+    poly = mn.obstacle.polygon
+    centre = poly.mean(axis=0)
+
+    def total(q) -> float:
+        try:
+            t = route(gh.nav, START, q.contact).time_s
+        except Unreachable:
+            return math.inf
+        end = np.asarray(q.contact) + (q.push_length_m - 0.1) * np.asarray(q.direction)
+        on = mn.reach.cost_with_object_at(poly - centre + q.target, tuple(end), GOAL,
+                                          gp.radius_m, gp.v_min_m_s, gp.v_max_m_s)
+        return t + t_mani(mn.obstacle.tag, q.push_length_m, gp.v_max_m_s, mp) + on
+
+    chosen = _push_from(gh.nav, mn, START, GOAL, gp.v_max_m_s, mp)
+    best = min(total(q) for q in mn.pushes)
+    assert total(chosen) == pytest.approx(best)
+    firsts = {}
+    for q in mn.pushes:
+        firsts.setdefault(q.direction, q)
+    assert total(chosen) <= min(total(q) for q in firsts.values()) + 1e-9
+
+
+def test_on_the_way_to_a_push_the_object_to_push_does_not_slow_the_robot():
+    from behaviors.navigate import Follow, NavGoal, Navigation
+    from drivers.interfaces import Pose2D
+    p = make()
+    plan = p.plan(START, GOAL)
+    nav = Navigation(NavGoal(*GOAL), plan=plan, step=0)
+    follow = Follow.__new__(Follow)
+    push = plan.push_steps[0]
+    # just short of the contact: beside the stool, which the map alone would crawl past
+    u = np.subtract(push.push_line[1], push.push_line[0]) / push.push_length_m
+    near = np.asarray(push.contact_xy) - 0.05 * u
+    pose = Pose2D(float(near[0]), float(near[1]), 0.0)
+    to_push = follow._speed_limit(p, nav, pose)
+    nav.step = 2                                       # the leg after the push
+    after = follow._speed_limit(p, nav, pose)
+    assert to_push is not None and after is not None and to_push > 1.5 * after

@@ -66,3 +66,24 @@ def test_the_push_line_is_checked_for_collisions():
     path = np.linspace(plan.target, [2.6, 3.0], 50)
     rows, cols = g.world_to_cell(path[:, 0], path[:, 1])
     assert np.all(pp.md[rows, cols] > pp.r_obj)
+
+
+def test_further_targets_follow_each_directions_first_and_are_all_valid():
+    from robot_app.planning.push import FURTHER_STEP_M, opens, plan_pushes
+    state = room_grid(6.0, 4.0)
+    g = grid_of(state)
+    pp = prepare(g, square(3.0, 2.0), R)
+    first = plan_pushes(pp, r_mani=1.5)
+    every = plan_pushes(pp, r_mani=1.5, further=True)
+    assert not isinstance(first, str) and not isinstance(every, str)
+    # the first per direction come first, in the same order; further ones after them
+    assert every[:len(first)] == first and len(every) > 2 * len(first)
+    by_dir: dict = {}
+    for p in every:
+        by_dir.setdefault(p.direction, []).append(p.push_length_m)
+        t = np.array(p.target)
+        assert m_goal(pp, t) and opens(pp, t)
+        assert p.push_length_m <= 1.5 + 1e-9
+    for lengths in by_dir.values():
+        gaps = np.diff(sorted(lengths))
+        assert (gaps >= FURTHER_STEP_M - pp.grid.resolution).all()

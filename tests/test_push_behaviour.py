@@ -2,9 +2,11 @@
 planned length pushed from the touch, the force held at the capability, the object
 turned out of bounds, the object slid off the rod), without a simulator."""
 
+import math
 from dataclasses import dataclass, field
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 
 from behaviors.context import Inputs
@@ -110,3 +112,60 @@ def test_an_object_sliding_off_the_rod_fails_the_push():
     script = [(0.1, 6.0, 0.0)] * 3 + [(0.12, 0.0, 0.0)] * n
     ev, run, _ = _run(script)
     assert ev == "push_failed" and "slid off" in run.failed
+
+
+def test_the_rod_meets_a_box_side_before_the_contact_circle():
+    from behaviors.push import MEET_ZONE_M, meet_along
+    box = np.array([[1.0, -0.2], [1.4, -0.2], [1.4, 0.2], [1.0, 0.2]])   # centre (1.2, 0)
+    r_obj = math.hypot(0.2, 0.2)
+    contact = 1.2 - r_obj - 0.18
+    line = ((contact, 0.0), (contact + 0.5, 0.0))
+    # square onto the side at x = 1.0: the front (0.2 m ahead) meets it there
+    assert meet_along(box, line, 0.2) == pytest.approx(
+        (1.0 - 0.2) - contact - MEET_ZONE_M)
+    # onto the corner: the corner lies on the circle, nothing to gain
+    u = np.array([1.0, 1.0]) / math.sqrt(2)
+    c = np.array([1.2, 0.0]) - (r_obj + 0.18) * u
+    assert meet_along(box, (tuple(c), tuple(c + 0.5 * u)), 0.18) == 0.0
+
+
+def test_backing_along_the_way_on_as_far_as_it_runs_back():
+    from behaviors.push import BACK_ALONG_TOL_M, back_along
+    # the way on runs 0.3 m back (west) along the line, then turns south
+    route = np.array([[1.0, 0.0], [0.85, 0.01], [0.7, 0.0], [0.6, -0.3], [0.6, -1.0]])
+    assert back_along(route, (1.0, 0.0), (-1.0, 0.0), 1.0) == pytest.approx(0.3)
+    assert back_along(route, (1.0, 0.0), (-1.0, 0.0), 0.2) == pytest.approx(0.2)
+    # a way on that turns off at once, or goes on forward, gives nothing
+    assert back_along(np.array([[1.0, 0.0], [1.0, -0.5]]), (1.0, 0.0), (-1.0, 0.0),
+                      1.0) == 0.0
+    assert back_along(np.array([[1.0, 0.0], [1.5, 0.0]]), (1.0, 0.0), (-1.0, 0.0),
+                      1.0) == 0.0
+    # off the line by more than the tolerance ends the stretch
+    off = np.array([[1.0, 0.0], [0.8, 0.0], [0.6, 2 * BACK_ALONG_TOL_M]])
+    assert back_along(off, (1.0, 0.0), (-1.0, 0.0), 1.0) == pytest.approx(0.2)
+
+
+def test_before_the_meeting_zone_the_robot_approaches_at_the_push_speed():
+    # the rod may meet the object from 0.2 m along the line: at 0.15 m/s before, slowly
+    # after; it meets it at 0.3 m
+    cfg = fake_config()
+    session = FakeSession()
+    run = PushRun(STEP, session)
+    run.pushed_from = (0.3, 0.0)
+    run.meet_along = 0.2
+    ctx = SimpleNamespace(config=cfg, motors=Motors(), extra={"push": run},
+                          pose_offset=Pose2D())
+    beh = Pushing(ctx)
+    speeds = {}
+    for k in range(35):
+        x = 0.01 * k
+        session.force_n = 6.0 if x >= 0.3 else 0.0
+        fb = BaseFeedback(t_s=0.02 * k, stamp_s=0.02 * k, odometry=Pose2D(x, 0.0, 0.0),
+                          wheel_speed_m_s=(0.0, 0.0), gyro_heading_rad=0.0,
+                          gyro_rate_rad_s=0.0)
+        beh.tick(0.02 * k, Inputs(now=0.02 * k, state="navigate.push.push", feedback=fb))
+        speeds[round(x, 2)] = ctx.motors.cmds[-1][0]
+    from behaviors.push import MEET_M_S, SLOW_START_M_S
+    assert speeds[0.1] == pytest.approx(STEP.push_speed_m_s)
+    assert speeds[0.25] == pytest.approx(MEET_M_S)
+    assert speeds[0.31] == pytest.approx(SLOW_START_M_S)

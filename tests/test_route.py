@@ -1,6 +1,7 @@
 """route(): the polyline, the estimates and each bad start or goal."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -103,3 +104,44 @@ def test_start_and_goal_in_one_cell(nav):
     r = route(nav, (x, y), (x + 0.01, y))
     assert r.length_m == pytest.approx(0.01)
     assert r.time_s == pytest.approx(0.01 * nav.mc[nav.grid.world_to_cell(x, y)])
+
+
+def test_the_shortcut_never_crosses_slow_ground_to_save_length():
+    """The straight line across a slow patch is shorter than the L round it, and
+    dearer."""
+    from robot_app.planning.smoothing import shortcut
+    mc = np.full((60, 60), 1.0)
+    mc[25:35, 25:35] = 30.0               # slow ground near a corner (not blocked)
+    clear = mc.copy()
+    # an L along the outside of the slow patch: down column 10, along row 50
+    path = np.array([(r, 10) for r in range(10, 50)] + [(50, c) for c in range(10, 50)])
+    cells, cost = shortcut(path, mc, clear, 0.05)
+    straight = 0.05 * math.hypot(40, 40) * np.mean(
+        [mc[10 + k, 10 + k] for k in range(41)])
+    assert cost < straight
+    steps = np.hypot(*np.diff(path, axis=0).T) * 0.05
+    assert cost <= steps.sum() + 1e-9          # never dearer than the stretch itself
+    from skimage.draw import line
+    for a, b in zip(cells[:-1], cells[1:], strict=True):
+        rr, cc = line(*map(int, a), *map(int, b))
+        assert (mc[rr, cc] < 30.0).all()        # no segment crosses the slow patch
+
+
+@pytest.mark.parametrize("start, goal", [((2.0, 2.4), (4.2, 1.6)), ((1.0, 4.0), (4.2, 0.5)),
+                                         ((1.0, 1.0), (6.0, 4.5))])
+def test_routes_through_doorways_are_near_the_grid_optimum(start, goal):
+    """The office's doorways: the shortcut route costs little more than the cheapest
+    8-connected grid path (which itself zig-zags a few per cent long)."""
+    from scipy.sparse import csgraph
+
+    from robot_app.mapping.localise import grid_from_segments
+    from sim.sim_scene import load_sim_scene
+    scene = load_sim_scene(Path(__file__).resolve().parent.parent / "config" / "scenes"
+                           / "office.toml")
+    grid = grid_from_segments(scene.walls, scene.objects, 0.05, source="office")
+    nav = build_nav_graph(grid, GraphParams())
+    gg = grid_graph(nav.mc, grid.resolution)
+    s, t = (int(gg.vertex[np.ravel_multi_index(grid.world_to_cell(*p), grid.shape)])
+            for p in (start, goal))
+    best = csgraph.dijkstra(gg.matrix, indices=s)[t]
+    assert route(nav, start, goal).time_s <= 1.05 * best

@@ -54,6 +54,10 @@ def stop_rule(densified: bool, force_n: float, past_contact_m: float, fell: bool
     return None
 
 
+#: a frame where the platform moved slower than this share of its median speed through
+#: the contact is one where it was stopping: the foam's reading lags behind it there
+MOVING_SHARE = 0.5
+
 @dataclass(frozen=True)
 class ProbeParams:
     """Thresholds: forces N, lengths m, times s."""
@@ -287,14 +291,29 @@ class TagSegmenter:
         end_a = self._t_motion if self._t_motion is not None else math.inf
         a = [s for s in self.samples if self._t_contact <= s.t <= end_a]
         hf = max(s.force for s in a)
-        # deformability where the rod was compressed most, on increments from the first
-        # touch (linear compression): of the platform's travel, how much the rod took
-        # (up to the motion, not into it: the object may have moved within that frame)
+        # deformability up to where the rod was compressed most (linear compression): of
+        # the platform's travel, how much the rod took, as the slope of the compression
+        # over the travel fitted to every frame from the first touch while the platform
+        # still drove on (up to the motion, not into it: the object may have moved within
+        # that frame). Two frames alone carry their tracking noise, and the one where the
+        # platform has just stopped carries the foam's lag behind it.
         a = [s for s in a if s.t < end_a] or a[:1]
         k = max(range(len(a)), key=lambda i: a[i].delta)
-        platform = a[k].travel - a[0].travel
-        hd = (float(np.clip(1.0 - (a[k].delta - a[0].delta) / platform, 0.0, 1.0))
-              if platform > 1e-3 else (0.0 if a[k].delta > 0 else None))
+        a = a[:k + 1]
+        platform = a[-1].travel - a[0].travel
+        rate = [(q.travel - p_.travel) / max(q.t - p_.t, 1e-9)
+                for p_, q in zip(a, a[1:], strict=False)]
+        cruise = float(np.median(rate)) if rate else 0.0
+        moving = [a[0]] + [q for q, v in zip(a[1:], rate, strict=False)
+                           if v > MOVING_SHARE * cruise]
+        if platform <= 1e-3:
+            hd = 0.0 if a[-1].delta > 0 else None
+        elif len(moving) >= 3 and np.ptp([q.travel for q in moving]) > 1e-3:
+            slope = float(np.polyfit([q.travel for q in moving],
+                                     [q.delta for q in moving], 1)[0])
+            hd = float(np.clip(1.0 - slope, 0.0, 1.0))
+        else:
+            hd = float(np.clip(1.0 - (a[-1].delta - a[0].delta) / platform, 0.0, 1.0))
         hf2 = hs = hr = hi = None
         stop = self._t_stopped if self._t_stopped is not None else math.inf
         b = [s for s in self.samples if end_a <= s.t <= stop]

@@ -35,6 +35,7 @@ class ManipulationParams:
 
     setup_s: float = 4.0                 # positioning before and after a push (paper: 4 s)
     push_capability_n: float = 20.0      # the most the platform can push
+    top_speed_m_s: float = 0.7           # the base's unloaded top speed (Kobuki)
     drift_limit_m: float = 0.15          # drift x push length beyond this: unmanipulable
     # cost of a failed push, weighted by its chance; None: what the failed attempt itself
     # took (its setup and the push up to the capability), since the detour after it is
@@ -54,10 +55,12 @@ class Obstacle:
 
 
 def push_speed(force_n: float, v_max: float, p: ManipulationParams) -> float:
-    """The push speed (m/s) for an object that takes ``force_n`` (N) to slide: the
-    heavier it is, the slower (the platform's spare force accelerates it), from
-    ``v_max`` (m/s) for a weightless one down to a fifth of it near the capability."""
-    return v_max * max(0.2, 1.0 - force_n / p.push_capability_n)
+    """The push speed (m/s) for an object that takes ``force_n`` (N) to slide. A drive's
+    speed falls linearly with its load, from its top speed (``p.top_speed_m_s``) unloaded
+    to nothing at the push capability; the robot never pushes faster than ``v_max``
+    (m/s) nor slower than a fifth of it (near the capability)."""
+    loaded = p.top_speed_m_s * (1.0 - force_n / p.push_capability_n)
+    return min(v_max, max(0.2 * v_max, loaded))
 
 
 def t_mani(tag: HapticTag | None, push_length_m: float, v_max: float,
@@ -93,6 +96,7 @@ class LocalReach:
     pred: np.ndarray            # search vertex -> previous vertex towards the centre
     window: OccupancyGrid | None = None     # the window's map, the object removed
     rim: np.ndarray | None = None           # window cells whose distances are unreliable
+    mc: np.ndarray | None = None            # the window's cost map (s/m), the object removed
 
     def cost_with_object_at(self, polygon: np.ndarray, frm: tuple[float, float],
                             to: tuple[float, float], r_rob: float, v_min: float,
@@ -217,7 +221,8 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         rim[pad if r0 else 0:mc.shape[0] - (pad if r1 < grid.height else 0),
             pad if c0 else 0:mc.shape[1] - (pad if c1 < grid.width else 0)] = False
         mc[rim] = np.inf
-        pushes = plan_pushes(pp, p.r_mani_m, reachable=lambda x, y: _reachable(nav, x, y))
+        pushes = plan_pushes(pp, p.r_mani_m, reachable=lambda x, y: _reachable(nav, x, y),
+                             further=True)
         if isinstance(pushes, str):
             skipped[ob.id] = pushes
             continue
@@ -292,7 +297,7 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         cr, cc = cr + r0, cc + c0
         gh.add_node(nid, cell=(cr, cc), x=x, y=y, kind=MANIPULATION, object=ob.id)
         reach = LocalReach(r0, c0, mc.shape, gg.vertex, gg.cells, dist,
-                           np.where(pred < 0, -1, pred), pp.grid, rim)
+                           np.where(pred < 0, -1, pred), pp.grid, rim, mc)
         mn = ManipulationNode(nid, ob, push, tm, {k: cost[k] for k in sorted(keep)},
                               benefit_s=best_gain, reach=reach, pushes=tuple(pushes))
         for k, c in mn.neighbours.items():

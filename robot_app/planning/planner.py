@@ -281,8 +281,6 @@ def _leg(nav: NavGraph, g: nx.Graph, by_node: dict[int, ManipulationNode], start
 #: what leaving a pushed object on the straight way on to the goal is reckoned to cost (s),
 #: when the goal is too far for the drive on to be searched
 IN_THE_WAY_S = 10.0
-#: how many of the quickest pushes have their drive on searched
-DRIVE_ON_CHECKED = 8
 
 
 def _to_segment(p, a, b) -> float:
@@ -308,16 +306,23 @@ def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
     clear = r_obj + nav.params.radius_m
     gp = nav.params
     scored = []
+    to_contact: dict[tuple[float, float], float] = {}    # a side's pushes share a contact
     for push in mn.pushes or (mn.push,):
         if math.dist(push.target, goal) < clear:
             continue
-        try:
-            t = route(nav, start, push.contact).time_s
-        except Unreachable:
+        if push.contact not in to_contact:
+            try:
+                to_contact[push.contact] = route(nav, start, push.contact).time_s
+            except Unreachable:
+                to_contact[push.contact] = math.inf
+        t = to_contact[push.contact]
+        if not math.isfinite(t):
             continue
         scored.append((t + t_mani(mn.obstacle.tag, push.push_length_m, v_max, mp), push))
     scored.sort(key=lambda tp: tp[0])
-    for t, push in scored[:DRIVE_ON_CHECKED]:
+    for t, push in scored:
+        if t >= best_t:
+            break                     # the drive on costs no less than nothing
         # the drive on from where the push leaves the robot, round the object where the
         # push leaves it (in the object's window; else: is it on the straight way on?)
         u = np.asarray(push.direction)

@@ -210,11 +210,19 @@ def plan_push(pp: PushProblem, r_mani: float, reachable=None, directions: int = 
     return found if isinstance(found, str) else found[0]
 
 
+#: beyond a direction's first valid target, further ones every this much (m): pushing
+#: an object further than it must go can leave more room for the drive on
+FURTHER_STEP_M = 0.2
+
+
 def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int = 36,
-                step_m: float | None = None) -> list[PushPlan] | str:
+                step_m: float | None = None, further: bool = False
+                ) -> list[PushPlan] | str:
     """Every valid straight push, one per direction, best first (the shortest, square
     pushes preferred: see :data:`OBLIQUE_M`), or the reason none exists. Pushes from
-    different sides suit robots coming from different sides.
+    different sides suit robots coming from different sides. With ``further``, each
+    direction also offers valid targets beyond its first, every :data:`FURTHER_STEP_M`
+    up to ``r_mani``, after all the first ones.
 
     ``reachable(x, y) -> bool`` says whether the robot can drive to a contact point
     (default: any free point counts)."""
@@ -224,6 +232,7 @@ def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int 
     stand = pp.r_obj + pp.r_rob
     reasons = {"contact": 0, "reach": 0, "sweep": 0, "target": 0}
     valid: list[tuple[float, PushPlan]] = []
+    beyond: list[tuple[float, PushPlan]] = []
     min_len = pp.r_obj + pp.r_rob            # the old place must clear for the passage
     for a in np.linspace(0, 2 * np.pi, directions, endpoint=False):
         u = np.array([math.cos(a), math.sin(a)])   # push direction
@@ -239,22 +248,25 @@ def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int 
         rob_path = contact + lengths[:, None] * u
         clear = (_md_at(pp, obj_path) > pp.r_obj) & (_md_at(pp, rob_path) > pp.r_rob)
         free_until = len(lengths) if clear.all() else int(np.argmin(clear))
-        found = False
+        found = None
         for k in range(free_until):
-            if lengths[k] < min_len:
+            if lengths[k] < min_len or (found is not None and lengths[k] < found):
                 continue
             if m_goal(pp, obj_path[k]) and opens(pp, obj_path[k]):
-                valid.append((lengths[k] + OBLIQUE_M * obliquity(pp, u), PushPlan(
-                    (float(contact[0]), float(contact[1])),
-                    (float(obj_path[k, 0]), float(obj_path[k, 1])),
-                    float(lengths[k]), (float(u[0]), float(u[1])))))
-                found = True
-                break
-        if not found:
+                (beyond if found is not None else valid).append((
+                    lengths[k] + OBLIQUE_M * obliquity(pp, u), PushPlan(
+                        (float(contact[0]), float(contact[1])),
+                        (float(obj_path[k, 0]), float(obj_path[k, 1])),
+                        float(lengths[k]), (float(u[0]), float(u[1])))))
+                if not further:
+                    break
+                found = lengths[k] + FURTHER_STEP_M - 0.5 * step
+        if found is None:
             blocked_early = free_until == 0 or lengths[free_until - 1] < min_len
             reasons["sweep" if blocked_early else "target"] += 1
     if valid:
-        return [p for _, p in sorted(valid, key=lambda sp: sp[0])]
+        return [p for _, p in sorted(valid, key=lambda sp: sp[0])
+                + sorted(beyond, key=lambda sp: sp[0])]
     return (f"no push: of {directions} directions, {reasons['contact']} have no free "
             f"contact point, {reasons['reach']} no reachable one, {reasons['sweep']} are "
             f"blocked along the push, {reasons['target']} reach no valid target (Eqn. 7) "

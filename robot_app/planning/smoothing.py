@@ -1,29 +1,43 @@
 """Shortcutting a route's cell path by line of sight on the cost map.
 
-The graph route follows the medial axis, which zig-zags in open space. A straight
-segment between two of its waypoints replaces the stretch between them when every cell
-it crosses is clear (finite in ``clear_cost``: ``mc`` where ``md >= r_rob + cell / 2``,
-a margin for the corners a straight line cuts between cell centres) and its integrated
-cost (s) is no higher than the stretch's. Greedy, farthest waypoint in sight first
-(doubling then bisection), so the result never costs more than the input.
+The graph route follows the medial axis, which zig-zags in open space. Straight segments
+between waypoints along it replace the stretches between them where every cell a segment
+crosses is clear (finite in ``clear_cost``: ``mc`` where ``md >= r_rob + cell / 2``, a
+margin for the corners a straight line cuts between cell centres). Of all such
+replacements the cheapest by integrated cost (s) is taken: a shortest path over the
+waypoints, each hop either a clear straight segment or the stretch itself, so the result
+never costs more than the input. (Taking the farthest waypoint in sight first cuts close
+past the corner of a doorway, where the cost map is slow, when a slightly longer way
+through its middle is quicker.)
 """
-
 from __future__ import annotations
 
 import numpy as np
-from skimage.draw import line
 
 #: candidate waypoints along the path (m)
 WAYPOINT_SPACING_M = 0.5
+#: the longest straight segment tried (m): a longer straight is a chain of them, at the
+#: same cost where the waypoints lie on it
+SEGMENT_MAX_M = 4.0
 
 
-def _segment_cost(a: np.ndarray, b: np.ndarray, clear_cost: np.ndarray,
-                  resolution: float) -> float:
-    """Cost (s) of the straight segment between two cells, ``inf`` if it is not clear."""
-    rr, cc = line(int(a[0]), int(a[1]), int(b[0]), int(b[1]))
-    vals = clear_cost[rr, cc]
-    length = float(np.hypot(b[0] - a[0], b[1] - a[1])) * resolution
-    return length * float(vals.sum()) / len(vals)
+def _segment_costs(starts: np.ndarray, ends: np.ndarray, clear_cost: np.ndarray,
+                   resolution: float) -> np.ndarray:
+    """Cost (s) of the straight segments from each cell of ``starts`` (k, 2) to the
+    matching one of ``ends`` (k, 2), ``inf`` where one is not clear: length times the
+    mean of ``clear_cost`` over the cells the line passes (one per step along its major
+    axis, as Bresenham's)."""
+    d = ends - starts
+    steps = np.abs(d).max(axis=1)
+    m = int(steps.max(initial=0)) + 1
+    t = np.arange(m)[None, :] / np.maximum(steps, 1)[:, None]          # (k, m)
+    valid = t <= 1.0 + 1e-12
+    t = np.minimum(t, 1.0)
+    rr = np.rint(starts[:, :1] + t * d[:, :1]).astype(np.int64)
+    cc = np.rint(starts[:, 1:] + t * d[:, 1:]).astype(np.int64)
+    vals = np.where(valid, clear_cost[rr, cc], 0.0)
+    mean = vals.sum(axis=1) / valid.sum(axis=1)
+    return np.hypot(d[:, 0], d[:, 1]) * resolution * mean
 
 
 def shortcut(cells: np.ndarray, mc: np.ndarray, clear_cost: np.ndarray, resolution: float
@@ -41,38 +55,33 @@ def shortcut(cells: np.ndarray, mc: np.ndarray, clear_cost: np.ndarray, resoluti
         return cells, float(cum[-1])
     every = max(1, int(round(WAYPOINT_SPACING_M / resolution)))
     cand = np.r_[np.arange(0, k - 1, every), k - 1]
-    out = [cells[:1]]
-    total = 0.0
-    i, n = 0, len(cand)
-    while i < n - 1:
-        base = cum[cand[i]]
-
-        def clear(j: int, i: int = i, base: float = base) -> float:
-            cost = _segment_cost(cells[cand[i]], cells[cand[j]], clear_cost, resolution)
-            return cost if cost <= cum[cand[j]] - base + 1e-9 else np.inf
-
-        best_j, best_cost = i + 1, clear(i + 1)
-        lo, hi, step = i + 1, n, 1
-        while lo < n - 1:                 # doubling: how far is still in sight
-            j = min(i + 1 + 2 * step, n - 1)
-            cost = clear(j)
-            if not np.isfinite(cost):
-                hi = j
-                break
-            best_j, best_cost, lo = j, cost, j
-            step *= 2
-        while hi - lo > 1 and hi < n:     # bisection between in sight and not
-            mid = (lo + hi) // 2
-            cost = clear(mid)
-            if np.isfinite(cost):
-                best_j, best_cost, lo = mid, cost, mid
-            else:
-                hi = mid
-        if np.isfinite(best_cost):
-            out.append(cells[cand[best_j]][None])
-            total += best_cost
-        else:                             # no line of sight: keep the stretch as it is
-            out.append(cells[cand[i] + 1:cand[best_j] + 1])
-            total += float(cum[cand[best_j]] - base)
-        i = best_j
-    return np.concatenate(out), total
+    n = len(cand)
+    reach = max(2, int(SEGMENT_MAX_M / (every * resolution)))
+    # every segment the search may take, at once: to waypoint j from the ``reach`` before
+    jj = np.repeat(np.arange(1, n), reach)
+    ii = jj - np.tile(np.arange(reach, 0, -1), n - 1)
+    ok = ii >= 0
+    ii, jj = ii[ok], jj[ok]
+    seg = _segment_costs(cells[cand[ii]], cells[cand[jj]], clear_cost, resolution)
+    first = np.searchsorted(jj, np.arange(1, n))            # each j's block in ii, seg
+    last = np.r_[first[1:], len(jj)]
+    best = np.full(n, np.inf)
+    best[0] = 0.0
+    prev = np.full(n, -1)
+    straight = np.zeros(n, dtype=bool)
+    for j in range(1, n):
+        best[j] = best[j - 1] + cum[cand[j]] - cum[cand[j - 1]]     # the stretch itself
+        prev[j] = j - 1
+        a, b = first[j - 1], last[j - 1]
+        via = best[ii[a:b]] + seg[a:b]
+        q = int(np.argmin(via))
+        if via[q] < best[j] - 1e-12:
+            best[j], prev[j], straight[j] = via[q], ii[a + q], True
+    pieces = []
+    j = n - 1
+    while j > 0:
+        i = int(prev[j])
+        pieces.append(cells[cand[j]][None] if straight[j] else cells[cand[i] + 1:cand[j] + 1])
+        j = i
+    pieces.append(cells[:1])
+    return np.concatenate(pieces[::-1]), float(best[-1])
