@@ -30,6 +30,7 @@ from robot_app.planning.navgraph import GraphParams
 from robot_app.planning.planner import NavigateStep, Plan, Planner, Unreachable
 
 BLOCKED_S = 1.5               # something in the stop zone this long: recover
+FACING_RAD = 0.05             # a goal's heading is reached within this
 PUSH_APPROACH_M = 0.6         # near a push's contact the stop zone sees the object itself
 MAX_RECOVERIES = 4
 KEEP_SUMMARIES = 100          # the last GOTOs kept for a report; older ones are dropped
@@ -46,6 +47,7 @@ class NavGoal:
     y: float
     mode: str = "haptic"
     objective: str = "time"
+    theta: float | None = None          # the heading to turn to there (rad); None: any
 
 
 @dataclass
@@ -242,6 +244,9 @@ class Follow(Behavior):
         if cmd.blocked and self._to_push(nav) and \
                 self.pursuit.length_m - cmd.progress_m < PUSH_APPROACH_M:
             cmd = self.pursuit.step(pose, limit)    # what stands ahead is what we push
+        if cmd.done and nav.step + 1 >= len(nav.plan.steps) and nav.goal.theta is not None \
+                and not turn_towards(self.ctx, pose, nav.goal.theta, FACING_RAD):
+            return None                     # there: turning to the heading asked for
         if cmd.done:
             self.ctx.motors.stop()
             nav.step += 1

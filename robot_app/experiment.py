@@ -266,10 +266,12 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
                 doc["faults"].append(f"{phase}: the robot stays in fault ({reply})")
                 raise _Stuck(phase)
 
-        def goto(phase: str, to: tuple[float, float], mode: str) -> dict | None:
+        def goto(phase: str, to: tuple[float, float], mode: str,
+                 facing: float | None = None) -> dict | None:
             runner.phase = phase
             progress(f"{phase}: GOTO ({to[0]:g}, {to[1]:g}) MODE={mode}")
-            runner.send(f"GOTO X={to[0]} Y={to[1]} MODE={mode}")
+            a = "" if facing is None else f" A={facing}"
+            runner.send(f"GOTO X={to[0]} Y={to[1]}{a} MODE={mode}")
             ok = runner.until_idle(PHASE_LIMIT_S[phase])
             if proc.robot.state == "fault":
                 doc["faults"] += [f"{phase}: {f}" for f in proc.robot.status()["faults"]]
@@ -308,7 +310,8 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
             planner = Planner(grid, [Obstacle(o.id, np.asarray(o.footprint, float), o.tag)
                                      for o in store.objects()], GraphParams.from_config(cfg),
                               ManipulationParams(push_capability_n=cfg.robot.push_capability_n))
-            goto("return", start, "visual")
+            # back where the visual run began, facing as it did: both runs start alike
+            goto("return", start, "visual", facing=theta)
             sim.world.put_back()
             # the robot keeps its own pose estimate and what it learned
             n_pushes = len(proc.robot.ctx.extra.get("pushes", []))

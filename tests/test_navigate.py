@@ -33,6 +33,21 @@ def test_goto_visual_takes_the_long_way_round_and_arrives(tmp_path):
         proc.close()
 
 
+def test_goto_with_a_heading_turns_to_face_it_there(tmp_path):
+    proc, sim = _office(tmp_path)
+    try:
+        reply = send(proc, "GOTO X=1.6 Y=2.0 A=-1.5 MODE=visual")
+        assert reply.startswith("ok navigating to (1.6, 2), then facing -1.5 rad"), reply
+        assert run_until(proc, lambda: proc.robot.state in ("idle", "fault"), 60.0)
+        assert proc.robot.state == "idle", status(proc)["faults"]
+        t = sim.world.robot_pose
+        assert math.hypot(t.x - 1.6, t.y - 2.0) < 0.15
+        assert abs(math.remainder(t.theta + 1.5, 2 * math.pi)) < 0.1
+        assert send(proc, "GOTO X=1.6 Y=2.0 A=9").startswith("!! GOTO: A=9")
+    finally:
+        proc.close()
+
+
 def test_goto_refuses_without_a_map_and_outside_idle(tmp_path):
     cfg = fake_config(base={"driver": "sim"}, laser={"driver": "sim"})
     proc = Process(cfg, tmp_path / "state", sim=SimSetup(str(OFFICE), cfg), env={})

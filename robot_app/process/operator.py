@@ -130,6 +130,7 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
         cmd.no_words()
         x = cmd.get_float("X", minval=-1e4, maxval=1e4)
         y = cmd.get_float("Y", minval=-1e4, maxval=1e4)
+        a = cmd.get_float("A", None, minval=-2 * math.pi, maxval=2 * math.pi)
         mode = (cmd.get_str("MODE", "haptic") or "haptic").lower()
         objective = (cmd.get_str("OBJECTIVE", "time") or "time").lower()
         if mode not in MODES:
@@ -141,9 +142,10 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
         if ctx.current_map is None:
             raise CommandError("GOTO: no map (MAP LOAD NAME=..., or MAPPING START, drive, "
                                "MAPPING STOP)")
-        ctx.extra["navigation"] = Navigation(NavGoal(x, y, mode, objective))
+        ctx.extra["navigation"] = Navigation(NavGoal(x, y, mode, objective, a))
         robot.fire("goto")
-        return f"navigating to ({x:g}, {y:g}), {mode}, {objective}"
+        facing = "" if a is None else f", then facing {a:g} rad"
+        return f"navigating to ({x:g}, {y:g}){facing}, {mode}, {objective}"
 
     def explore_targets() -> dict[str, ProbeTarget]:
         """The current map's candidate objects (ids by their centre, so the same map gives
@@ -231,9 +233,10 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
                ("X", "Y", "A"))
     d.register("TAGS", tags, "TAGS [ID=]", "stored objects and their haptic tags (JSON)",
                ("ID",))
-    d.register("GOTO", goto, "GOTO X= Y= [MODE=visual|haptic] [OBJECTIVE=time|fewest_pushes|"
-               "most_reliable]", "plan on the current map and drive to (X, Y) m; visual "
-               "treats every object as fixed", ("X", "Y", "MODE", "OBJECTIVE"))
+    d.register("GOTO", goto, "GOTO X= Y= [A=] [MODE=visual|haptic] [OBJECTIVE=time|"
+               "fewest_pushes|most_reliable]", "plan on the current map and drive to (X, Y) m "
+               "(then turn to face A rad); visual treats every object as fixed",
+               ("X", "Y", "A", "MODE", "OBJECTIVE"))
     d.register("EXPLORE", explore, "EXPLORE [IDS=a,b] [AGAIN=1]", "probe the current map's "
                "candidate objects (or these), by Eqn. 6 benefit and nearness, skipping "
                "those with a tag unless AGAIN=1", ("IDS", "AGAIN"))
