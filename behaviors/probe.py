@@ -110,6 +110,11 @@ class Probe(Behavior):
         cam, foam = sensor_models(self.ctx)
         params = ProbeParams(push_capability_n=self.ctx.config.robot.push_capability_n,
                              width_m=foam.width_m)
+        removed = self.ctx.state_dir.prune_probes(
+            int(self.ctx.config.process.probes_max_mb * 1e6))
+        if removed:
+            self.ctx.emit(f"deleted {len(removed)} old probe recording(s) to stay within "
+                          f"[process] probes_max_mb: {', '.join(removed)}")
         stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
         folder = self.ctx.state_dir.probes / f"{target.object_id}-{stamp}"
         writer = ProbeWriter(folder, cam, foam, params.push_capability_n,

@@ -118,6 +118,9 @@ class ProcessSection:
                                 above=0, maxval=10)
     budget_s: float = key("a loop callback that runs longer than this is logged with its "
                           "name and duration (s)", above=0, maxval=10)
+    probes_max_mb: float = key("probe recordings (camera frames, for replaying a probe) are "
+                               "kept up to this much disk (MB), the oldest deleted first; "
+                               "0 keeps every one", minval=0, maxval=1e7)
 
 
 @dataclass(frozen=True)

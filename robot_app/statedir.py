@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import os
 import re
+import shutil
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -92,6 +93,29 @@ class StateDir:
         """Complete probe recordings (one cut short by a crash stays ``.partial``)."""
         return sum(1 for p in self.probes.iterdir()
                    if p.is_dir() and not p.name.endswith(".partial"))
+
+    def prune_probes(self, max_bytes: int) -> list[str]:
+        """Delete the oldest complete probe recordings (by the time they were finished)
+        until those left take at most ``max_bytes`` of disk; the newest always stays, and
+        one still being written (``.partial``) is never touched. The tags they gave stay
+        in the store: a recording is only for replaying the probe. Returns the names
+        deleted; ``max_bytes`` 0 keeps everything."""
+        if max_bytes <= 0:
+            return []
+        done = [p for p in self.probes.iterdir() if p.is_dir() and not p.name.endswith(
+            ".partial")]
+        sized = sorted(((p.stat().st_mtime, p, sum(f.stat().st_size for f in p.rglob("*")
+                                                   if f.is_file())) for p in done),
+                       key=lambda t: (t[0], t[1].name))
+        total = sum(n for _, _, n in sized)
+        removed = []
+        for _, path, n in sized[:-1]:
+            if total <= max_bytes:
+                break
+            shutil.rmtree(path, ignore_errors=True)
+            total -= n
+            removed.append(path.name)
+        return removed
 
     def save_map(self, grid: OccupancyGrid, name: str) -> Path:
         """``maps/NAME.yaml`` and ``NAME.pgm``, replacing an older map of that name."""
