@@ -67,18 +67,27 @@ def trajectories_picture(e: Experiment) -> np.ndarray:
     return img
 
 
+#: how much of the map shows round an object's two places in its picture (m)
+PUSHED_MARGIN_M = 0.6
+
+
 def pushed_picture(e: Experiment, object_id: str) -> np.ndarray:
     """One object before (grey) and after (red) the run, with the map around it."""
     obj = next(o for o in e.scene_objects if o.id == object_id)
     img, s = _base(e.grid)
+    corners = []
     for pose, colour in ((e.objects_before[object_id], (160, 160, 160)),
                          (e.objects_after[object_id], (0, 0, 220))):
-        cv2.polylines(img, [_px(e.grid, s, _outline(obj, pose))], True, colour, 2,
-                      cv2.LINE_AA)
-    cx, cy = _px(e.grid, s, e.objects_before[object_id][:2])[0]
-    half = 2 * s * int(1.5 / e.grid.resolution / 2)
+        px = _px(e.grid, s, _outline(obj, pose))
+        corners.append(px)
+        cv2.polylines(img, [px], True, colour, 2, cv2.LINE_AA)
+    # both places and what lies around them: PUSHED_MARGIN_M beyond their outlines
+    pts = np.concatenate(corners)
+    pad = int(round(PUSHED_MARGIN_M / e.grid.resolution * s))
     h, w = img.shape[:2]
-    crop = img[max(cy - half, 0):min(cy + half, h), max(cx - half, 0):min(cx + half, w)]
+    x0, y0 = pts.min(axis=0) - pad
+    x1, y1 = pts.max(axis=0) + pad
+    crop = img[max(y0, 0):min(y1, h), max(x0, 0):min(x1, w)]
     return crop.copy() if crop.size else img
 
 
