@@ -248,11 +248,12 @@ def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int 
         rob_path = contact + lengths[:, None] * u
         clear = (_md_at(pp, obj_path) > pp.r_obj) & (_md_at(pp, rob_path) > pp.r_rob)
         free_until = len(lengths) if clear.all() else int(np.argmin(clear))
-        found = None
+        found = None              # the next further length to try, once one is valid
         for k in range(free_until):
             if lengths[k] < min_len or (found is not None and lengths[k] < found):
                 continue
-            if m_goal(pp, obj_path[k]) and opens(pp, obj_path[k]):
+            ok = m_goal(pp, obj_path[k]) and opens(pp, obj_path[k])
+            if ok:
                 (beyond if found is not None else valid).append((
                     lengths[k] + OBLIQUE_M * obliquity(pp, u), PushPlan(
                         (float(contact[0]), float(contact[1])),
@@ -260,6 +261,8 @@ def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int 
                         float(lengths[k]), (float(u[0]), float(u[1])))))
                 if not further:
                     break
+            if ok or found is not None:
+                # further ones are tried at their own spacing only, not searched between
                 found = lengths[k] + FURTHER_STEP_M - 0.5 * step
         if found is None:
             blocked_early = free_until == 0 or lengths[free_until - 1] < min_len
