@@ -29,6 +29,7 @@ from behaviors.base import Behavior
 from behaviors.context import Context, Inputs
 from drivers.interfaces import Pose2D
 from robot_app.config import DEFAULT_CAMERA, DEFAULT_FOAM
+from robot_app.names import is_file_name
 from robot_app.perception.camera import Camera, load_camera
 from robot_app.perception.foam import Foam, load_foam
 from robot_app.perception.probe import Acquired, ProbeSession, ProbeWriter
@@ -116,7 +117,10 @@ class Probe(Behavior):
             self.ctx.emit(f"deleted {len(removed)} old probe recording(s) to stay within "
                           f"[process] probes_max_mb: {', '.join(removed)}")
         stamp = time.strftime("%Y%m%dT%H%M%S", time.gmtime())
-        folder = self.ctx.state_dir.probes / f"{target.object_id}-{stamp}"
+        # an id that could lead out of probes/ (one a store was given from outside) is
+        # not a folder name
+        name = target.object_id if is_file_name(target.object_id) else "object"
+        folder = self.ctx.state_dir.probes / f"{name}-{stamp}"
         writer = ProbeWriter(folder, cam, foam, params.push_capability_n,
                              probe_settings(self.ctx).speed_m_s)
         self.ctx.extra["probe"] = ProbeRun(target, ProbeSession(cam, foam, params), writer,

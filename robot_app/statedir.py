@@ -15,17 +15,15 @@ leaves the old file or the new one. Under systemd the directory is ``$STATE_DIRE
 from __future__ import annotations
 
 import os
-import re
 import shutil
 from collections.abc import Mapping
 from pathlib import Path
 
 from robot_app.errors import MapError, RobotAppError
+from robot_app.names import RULE_TEXT, is_file_name
 from robot_app.planning.grid import OccupancyGrid
 from robot_app.planning.mapio import load_map, save_map
 from robot_app.store import TagStore
-
-NAME_RULE = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 
 class StateDirError(RobotAppError):
@@ -47,9 +45,8 @@ def resolve_state_dir(given: str | None, env: Mapping[str, str] | None = None) -
 def check_name(kind: str, name: str) -> str:
     """A map or object name fit for a file name: letters, digits, '_', '-', '.', at most
     64 characters, not starting with '.' or '-'."""
-    if not NAME_RULE.fullmatch(name):
-        raise StateDirError(f"{kind} name {name!r}: must be 1-64 letters, digits, '_', '-' "
-                            f"or '.', starting with a letter or digit")
+    if not is_file_name(name):
+        raise StateDirError(f"{kind} name {name!r}: must be {RULE_TEXT}")
     return name
 
 

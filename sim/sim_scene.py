@@ -41,6 +41,7 @@ from typing import Any
 from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
 from robot_app.files import read_text
+from robot_app.names import RULE_TEXT, is_file_name
 from sim.textures import KINDS
 from sim.world import ObjectSpec
 
@@ -87,6 +88,9 @@ def _polygon(where: str, pts: Any) -> tuple[tuple[float, float], ...]:
 def _object(where: str, d: Any) -> tuple[ObjectSpec, dict]:
     if not isinstance(d, dict) or not isinstance(d.get("id"), str) or not d["id"]:
         raise SimSceneError(f"{where}: must be a table with a string id")
+    if not is_file_name(d["id"]):
+        raise SimSceneError(f"{where}: id {d['id']!r}: names the object's probe folder and "
+                            f"pictures, so it must be {RULE_TEXT}")
     where = f"{where} ({d['id']})"
     kinds = [k for k in ("box", "circle", "polygon") if k in d]
     if len(kinds) != 1:

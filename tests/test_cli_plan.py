@@ -93,6 +93,12 @@ def test_a_blockade_no_visual_route_but_a_haptic_one(tmp_path, capsys):
     ([{"id": "a", "circle": {"x": 1, "y": 1, "r": 1}, "tag": {"fixed": 3}}],
      r"objects\[0\] \(a\).tag.fixed = 3"),
     ({"id": "a"}, r"must be a list"),
+    # an id names a picture file: none may lead out of --out or hide a NUL
+    ([{"id": "../../x", "circle": {"x": 1, "y": 1, "r": 0.2}}],
+     r"objects\[0\]: id '../../x': names the object's picture push_<id>.png"),
+    ([{"id": "/etc/x", "circle": {"x": 1, "y": 1, "r": 0.2}}], r"id '/etc/x'"),
+    ([{"id": "a\u0000b", "circle": {"x": 1, "y": 1, "r": 0.2}}], r"id 'a\\x00b'"),
+    ([{"id": ".hidden", "circle": {"x": 1, "y": 1, "r": 0.2}}], r"starting with a letter"),
 ])
 def test_bad_objects_name_the_entry(tmp_path, capsys, bad, message):
     m = office_map(tmp_path, True)
@@ -102,6 +108,8 @@ def test_bad_objects_name_the_entry(tmp_path, capsys, bad, message):
                  "4.5", "--out", str(tmp_path)]) == 2
     import re
     assert re.search(message, capsys.readouterr().err.strip().splitlines()[-1])
+    # nothing was written, inside --out or outside it
+    assert not list(tmp_path.rglob("*.png")) and not (tmp_path.parent / "x.png").exists()
 
 
 def test_the_map_after_a_push_has_the_object_at_its_target(tmp_path):

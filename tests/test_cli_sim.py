@@ -77,6 +77,8 @@ def test_sim_probe_writes_a_recording_the_tag_replay_reads(tmp_path, half_camera
      r"face_stiffness_n_m = 0.*above 0"),
     ('map = "nope.yaml"\n', r"no such file"),
     ("objects = [\n", r"not valid TOML"),
+    ('[[objects]]\nid = "../../x"\ncircle = 0.1\npose = [0, 0, 0]\n',
+     r"objects\[0\]: id '../../x': names the object's probe folder"),
 ])
 def test_scene_file_errors_name_the_file_object_and_key(tmp_path, text, message, capsys):
     p = tmp_path / "scene.toml"

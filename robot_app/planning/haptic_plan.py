@@ -20,6 +20,7 @@ import numpy as np
 from robot_app.errors import RobotAppError
 from robot_app.files import read_json
 from robot_app.haptic_tag import HapticTag
+from robot_app.names import RULE_TEXT, is_file_name
 from robot_app.planning.grid import CellState, OccupancyGrid
 from robot_app.planning.haptic_graph import (
     HapticGraph,
@@ -58,6 +59,9 @@ def load_objects(path: str | os.PathLike[str]) -> list[Obstacle]:
         w = f"{where}: objects[{i}]"
         if not isinstance(o, dict) or not isinstance(o.get("id"), str) or not o["id"]:
             raise ObjectsError(f"{w}: must be an object with a string \"id\"")
+        if not is_file_name(o["id"]):
+            raise ObjectsError(f"{w}: id {o['id']!r}: names the object's picture "
+                               f"push_<id>.png, so it must be {RULE_TEXT}")
         w = f"{w} ({o['id']})"
         if o["id"] in ids:
             raise ObjectsError(f"{w}: the id is used twice")
