@@ -108,7 +108,11 @@ def planner_for(ctx: Context) -> Planner:
     the map changes (tags reach it through ``update_tags``)."""
     p = ctx.extra.get("planner")
     if p is None or ctx.extra.get("planner_map") is not ctx.current_map:
-        p = Planner(ctx.current_map, store_obstacles(ctx),
+        grid = ctx.current_map
+        # objects stored on another map's ground are not this map's
+        here = [o for o in store_obstacles(ctx) if grid.contains(*(
+            int(v) for v in grid.world_to_cell(*np.asarray(o.polygon, float).mean(axis=0))))]
+        p = Planner(grid, here,
                     GraphParams.from_config(ctx.config),
                     ManipulationParams(push_capability_n=ctx.config.robot.push_capability_n))
         ctx.extra["planner"], ctx.extra["planner_map"] = p, ctx.current_map

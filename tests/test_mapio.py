@@ -245,3 +245,20 @@ def test_yaml_1_2_floats_are_numbers(tmp_path):
                  .replace("origin: [1.0, -2.0, 0.5]", "origin: [1E+1, -2e0, .5]"))
     g = load_map(y)
     assert g.resolution == 0.05 and g.origin == (10.0, -2.0, 0.5)
+
+
+@pytest.mark.parametrize("res", [1e308, 11.0, 0.0, -0.05])
+def test_a_resolution_no_robot_can_plan_on_is_refused(tmp_path, res):
+    y = write_map(tmp_path, np.full((10, 10), 254, np.uint8), res=res)
+    with pytest.raises(MapError, match=r"m.yaml: resolution = .*: must be above 0 and at "
+                                       r"most 10 \(m/px\)"):
+        load_map(y)
+
+
+@pytest.mark.parametrize("w, h", [(100_000, 100_000), (20_000, 6_000)])
+def test_a_header_claiming_too_many_pixels_is_refused_before_decoding(tmp_path, w, h):
+    (tmp_path / "m.pgm").write_bytes(f"P5\n{w} {h}\n255\n".encode() + bytes(64))
+    (tmp_path / "m.yaml").write_text(YAML.format(image="m.pgm", res=0.05, negate=0,
+                                                 occ=0.65, free=0.196, extra=""))
+    with pytest.raises(MapError, match=r"m.pgm: .*(pixels|more pixels than a map may have)"):
+        load_map(tmp_path / "m.yaml")

@@ -93,3 +93,11 @@ def test_gz_and_missing_and_bad_rover(tmp_path):
     bad.write_text("1 2 3\n")
     with pytest.raises(LogError, match=r"r.dat: line 1: a rover line needs 706 fields, got 3"):
         read_rover(bad)
+
+
+def test_a_gzip_with_corrupt_deflate_data_is_named(tmp_path):
+    data = gzip.compress(("FLASER 2 1.0 2.0 0 0 0 0 0 0 7.5 host 7.5\n" * 200).encode())
+    bad = tmp_path / "bad.log.gz"
+    bad.write_bytes(data[:20] + bytes(b ^ 0xFF for b in data[20:60]) + data[60:])
+    with pytest.raises(LogError, match=r"bad.log.gz: (corrupt gzip data|cannot read)"):
+        read_carmen(bad)

@@ -334,3 +334,14 @@ def test_on_the_way_to_a_push_the_object_to_push_does_not_slow_the_robot():
     nav.step = 2                                       # the leg after the push
     after = follow._speed_limit(p, nav, pose)
     assert to_push is not None and after is not None and to_push > 1.5 * after
+
+
+def test_an_object_outside_the_map_is_refused_by_name():
+    far = Obstacle("far", np.array([[1e6, 1e6], [1e6 + 0.3, 1e6], [1e6, 1e6 + 0.3]]),
+                   MOVABLE)
+    with pytest.raises(PlanningError, match=r"object 'far' at \(1e\+06, 1e\+06\) lies "
+                                            r"outside the map"):
+        Planner(corridor_map(), [far], GraphParams())
+    bad = Obstacle("nan", np.array([[1.0, 1.0], [np.nan, 1.0], [1.0, 2.0]]), MOVABLE)
+    with pytest.raises(PlanningError, match=r"object 'nan': its footprint must be"):
+        Planner(corridor_map(), [bad], GraphParams())

@@ -10,6 +10,7 @@ from __future__ import annotations
 import gzip
 import math
 import os
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -43,6 +44,8 @@ def _lines(path: Path):
         raise LogError(f"{path}: no such log file") from None
     except (OSError, EOFError) as exc:
         raise LogError(f"{path}: cannot read ({exc})") from None
+    except zlib.error as exc:
+        raise LogError(f"{path}: corrupt gzip data ({exc})") from None
 
 
 def _floats(path: Path, n: int, toks: list[str], what: str) -> list[float]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 import os
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +32,10 @@ from robot_app.planning.grid import (
 )
 
 MODES = ("trinary", "scale", "raw")
+#: the most pixels a map image may have: a building's floor at 5 cm fits many times over
+MAX_MAP_PIXELS = 100_000_000
+#: the coarsest map resolution (m/px); coarser is no map a robot can plan on
+MAX_RESOLUTION_M = 10.0
 REQUIRED_KEYS = ("image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh")
 
 #: map_saver's thresholds and pixel values
@@ -91,8 +96,9 @@ def read_map_yaml(path: str | os.PathLike[str]) -> dict[str, Any]:
     if not isinstance(image, str) or not image:
         raise MapError(f"{where}: image = {image!r}: must be a file name")
     resolution = _number(where, "resolution", doc["resolution"])
-    if resolution <= 0:
-        raise MapError(f"{where}: resolution = {resolution}: must be above 0 (m/px)")
+    if not 0 < resolution <= MAX_RESOLUTION_M:
+        raise MapError(f"{where}: resolution = {resolution}: must be above 0 and at most "
+                       f"{MAX_RESOLUTION_M:g} (m/px)")
     origin = doc["origin"]
     if not isinstance(origin, list | tuple) or len(origin) != 3:
         raise MapError(f"{where}: origin = {origin!r}: must be [x, y, yaw]")
@@ -122,7 +128,16 @@ def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     """
     where = str(path)
     try:
-        with Image.open(path) as im:
+        with warnings.catch_warnings():
+            # PIL's own warning threshold lies below MAX_MAP_PIXELS, which is enforced here
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            im = Image.open(path)
+        with im:
+            # the header's size, before a single pixel is decoded
+            if im.width * im.height > MAX_MAP_PIXELS:
+                raise MapError(f"{where}: {im.width} x {im.height} pixels: a map may have at "
+                               f"most {MAX_MAP_PIXELS:,} (say 10 000 x 10 000: 500 m square "
+                               f"at 5 cm)")
             im.load()
             mode = im.mode
             if mode == "P":
@@ -136,6 +151,9 @@ def read_image(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
         raise MapError(f"{where}: no such image file") from None
     except UnidentifiedImageError:
         raise MapError(f"{where}: not a readable image (expected PGM or PNG)") from None
+    except Image.DecompressionBombError:
+        raise MapError(f"{where}: more pixels than a map may have ({MAX_MAP_PIXELS:,})"
+                       ) from None
     except (OSError, SyntaxError, ValueError) as exc:
         raise MapError(f"{where}: truncated or corrupt image ({exc})") from None
     if arr.size == 0:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
+from robot_app.errors import PlanningError
 from robot_app.haptic_tag import HapticTag
 from robot_app.planning.grid import CellState, OccupancyGrid
 from robot_app.planning.haptic_graph import (
@@ -363,6 +364,21 @@ def _haptic_plan(gh: HapticGraph, g: nx.Graph, start, goal, ends, path: list,
     return _plan_of(steps, "haptic", objective, nodes)
 
 
+def _check_inside(grid: OccupancyGrid, ob: Obstacle) -> None:
+    """:class:`PlanningError` for an object whose footprint is not finite or whose centre
+    lies outside the map: nothing could be planned round it there."""
+    poly = ob.polygon
+    if poly.ndim != 2 or poly.shape[1] != 2 or len(poly) < 3 or not np.isfinite(poly).all():
+        raise PlanningError(f"object {ob.id!r}: its footprint must be 3 or more finite "
+                            f"[x, y] points (m)")
+    cx, cy = poly.mean(axis=0)
+    r, c = grid.world_to_cell(cx, cy)
+    if not grid.contains(int(r), int(c)):
+        x0, y0, x1, y1 = grid.extent()
+        raise PlanningError(f"object {ob.id!r} at ({cx:.6g}, {cy:.6g}) lies outside the map "
+                            f"{grid.source} (x {x0:g}..{x1:g}, y {y0:g}..{y1:g} m)")
+
+
 class Planner:
     """Plans over one map and its objects, with G and G_H built once and reused.
 
@@ -405,6 +421,8 @@ class Planner:
         self.params = params
         self.mp = mp or ManipulationParams()
         self._obstacles = self._by_id(obstacles)
+        for ob in self._obstacles.values():
+            _check_inside(grid, ob)
         self._grid = with_objects(grid, self._obstacles.values())
         self._nav: NavGraph | None = None
         self._gh: HapticGraph | None = None
