@@ -11,14 +11,16 @@ has one, to its visual class; an exploration refines both.
 from __future__ import annotations
 
 import json
+import math
 import os
 import sqlite3
 import time
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import Any
 
 from robot_app.errors import RobotAppError
-from robot_app.haptic_tag import HapticTag
+from robot_app.haptic_tag import HapticTag, TagError
 
 APPLICATION_ID = 0x52424854          # "RBHT"
 SCHEMA_VERSION = 2
@@ -36,6 +38,7 @@ class StoredObject:
     tag: HapticTag | None
 
 
+TABLES = {"objects", "tags", "explorations"}
 SCHEMA_V2 = """
 CREATE TABLE objects (id TEXT PRIMARY KEY, footprint TEXT NOT NULL, visual_class TEXT);
 CREATE TABLE tags (owner TEXT PRIMARY KEY, tag TEXT NOT NULL, samples TEXT NOT NULL,
@@ -96,6 +99,11 @@ class TagStore:
             self.db.close()
             raise StoreError(f"{self.path}: schema version {version} is newer than this "
                              f"robot-app ({SCHEMA_VERSION}); it was left untouched")
+        missing = sorted(TABLES - set(tables))
+        if missing and version >= SCHEMA_VERSION:
+            self.db.close()
+            raise StoreError(f"{self.path}: a robot-app store without its table(s) "
+                             f"{', '.join(missing)}; it was left untouched")
         check = self.db.execute("PRAGMA quick_check").fetchone()[0]
         if check != "ok":
             self.db.close()
@@ -147,20 +155,44 @@ class TagStore:
                        (object_id, json.dumps([list(map(float, p)) for p in footprint]),
                         visual_class))
 
+    def _json(self, where: str, text: Any) -> Any:
+        """A stored JSON column, or :class:`StoreError` naming the row (left as it is)."""
+        try:
+            return json.loads(text)
+        except (TypeError, ValueError) as exc:
+            raise StoreError(f"{self.path}: {where} is not valid JSON ({exc}); the row was "
+                             f"left as it is") from None
+
     def _tag(self, owner: str) -> HapticTag | None:
         row = self.db.execute("SELECT tag, samples FROM tags WHERE owner = ?",
                               (owner,)).fetchone()
         if row is None:
             return None
-        tag = HapticTag.from_json(json.loads(row[0]), owner)
-        return replace(tag, samples=json.loads(row[1]))
+        try:
+            tag = HapticTag.from_json(self._json(f"tags[{owner}].tag", row[0]), owner)
+        except TagError as exc:
+            raise StoreError(f"{self.path}: tags[{owner}].tag: {exc}; the row was left as "
+                             f"it is") from None
+        samples = self._json(f"tags[{owner}].samples", row[1])
+        if not isinstance(samples, dict):
+            raise StoreError(f"{self.path}: tags[{owner}].samples must be a JSON object; the "
+                             f"row was left as it is")
+        return replace(tag, samples=samples)
 
     def object(self, object_id: str) -> StoredObject:
         row = self.db.execute("SELECT footprint, visual_class FROM objects WHERE id = ?",
                               (object_id,)).fetchone()
         if row is None:
             raise StoreError(f"no object {object_id!r} in {self.path}")
-        return StoredObject(object_id, [tuple(p) for p in json.loads(row[0])], row[1],
+        where = f"objects[{object_id}].footprint"
+        pts = self._json(where, row[0])
+        if not isinstance(pts, list) or len(pts) < 3 or not all(
+                isinstance(p, list) and len(p) == 2 and all(
+                    isinstance(v, int | float) and not isinstance(v, bool)
+                    and math.isfinite(v) for v in p) for p in pts):
+            raise StoreError(f"{self.path}: {where} must be 3 or more finite [x, y] points; "
+                             f"the row was left as it is")
+        return StoredObject(object_id, [tuple(p) for p in pts], row[1],
                             self.tag_for(object_id))
 
     def objects(self) -> list[StoredObject]:

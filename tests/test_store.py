@@ -98,7 +98,7 @@ def test_migration_from_version_1(tmp_path):
     assert refined.static_friction_n == pytest.approx((1.5 * 2 + 1.2) / 3)
 
 
-@pytest.mark.parametrize("kind", ["corrupt", "foreign", "newer"])
+@pytest.mark.parametrize("kind", ["corrupt", "foreign", "newer", "no_tables"])
 def test_bad_files_are_errors_and_untouched(tmp_path, kind):
     p = tmp_path / "tags.db"
     if kind == "corrupt":
@@ -106,17 +106,42 @@ def test_bad_files_are_errors_and_untouched(tmp_path, kind):
     else:
         db = sqlite3.connect(p)
         db.execute("CREATE TABLE songs (title TEXT)")
-        if kind == "newer":
+        if kind in ("newer", "no_tables"):
             db.execute(f"PRAGMA application_id = {APPLICATION_ID}")
-            db.execute("PRAGMA user_version = 99")
+            db.execute(f"PRAGMA user_version = {99 if kind == 'newer' else 2}")
         db.commit()
         db.close()
     before = p.read_bytes()
     message = {"corrupt": "not a readable SQLite database|damaged",
-               "foreign": "a database of another program", "newer": "newer than"}[kind]
+               "foreign": "a database of another program", "newer": "newer than",
+               "no_tables": "a robot-app store without its table.s. explorations, objects, "
+                            "tags"}[kind]
     with pytest.raises(StoreError, match=message):
         TagStore(p)
     assert p.read_bytes() == before
+
+
+@pytest.mark.parametrize("column, value, message", [
+    ("tag", "{not json", r"tags\[object:bin\].tag is not valid JSON"),
+    ("tag", '{"fixed": 3}', r"tags\[object:bin\].tag: .*fixed"),
+    ("samples", "[]", r"tags\[object:bin\].samples must be a JSON object"),
+    ("footprint", "[[0, 0], [1]]", r"objects\[bin\].footprint must be 3 or more finite"),
+    ("footprint", "nope", r"objects\[bin\].footprint is not valid JSON"),
+])
+def test_a_damaged_row_is_reported_by_row_and_left_as_it_is(tmp_path, column, value, message):
+    p = tmp_path / "tags.db"
+    s = TagStore(p)
+    s.add_object("bin", [(0, 0), (1, 0), (1, 1)])
+    s.record_exploration("bin", HapticTag(static_friction_n=1.5))
+    table, key = ("objects", "id = 'bin'") if column == "footprint" else \
+        ("tags", "owner = 'object:bin'")
+    s.db.execute(f"UPDATE {table} SET {column} = ? WHERE {key}", (value,))
+    for call in (lambda: s.objects(), lambda: s.object("bin")):
+        with pytest.raises(StoreError, match=message):
+            call()
+    got = s.db.execute(f"SELECT {column} FROM {table} WHERE {key}").fetchone()[0]
+    assert got == value
+    s.close()
 
 
 CHILD = r"""

@@ -152,6 +152,10 @@ def _rewrite(path, rows):
      r"odometry.csv: must cover the frames' times"),
     (lambda d: (d / "probe.toml").write_text("speed_m_s = 0.04\n"),
      r"probe.toml: .*push_capability_n"),
+    (lambda d: (d / "frames.csv").write_bytes(b"frame,t_s\nframe000000.png,\xff\xfe0\n"),
+     r"frames.csv: after line 1: not UTF-8 text"),
+    (lambda d: (d / "odometry.csv").write_bytes(b"t_s,x_m,y_m,theta_rad\n\xc3\x28,0,0,0\n"),
+     r"odometry.csv: after line 1: not UTF-8 text"),
 ])
 def test_a_malformed_probe_folder_names_the_file_and_row(tmp_path, damage, message, capsys):
     d = _copy_probe(tmp_path)

@@ -65,19 +65,27 @@ def _csv(path: Path, header: list[str]) -> np.ndarray:
     if not path.is_file():
         raise ProbeError(f"{path}: missing (a probe recording needs it)")
     rows = []
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
-        first = next(reader, None)
-        if first is None or [c.strip() for c in first] != header:
-            raise ProbeError(f"{path}: line 1: header must be {','.join(header)}, got "
-                             f"{','.join(first or [])!r}")
-        for n, row in enumerate(reader, 2):
-            if not row:
-                continue
-            if len(row) != len(header):
-                raise ProbeError(f"{path}: line {n}: {len(header)} fields expected, got "
-                                 f"{len(row)}")
-            rows.append(row)
+    n = 1
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            reader = csv.reader(fh)
+            first = next(reader, None)
+            if first is None or [c.strip() for c in first] != header:
+                raise ProbeError(f"{path}: line 1: header must be {','.join(header)}, got "
+                                 f"{','.join(first or [])!r}")
+            for n, row in enumerate(reader, 2):
+                if not row:
+                    continue
+                if len(row) != len(header):
+                    raise ProbeError(f"{path}: line {n}: {len(header)} fields expected, "
+                                     f"got {len(row)}")
+                rows.append(row)
+    except UnicodeDecodeError as exc:
+        raise ProbeError(f"{path}: after line {n}: not UTF-8 text (byte "
+                         f"{exc.object[exc.start]:#04x} at offset {exc.start} of a block)"
+                         ) from None
+    except csv.Error as exc:
+        raise ProbeError(f"{path}: line {n + 1}: not CSV ({exc})") from None
     if not rows:
         raise ProbeError(f"{path}: no rows")
     return rows
