@@ -38,6 +38,9 @@ from sim.sim_scene import SimScene, load_sim_scene
 from sim.world import RobotSpec, World
 
 CONTROL_S = 0.02            # the loop: commands at 50 Hz (the base's feedback rate)
+#: the longest simulated run a --drive script may ask for (s): an hour's frames and scans
+#: at the default rates are some GB already
+MAX_DRIVE_S = 3600.0
 
 
 def parse_drive(text: str) -> list[tuple[float, float, float]]:
@@ -56,6 +59,10 @@ def parse_drive(text: str) -> list[tuple[float, float, float]]:
         out.append((v, w, secs))
     if not out:
         raise RobotAppError("--drive: no segments (\"V W SECONDS; ...\")")
+    total = sum(secs for _, _, secs in out)
+    if total > MAX_DRIVE_S:
+        raise RobotAppError(f"--drive: {total:g} s in all: at most {MAX_DRIVE_S:g} s of "
+                            f"simulated time a run (its frames and scans are written)")
     return out
 
 

@@ -38,12 +38,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import cv2
+import numpy as np
+from scipy import ndimage
+
 from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
 from robot_app.files import read_text
 from robot_app.names import RULE_TEXT, is_file_name
 from sim.textures import KINDS
-from sim.world import ObjectSpec
+from sim.world import ObjectSpec, RobotSpec
 
 PHYSICS = ("mass_kg", "mu_static", "mu_dynamic", "tip_height_m", "base_half_m",
            "hinge_damping_nm_s", "face_stiffness_n_m")
@@ -65,6 +69,10 @@ class SimScene:
     drops: list[tuple[tuple[float, float], ...]] = ()
 
 
+#: the farthest a scene's coordinates may lie from its origin (m)
+MAX_COORD_M = 10_000.0
+
+
 def _num(where: str, v: Any, positive: bool = False) -> float:
     if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
         raise SimSceneError(f"{where} = {v!r}: must be a finite number")
@@ -76,7 +84,78 @@ def _num(where: str, v: Any, positive: bool = False) -> float:
 def _vec(where: str, v: Any, n: int) -> tuple[float, ...]:
     if not isinstance(v, list) or len(v) != n:
         raise SimSceneError(f"{where} = {v!r}: must be a list of {n} numbers")
-    return tuple(_num(f"{where}[{i}]", x) for i, x in enumerate(v))
+    out = tuple(_num(f"{where}[{i}]", x) for i, x in enumerate(v))
+    for i, x in enumerate(out):
+        if abs(x) > MAX_COORD_M:
+            raise SimSceneError(f"{where}[{i}] = {x:g}: must be within {MAX_COORD_M:g} of 0 "
+                                f"(m; a scene is a building, not a continent)")
+    return out
+
+
+def _distance_to_segment(p: tuple[float, float], a: tuple[float, float],
+                         b: tuple[float, float]) -> float:
+    ax, ay = a
+    dx, dy = b[0] - ax, b[1] - ay
+    t = max(0.0, min(1.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / max(dx * dx + dy * dy,
+                                                                         1e-12)))
+    return math.hypot(p[0] - ax - t * dx, p[1] - ay - t * dy)
+
+
+def _outside_rooms(start: Pose2D, walls) -> bool:
+    """Whether the walls close some room and ``start`` lies in none: on a raster of the
+    walls, the start's cell joins the open space round the scene while some free cell
+    does not. A scene whose walls close nothing (a single wall) has no outside."""
+    xs = [v for w in walls for v in (w[0], w[2])] + [start.x]
+    ys = [v for w in walls for v in (w[1], w[3])] + [start.y]
+    x0, y0 = min(xs) - 1.0, min(ys) - 1.0
+    span = max(max(xs) - x0, max(ys) - y0) + 1.0
+    res = max(0.05, span / 1500)             # at most 1500 cells a side
+    w, h = int(math.ceil((max(xs) + 1.0 - x0) / res)) + 1, \
+        int(math.ceil((max(ys) + 1.0 - y0) / res)) + 1
+    img = np.zeros((h, w), np.uint8)
+    for a, b, c, d in walls:
+        cv2.line(img, (int((a - x0) / res), int((b - y0) / res)),
+                 (int((c - x0) / res), int((d - y0) / res)), 1, 2)
+    lab, _ = ndimage.label(img == 0)
+    outside = lab[0, 0]
+    enclosed = bool(((lab != outside) & (lab > 0)).any())
+    return enclosed and lab[int((start.y - y0) / res), int((start.x - x0) / res)] == outside
+
+
+def _check_start(p: Path, start: Pose2D, walls, objects) -> None:
+    """The robot must stand inside the walls' extent, clear of every wall and object."""
+    xy = (start.x, start.y)
+    r = RobotSpec().radius_m
+    if walls:
+        if _outside_rooms(start, walls):
+            raise SimSceneError(f"{p}: robot.start ({start.x:g}, {start.y:g}) lies outside "
+                                f"the rooms the walls close")
+        for i, w in enumerate(walls):
+            d = _distance_to_segment(xy, (w[0], w[1]), (w[2], w[3]))
+            if d < r:
+                raise SimSceneError(f"{p}: robot.start ({start.x:g}, {start.y:g}) is {d:.2f} m "
+                                    f"from walls[{i}]: the robot (radius {r:g} m) would stand "
+                                    f"in it")
+    for o in objects:
+        ox, oy = o.pose.x, o.pose.y
+        if o.radius_m is not None:
+            d = math.hypot(start.x - ox, start.y - oy) - o.radius_m
+        else:
+            c, s_ = math.cos(o.pose.theta), math.sin(o.pose.theta)
+            pts = [(ox + c * vx - s_ * vy, oy + s_ * vx + c * vy) for vx, vy in o.vertices]
+            edges = list(zip(pts, pts[1:] + pts[:1], strict=True))
+            d = min(_distance_to_segment(xy, a, b) for a, b in edges)
+            inside = False
+            for (x0, y0), (x1, y1) in edges:
+                if (y0 > start.y) != (y1 > start.y) and \
+                        start.x < x0 + (start.y - y0) * (x1 - x0) / (y1 - y0):
+                    inside = not inside
+            if inside:
+                d = -d
+        if d < r:
+            raise SimSceneError(f"{p}: robot.start ({start.x:g}, {start.y:g}) is "
+                                f"{'inside' if d < 0 else f'{d:.2f} m from'} object "
+                                f"{o.id!r}: the robot (radius {r:g} m) would stand in it")
 
 
 def _polygon(where: str, pts: Any) -> tuple[tuple[float, float], ...]:
@@ -162,10 +241,6 @@ def load_sim_scene(path: str | os.PathLike[str]) -> SimScene:
             raise SimSceneError(f"{p}: map = {doc['map']!r}: no such file {map_path}")
     walls = [_vec(f"{p}: walls[{i}]", w, 4) for i, w in enumerate(doc.get("walls", []))]
     drops = [_polygon(f"{p}: drops[{i}]", d) for i, d in enumerate(doc.get("drops", []))]
-    robot = doc.get("robot", {})
-    if not isinstance(robot, dict) or set(robot) - {"start"}:
-        raise SimSceneError(f"{p}: [robot] holds only start = [x, y, theta]")
-    start = Pose2D(*_vec(f"{p}: robot.start", robot.get("start", [0, 0, 0]), 3))
     objects, looks = [], {}
     for i, d in enumerate(doc.get("objects", [])):
         spec, look = _object(f"{p}: objects[{i}]", d)
@@ -173,4 +248,14 @@ def load_sim_scene(path: str | os.PathLike[str]) -> SimScene:
             raise SimSceneError(f"{p}: objects[{i}] ({spec.id}): the id is taken")
         objects.append(spec)
         looks[spec.id] = look
+    if not walls and not drops and map_path is None and not doc.get("objects"):
+        raise SimSceneError(f"{p}: an empty scene: give it walls, objects, drops or a map")
+    robot = doc.get("robot", {})
+    if not isinstance(robot, dict) or set(robot) - {"start"}:
+        raise SimSceneError(f"{p}: [robot] holds only start = [x, y, theta]")
+    if "start" not in robot:
+        raise SimSceneError(f"{p}: needs [robot] start = [x, y, theta] (m, m, rad): where "
+                            f"the robot stands")
+    start = Pose2D(*_vec(f"{p}: robot.start", robot["start"], 3))
+    _check_start(p, start, walls, objects)
     return SimScene(p, map_path, walls, start, objects, looks, drops)

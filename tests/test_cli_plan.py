@@ -99,6 +99,9 @@ def test_a_blockade_no_visual_route_but_a_haptic_one(tmp_path, capsys):
     ([{"id": "/etc/x", "circle": {"x": 1, "y": 1, "r": 0.2}}], r"id '/etc/x'"),
     ([{"id": "a\u0000b", "circle": {"x": 1, "y": 1, "r": 0.2}}], r"id 'a\\x00b'"),
     ([{"id": ".hidden", "circle": {"x": 1, "y": 1, "r": 0.2}}], r"starting with a letter"),
+    ([{"id": "a", "circle": {"x": 1, "y": 1, "r": 0.2},
+       "tag": {"static_friction_n": 2.0, "dynamic_friction_n": 3.0, "fixed": False}}],
+     r"objects\[0\] \(a\).tag.dynamic_friction_n = 3: must not be above static"),
 ])
 def test_bad_objects_name_the_entry(tmp_path, capsys, bad, message):
     m = office_map(tmp_path, True)

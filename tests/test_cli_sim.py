@@ -93,6 +93,39 @@ def test_a_bad_drive_script_is_named(tmp_path, capsys):
     assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.1 zero 1",
                  "--out", str(tmp_path / "o")]) == 2
     assert "--drive part 1 '0.1 zero 1'" in capsys.readouterr().err
+    # a run far longer than any scene needs is refused before a byte is written
+    assert main(["sim", str(SCENES / "two_rooms.toml"), "--drive", "0.1 0 1e9",
+                 "--out", str(tmp_path / "long")]) == 2
+    assert "--drive: 1e+09 s in all: at most 3600 s" in capsys.readouterr().err
+    assert not (tmp_path / "long").exists()
+
+
+ROOM = "walls = [[0, 0, 4, 0], [4, 0, 4, 4], [4, 4, 0, 4], [0, 4, 0, 0]]\n"
+
+
+@pytest.mark.parametrize("text, message", [
+    ("", r"an empty scene: give it walls, objects, drops or a map"),
+    (ROOM, r"needs \[robot\] start = \[x, y, theta\]"),
+    (ROOM + "[robot]\nstart = [9, 9, 0]\n", r"robot.start \(9, 9\) lies outside the rooms"),
+    (ROOM + "[robot]\nstart = [0.1, 2, 0]\n", r"0.10 m from walls\[3\]: the robot"),
+    (ROOM + '[robot]\nstart = [2, 2, 0]\n[[objects]]\nid = "box"\nbox = [1, 1]\n'
+     'pose = [2.2, 2, 0]\n', r"is inside object 'box'"),
+    (ROOM + '[robot]\nstart = [2, 2, 0]\n[[objects]]\nid = "bin"\ncircle = 0.2\n'
+     'pose = [2.3, 2, 0]\n', r"from object 'bin'"),
+    ("walls = [[0, 0, 1e308, 0]]\n[robot]\nstart = [1, 1, 0]\n",
+     r"walls\[0\]\[2\] = 1e\+308: must be within 10000 of 0"),
+])
+def test_a_scene_says_where_the_robot_cannot_start(tmp_path, text, message):
+    p = tmp_path / "scene.toml"
+    p.write_text(text)
+    with pytest.raises(SimSceneError, match=message):
+        load_sim_scene(p)
+
+
+def test_a_single_wall_closes_no_room_so_the_robot_may_start_beside_it(tmp_path):
+    p = tmp_path / "scene.toml"
+    p.write_text("walls = [[3, -2, 3, 2]]\n[robot]\nstart = [0, 0, 0]\n")
+    assert load_sim_scene(p).start.x == 0.0
 
 
 def test_same_scene_seed_and_commands_give_the_same_bytes(tmp_path, half_camera):

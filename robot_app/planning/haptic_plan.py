@@ -89,6 +89,13 @@ def load_objects(path: str | os.PathLike[str]) -> list[Obstacle]:
             poly = np.array([[_num(f"{w}.polygon[{k}]", p[0]), _num(f"{w}.polygon[{k}]", p[1])]
                              for k, p in enumerate(pts)])
         tag = HapticTag.from_json(o["tag"], f"{w}.tag") if "tag" in o else None
+        if tag is not None and tag.static_friction_n is not None and \
+                tag.dynamic_friction_n is not None and \
+                tag.dynamic_friction_n > tag.static_friction_n:
+            raise ObjectsError(f"{w}.tag.dynamic_friction_n = {tag.dynamic_friction_n:g}: "
+                               f"must not be above static_friction_n = "
+                               f"{tag.static_friction_n:g} (N; sliding never takes more "
+                               f"than breaking away)")
         out.append(Obstacle(o["id"], poly, tag))
     return out
 
