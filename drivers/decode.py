@@ -64,6 +64,10 @@ def _scip_item(r, offset: int) -> dict:
     return item
 
 
+#: the longest error text a decoded reply keeps (chars)
+ERROR_CHARS = 200
+
+
 def scip(data: bytes) -> dict:
     """Every reply in ``data`` (replies end with an empty line). Lines in front of a
     reply that do not belong to it are garbage, skipped and counted."""
@@ -87,7 +91,10 @@ def scip(data: bytes) -> dict:
                 garbage += skipped
                 break
             except ScipError as exc:
-                first_error = first_error or str(exc)
+                # a garbage line can be long: the report keeps a readable head of it
+                text = str(exc)
+                first_error = first_error or (text if len(text) <= ERROR_CHARS else
+                                              f"{text[:ERROR_CHARS]}... ({len(text)} chars)")
                 skipped += len(lines[0]) + 1
                 lines = lines[1:]
         else:

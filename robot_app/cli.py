@@ -181,6 +181,10 @@ def _wait_forever() -> None:
         time.sleep(3600)
 
 
+#: the largest capture ``decode scip`` reads (bytes)
+MAX_CAPTURE_BYTES = 64 * 1024 * 1024
+
+
 def cmd_decode(args: argparse.Namespace, cfg: Config) -> int:
     from drivers import decode
 
@@ -194,9 +198,15 @@ def cmd_decode(args: argparse.Namespace, cfg: Config) -> int:
     else:
         path = Path(args.data[0])
         try:
-            data = path.read_bytes()
+            # read at most the limit and one byte more: a device such as /dev/zero never
+            # ends, and a capture this size is not one
+            with open(path, "rb") as fh:
+                data = fh.read(MAX_CAPTURE_BYTES + 1)
         except OSError as exc:
             raise RobotAppError(f"{path}: cannot read ({exc})") from None
+        if len(data) > MAX_CAPTURE_BYTES:
+            raise RobotAppError(f"{path}: more than {MAX_CAPTURE_BYTES:,} bytes: a SCIP "
+                                f"capture is smaller (an hour of scans at 10 Hz is about 50 MB)")
         print(json.dumps(decode.scip(data)))
     return 0
 

@@ -265,6 +265,24 @@ def test_decode_cli(tmp_path, capsys):
     assert [r["command"] for r in out["replies"]] == ["QT", "GD"]
     assert main(["decode", "kobuki", "zz"]) == 2
     assert "not hex bytes" in capsys.readouterr().err
+    # a long garbage line: the error keeps a readable head of it, not all 500 kB
+    junk = tmp_path / "junk.bin"
+    junk.write_bytes(b"MD0044072501000\n" + b"X" * 500_000 + b"\n\n")
+    assert main(["decode", "scip", str(junk)]) == 0
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert out["errors"] and all(len(e["error"]) < 300 for e in out["errors"])
+
+
+def test_decode_scip_reads_no_more_than_a_capture_can_be(tmp_path, capsys, monkeypatch):
+    import robot_app.cli as cli
+    monkeypatch.setattr(cli, "MAX_CAPTURE_BYTES", 1000)
+    big = tmp_path / "big.bin"
+    big.write_bytes(b"\0" * 5000)
+    assert cli.main(["decode", "scip", str(big)]) == 2
+    assert "big.bin: more than 1,000 bytes" in capsys.readouterr().err
+    # a device that never ends is read only up to the limit
+    assert cli.main(["decode", "scip", "/dev/zero"]) == 2
+    assert "/dev/zero: more than 1,000 bytes" in capsys.readouterr().err
 
 
 REPLIES = [b"QT\n00P\n", b"BM\n02R\n", b"GD0384038701\n00P\n018dm\n0?X0CB1Dh007`\n",
