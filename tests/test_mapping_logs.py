@@ -101,3 +101,22 @@ def test_a_gzip_with_corrupt_deflate_data_is_named(tmp_path):
     bad.write_bytes(data[:20] + bytes(b ^ 0xFF for b in data[20:60]) + data[60:])
     with pytest.raises(LogError, match=r"bad.log.gz: (corrupt gzip data|cannot read)"):
         read_carmen(bad)
+
+
+def _flaser(t: float, x: float = 0.0) -> str:
+    return f"FLASER 2 1.0 2.0 {x} 0 0 {x} 0 0 {t} host {t}\n"
+
+
+def test_a_log_whose_time_runs_backwards_or_whose_poses_run_off_is_named(tmp_path):
+    jitter = tmp_path / "jitter.log"
+    jitter.write_text(_flaser(10.0) + _flaser(9.2) + _flaser(10.1))    # real logs do this
+    assert len(read_carmen(jitter)) == 3
+    spliced = tmp_path / "spliced.log"
+    spliced.write_text(_flaser(100.0) + _flaser(3.0))
+    with pytest.raises(LogError, match=r"spliced.log: line 2: FLASER timestamp 3.000000 is "
+                                       r"97 s before the previous scan's"):
+        read_carmen(spliced)
+    far = tmp_path / "far.log"
+    far.write_text(_flaser(1.0) + _flaser(2.0, x=1e300))
+    with pytest.raises(LogError, match=r"far.log: line 2: FLASER x = 1e\+300: must be within"):
+        read_carmen(far)

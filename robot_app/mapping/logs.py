@@ -60,6 +60,11 @@ def _floats(path: Path, n: int, toks: list[str], what: str) -> list[float]:
 
 
 CARMEN_MAX_RANGE_M = 40.0
+#: the farthest a logged pose may lie from the origin (m): a building, not a continent
+MAX_POSITION_M = 1e5
+#: how far a scan's time may fall behind the one before (s): real logs jitter by up to
+#: a second (the Intel log by 0.86 s), more is a spliced log or a clock reset
+BACKWARDS_S = 5.0
 
 
 def read_carmen(path: str | os.PathLike[str]) -> list[LogScan]:
@@ -83,6 +88,14 @@ def read_carmen(path: str | os.PathLike[str]) -> list[LogScan]:
         vals = _floats(p, n, toks[2:2 + k + 6] + [toks[2 + k + 6]], "FLASER")
         r = np.array(vals[:k])
         x, y, th, ox, oy, oth, t = vals[k:k + 7]
+        for name, v in (("x", x), ("y", y), ("odom_x", ox), ("odom_y", oy)):
+            if abs(v) > MAX_POSITION_M:
+                raise LogError(f"{p}: line {n}: FLASER {name} = {v:g}: must be within "
+                               f"{MAX_POSITION_M:g} m of the origin")
+        if scans and t < scans[-1].t_s - BACKWARDS_S:
+            raise LogError(f"{p}: line {n}: FLASER timestamp {t:.6f} is {scans[-1].t_s - t:g} "
+                           f"s before the previous scan's: a log's time runs forwards (two "
+                           f"logs spliced, or a clock reset?)")
         step = math.pi / k if k != 181 else math.pi / 180
         angles = -math.pi / 2 + step * np.arange(k)
         ranges = np.where((r > 0) & (r < CARMEN_MAX_RANGE_M), r, np.nan)
