@@ -231,7 +231,7 @@ def run_experiment(scene: str | Path, start: tuple[float, float], goal: tuple[fl
             raise ExperimentError(f"{name} {p[0]:g} {p[1]:g} is outside the map "
                                   f"{grid.source} (x {x0:g}..{x1:g}, y {y0:g}..{y1:g} m)")
     r, c = (int(v) for v in grid.world_to_cell(*start))
-    clearance = float(distance_map(grid.state, grid.resolution)[r, c])
+    clearance = float(distance_map(grid.state, grid.resolution, edge_occupied=True)[r, c])
     if grid.state[r, c] != CellState.FREE or clearance < cfg.robot.radius_m:
         raise ExperimentError(f"--from {start[0]:g} {start[1]:g}: the robot (radius "
                               f"{cfg.robot.radius_m:g} m) cannot stand there, "

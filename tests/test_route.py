@@ -11,7 +11,7 @@ from robot_app.planning.demo_map import DEMO_GOAL, DEMO_MAP, DEMO_START
 from robot_app.planning.mapio import load_map
 from robot_app.planning.navgraph import GraphParams, build_nav_graph
 from robot_app.planning.regions import grid_graph
-from robot_app.planning.route import route
+from robot_app.planning.route import Unreachable, route
 
 
 @pytest.fixture(scope="module")
@@ -89,8 +89,8 @@ def test_same_region_gives_a_local_path(nav):
     ((-3.0, 1.0), DEMO_GOAL, r"start \(-3, 1\) is outside the map"),
     (DEMO_START, (30.0, 5.0), r"goal \(30, 5\) is outside the map"),
     ((2.5, 1.5), DEMO_GOAL, r"start \(2.5, 1.5\) is inside an obstacle"),
-    (DEMO_START, (3.0, 1.1), r"goal \(3, 1.1\) is 0.1.* m from an obstacle, closer than "
-                             r"the robot radius r_rob = 0.18 m"),
+    (DEMO_START, (3.0, 1.1), r"goal \(3, 1.1\) is 0.1.* m from an obstacle or the map's "
+                             r"edge, closer than the robot radius r_rob = 0.18 m"),
     ((-0.3, 5.0), DEMO_GOAL, r"start \(-0.3, 5\) is in unknown space"),
     ((float("nan"), 1.0), DEMO_GOAL, r"coordinates must be finite"),
 ])
@@ -145,3 +145,20 @@ def test_routes_through_doorways_are_near_the_grid_optimum(start, goal):
             for p in (start, goal))
     best = csgraph.dijkstra(gg.matrix, indices=s)[t]
     assert route(nav, start, goal).time_s <= 1.05 * best
+
+
+def test_the_maps_edge_counts_as_an_obstacle():
+    """Beyond a map nothing is known to be free: a robot cannot stand at its edge, and a
+    map smaller than the robot holds no route at all."""
+    from robot_app.planning.grid import CellState, OccupancyGrid
+    free = np.full((40, 40), CellState.FREE, dtype=np.int8)
+    nav = build_nav_graph(OccupancyGrid.from_state(free, 0.05), GraphParams())
+    with pytest.raises(Unreachable, match=r"start \(0.05, 0.05\) is 0.100 m from an obstacle "
+                                          r"or the map's edge"):
+        route(nav, (0.05, 0.05), (1.0, 1.0))
+    r = route(nav, (0.5, 0.5), (1.5, 1.5))
+    rows, cols = nav.grid.world_to_cell(r.polyline[:, 0], r.polyline[:, 1])
+    assert (nav.md[rows, cols] >= 0.18 - 1e-9).all()
+    tiny = OccupancyGrid.from_state(np.full((1, 1), CellState.FREE, dtype=np.int8), 0.05)
+    with pytest.raises((Unreachable, PlanningError)):
+        route(build_nav_graph(tiny, GraphParams()), (0.02, 0.02), (0.03, 0.03))

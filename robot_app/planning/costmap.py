@@ -8,16 +8,23 @@ import numpy as np
 from robot_app.planning.grid import CellState
 
 
-def distance_map(state: np.ndarray, resolution: float) -> np.ndarray:
+def distance_map(state: np.ndarray, resolution: float, edge_occupied: bool = False
+                 ) -> np.ndarray:
     """``md``: distance (m) from each cell centre to the nearest occupied cell centre.
 
     Exact Euclidean distance (OpenCV's precise mask). Occupied cells are 0; with no
-    occupied cell at all, every cell is ``inf``.
+    occupied cell at all, every cell is ``inf``. With ``edge_occupied`` the cells just
+    outside the grid count as occupied: what lies beyond a whole map is not known to be
+    free (a window cut from a map wants the default: its neighbours exist).
     """
     occupied = state == CellState.OCCUPIED
+    if edge_occupied:
+        occupied = np.pad(occupied, 1, constant_values=True)
     if not occupied.any():
         return np.full(state.shape, np.inf)
     d = cv2.distanceTransform((~occupied).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    if edge_occupied:
+        d = d[1:-1, 1:-1]
     return d.astype(np.float64) * resolution
 
 

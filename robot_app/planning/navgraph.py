@@ -138,7 +138,7 @@ def build_nav_graph(grid: OccupancyGrid, params: GraphParams,
 
     t = time.perf_counter()
     state = grid.state
-    md = distance_map(state, grid.resolution)
+    md = distance_map(state, grid.resolution, edge_occupied=True)   # the map's edge too
     t = stage("distance", t)
     mc = cost_map(md, state, params.radius_m, params.v_min_m_s, params.v_max_m_s)
     t = stage("cost", t)

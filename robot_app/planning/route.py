@@ -68,8 +68,9 @@ def check_point(nav: NavGraph, name: str, x: float, y: float) -> tuple[int, int]
                           point=name)
     md = float(nav.md[r, c])
     if md < nav.params.radius_m:
-        raise Unreachable(f"{where} is {md:.3f} m from an obstacle, closer than the robot "
-                          f"radius r_rob = {nav.params.radius_m:g} m", point=name)
+        raise Unreachable(f"{where} is {md:.3f} m from an obstacle or the map's edge, closer "
+                          f"than the robot radius r_rob = {nav.params.radius_m:g} m",
+                          point=name)
     if nav.regions.region[r, c] < 0:
         raise Unreachable(f"{where} is not connected to the navigation graph", point=name)
     return r, c
