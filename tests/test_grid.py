@@ -67,3 +67,17 @@ def test_a_crop_keeps_world_coordinates(yaw, r0, c0, row, col):
     g = grid(50, 80, 0.05, (1.5, -2.0, yaw))
     sub = g.crop(r0, r0 + 20, c0, c0 + 30)
     assert np.allclose(sub.cell_to_world(row, col), g.cell_to_world(r0 + row, c0 + col))
+
+
+def test_points_far_off_or_not_finite_fall_outside_without_warnings():
+    import warnings
+
+    from robot_app.planning.grid import CellState, OccupancyGrid
+    g = OccupancyGrid.from_state(np.full((10, 20), CellState.FREE, dtype=np.int8), 0.05,
+                                 (1.0, 2.0, 0.3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        rows, cols = g.world_to_cell(np.array([1e308, -1e308, np.nan, np.inf, 1.2]),
+                                     np.array([1e308, 5.0, 1.0, 0.0, 2.1]))
+    inside = g.contains(rows, cols)
+    assert inside.tolist() == [False, False, False, False, True]

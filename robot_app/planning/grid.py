@@ -27,6 +27,9 @@ class CellState(IntEnum):
     UNKNOWN = 2
 
 
+#: world points beyond this many cells from the origin are clipped to it (still outside)
+FAR_CELLS = 1e12
+
 @dataclass(frozen=True)
 class OccupancyGrid:
     """An occupancy grid as map_server delivers it.
@@ -108,13 +111,17 @@ class OccupancyGrid:
         Points outside the map give indices outside ``[0, H) x [0, W)``; see
         :meth:`contains`.
         """
-        dx = np.asarray(x, dtype=float) - self.origin[0]
-        dy = np.asarray(y, dtype=float) - self.origin[1]
-        c, s = self._rot()
-        lx = c * dx + s * dy
-        ly = -s * dx + c * dy
-        col = np.floor(lx / self.resolution).astype(np.int64)
-        row = self.height - 1 - np.floor(ly / self.resolution).astype(np.int64)
+        with np.errstate(over="ignore", invalid="ignore"):
+            dx = np.asarray(x, dtype=float) - self.origin[0]
+            dy = np.asarray(y, dtype=float) - self.origin[1]
+            c, s = self._rot()
+            fx = (c * dx + s * dy) / self.resolution
+            fy = (-s * dx + c * dy) / self.resolution
+        # a point far off (or not finite) lands far outside, not in an integer overflow
+        fx = np.where(np.isfinite(fx), np.clip(fx, -FAR_CELLS, FAR_CELLS), -FAR_CELLS)
+        fy = np.where(np.isfinite(fy), np.clip(fy, -FAR_CELLS, FAR_CELLS), -FAR_CELLS)
+        col = np.floor(fx).astype(np.int64)
+        row = self.height - 1 - np.floor(fy).astype(np.int64)
         return row, col
 
     def contains(self, row: np.ndarray | int, col: np.ndarray | int) -> np.ndarray:
