@@ -48,6 +48,31 @@ def _num(where: str, v) -> float:
     return float(v)
 
 
+def polygon_problem(poly: np.ndarray, min_area_m2: float = 1e-6) -> str | None:
+    """Why a footprint (k, 2, m) is no object's outline, or None: no area to speak of, or
+    two of its sides crossing (a figure of eight)."""
+    k = len(poly)
+    sides = [(poly[i], poly[(i + 1) % k]) for i in range(k)]
+
+    def cross(o, a, b) -> float:
+        return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
+
+    for i in range(k):
+        for j in range(i + 1, k):
+            if j == i + 1 or (i == 0 and j == k - 1):
+                continue                       # neighbours share a corner
+            (p1, p2), (q1, q2) = sides[i], sides[j]
+            d1, d2 = cross(q1, q2, p1), cross(q1, q2, p2)
+            d3, d4 = cross(p1, p2, q1), cross(p1, p2, q2)
+            if d1 * d2 < 0 and d3 * d4 < 0:
+                return f"sides {i} and {j} cross: an outline may not cross itself"
+    x, y = poly[:, 0], poly[:, 1]
+    area = 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+    if area < min_area_m2:
+        return f"encloses {area:g} m^2: an outline needs an area"
+    return None
+
+
 def load_objects(path: str | os.PathLike[str]) -> list[Obstacle]:
     """Read OBJECTS.json; errors name the file and the entry."""
     where = str(path)
@@ -88,6 +113,9 @@ def load_objects(path: str | os.PathLike[str]) -> list[Obstacle]:
                 raise ObjectsError(f"{w}.polygon: must be 3 or more [x, y] points")
             poly = np.array([[_num(f"{w}.polygon[{k}]", p[0]), _num(f"{w}.polygon[{k}]", p[1])]
                              for k, p in enumerate(pts)])
+            why = polygon_problem(poly)
+            if why:
+                raise ObjectsError(f"{w}.polygon: {why}")
         tag = HapticTag.from_json(o["tag"], f"{w}.tag") if "tag" in o else None
         if tag is not None and tag.static_friction_n is not None and \
                 tag.dynamic_friction_n is not None and \
