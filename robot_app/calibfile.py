@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from robot_app.errors import RobotAppError
-from robot_app.files import read_text
+from robot_app.files import read_text, write_atomic
 
 
 class CalibrationError(RobotAppError):
@@ -117,11 +117,12 @@ def write_toml(path: str | os.PathLike[str], items: dict[str, Any], header: str 
     path = Path(path)
     lines = [f"# {line}" for line in header.splitlines()] if header else []
     lines += [f"{k} = {toml_value(v)}" for k, v in items.items()]
-    tmp = path.with_name(path.name + ".tmp")
+    if path.is_dir():
+        raise CalibrationError(f"{path}: is a folder; give the file to write, such as "
+                               f"{path / 'foam.toml'}")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp.write_text("\n".join(lines) + "\n", encoding="utf-8")
-        os.replace(tmp, path)
+        write_atomic(path, ("\n".join(lines) + "\n").encode("utf-8"))
     except OSError as exc:
-        raise CalibrationError(f"{path}: cannot write ({exc})") from None
+        raise CalibrationError(f"{path}: cannot write ({exc.strerror or exc})") from None
     return path

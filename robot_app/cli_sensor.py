@@ -10,6 +10,7 @@ from pathlib import Path
 
 import cv2
 
+from robot_app.calibfile import CalibrationError
 from robot_app.config import DEFAULT_CAMERA, DEFAULT_CONFIG_PATH, DEFAULT_FOAM
 from robot_app.errors import RobotAppError
 from robot_app.log import get_logger
@@ -42,10 +43,13 @@ def cmd_foam_samples(args: argparse.Namespace, cfg) -> int:
 def cmd_calibrate_foam(args: argparse.Namespace, cfg) -> int:
     samples = read_samples(args.samples)
     contact = args.contact_length_m or args.length_m
-    res = fit_foam(samples, length_m=args.length_m, width_m=args.width_m,
-                   height_m=args.height_m, contact_length_m=contact,
-                   max_strain=args.max_strain, material=args.material,
-                   mounting_radius_m=args.mounting_radius_m)
+    try:
+        res = fit_foam(samples, length_m=args.length_m, width_m=args.width_m,
+                       height_m=args.height_m, contact_length_m=contact,
+                       max_strain=args.max_strain, material=args.material,
+                       mounting_radius_m=args.mounting_radius_m)
+    except CalibrationError as exc:
+        raise CalibrationError(f"{args.samples}: cannot fit the foam: {exc}") from None
     out = Path(args.out)
     save_foam(res.foam, out, header=f"Foam calibration from {args.samples} "
               f"({int(samples.loading.sum())} loading samples of {len(samples.loading)})\n"

@@ -85,6 +85,9 @@ class TagStore:
             tables = [r[0] for r in self.db.execute(
                 "SELECT name FROM sqlite_master WHERE type = 'table'")]
         except sqlite3.DatabaseError as exc:
+            db = getattr(self, "db", None)
+            if db is not None:
+                db.close()               # no -wal or -shm left beside a file it refused
             raise StoreError(f"{self.path}: not a readable SQLite database ({exc}); it was "
                              f"left untouched") from None
         if fresh or (not tables and app_id == 0):

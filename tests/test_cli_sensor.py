@@ -34,6 +34,22 @@ def test_calibrate_bad_csv_exits_2_naming_the_line(tmp_path, capsys):
     assert "bad.csv: line 2" in capsys.readouterr().err
 
 
+def test_calibrate_names_the_samples_a_fit_fails_on_and_refuses_a_folder(tmp_path, capsys):
+    few = tmp_path / "few.csv"
+    few.write_text("displacement_m,force_n,phase\n" + "0.001,1,loading\n" * 3)
+    assert main(["calibrate-foam", str(few), "--out", str(tmp_path / "f.toml")]) == 2
+    assert "few.csv: cannot fit the foam: only 3 loading samples" in capsys.readouterr().err
+    good = tmp_path / "good.csv"
+    good.write_text("displacement_m,force_n,phase\n" + "".join(
+        f"{0.001 * i:.4f},{2.0 * i ** 1.5:.3f},loading\n" for i in range(1, 15)))
+    folder = tmp_path / "out"
+    folder.mkdir()
+    assert main(["calibrate-foam", str(good), "--out", str(folder)]) == 2
+    assert "out: is a folder; give the file to write" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["few.csv", "good.csv", "out"]
+    assert list(folder.iterdir()) == []
+
+
 SCENE = {"noise_sigma": 12, "edge_jitter_m": 1e-4,
          "objects": [{"id": "bin", "circle": {"x": 0.058, "y": 0.04, "r": 0.04}},
                      {"id": "box", "polygon": [[0.017, -0.09], [0.017, -0.05], [0.06, -0.05],

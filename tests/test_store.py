@@ -119,6 +119,7 @@ def test_bad_files_are_errors_and_untouched(tmp_path, kind):
     with pytest.raises(StoreError, match=message):
         TagStore(p)
     assert p.read_bytes() == before
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["tags.db"]     # no -wal, -shm
 
 
 @pytest.mark.parametrize("column, value, message", [
