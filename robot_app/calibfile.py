@@ -54,7 +54,8 @@ class Fields:
         return self.doc[key]
 
     def number(self, key: str, default: Any = ..., *, above: float | None = None,
-               minval: float | None = None) -> float:
+               minval: float | None = None, maxval: float | None = None,
+               why: str = "") -> float:
         v = self._get(key, default)
         if v is None:
             return v
@@ -64,6 +65,9 @@ class Fields:
             raise CalibrationError(f"{self.where}: {key} = {v}: must be above {above}")
         if minval is not None and v < minval:
             raise CalibrationError(f"{self.where}: {key} = {v}: must be at least {minval}")
+        if maxval is not None and v > maxval:
+            raise CalibrationError(f"{self.where}: {key} = {v}: must be at most {maxval}"
+                                   + (f" ({why})" if why else ""))
         return float(v)
 
     def integer(self, key: str, *, above: int = 0) -> int:

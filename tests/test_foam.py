@@ -50,6 +50,8 @@ def test_round_trip(tmp_path):
     ({"colour": "orange"}, "unknown key\\(s\\) colour"),
     ({"mounting": "wavy"}, "mounting = 'wavy': must be"),
     ({"mounting_radius_m": 0.01}, "must be at least length_m / pi"),
+    ({"length_m": 1e6}, r"foam.toml: length_m = 1000000.0: must be at most 2.0 \(a rod"),
+    ({"width_m": 5.0}, r"width_m = 5.0: must be at most 0.2"),
 ])
 def test_bad_foam_files(tmp_path, change, message):
     with pytest.raises(CalibrationError, match=message):

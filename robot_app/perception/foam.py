@@ -96,9 +96,9 @@ def is_increasing(coeffs, lo: float, hi: float) -> bool:
 def load_foam(path: str | os.PathLike[str]) -> Foam:
     """Read a foam file (TOML, or JSON by suffix); errors name the file and key."""
     f = Fields(read_table(path), str(path))
-    length = f.number("length_m", above=0)
-    width = f.number("width_m", above=0)
-    height = f.number("height_m", above=0)
+    length = f.number("length_m", above=0, maxval=2.0, why="a rod on a small robot's bumper")
+    width = f.number("width_m", above=0, maxval=0.2, why="the foam's depth towards the scene")
+    height = f.number("height_m", above=0, maxval=0.5)
     radius = f.number("mounting_radius_m", 0.0, minval=0.0)
     if f.doc.get("mounting") not in (None, "straight", "arc"):
         raise CalibrationError(f"{path}: mounting = {f.doc['mounting']!r}: must be "
