@@ -120,3 +120,14 @@ def test_a_log_whose_time_runs_backwards_or_whose_poses_run_off_is_named(tmp_pat
     far.write_text(_flaser(1.0) + _flaser(2.0, x=1e300))
     with pytest.raises(LogError, match=r"far.log: line 2: FLASER x = 1e\+300: must be within"):
         read_carmen(far)
+
+
+def test_rover_ticks_that_run_the_robot_off_the_world_are_named(tmp_path):
+    from robot_app.mapping.logs import ROVER_BEAMS
+    beams = " ".join(["1000"] * ROVER_BEAMS)
+    rest = " ".join(["0"] * 20)
+    bad = tmp_path / "r.dat"
+    bad.write_text(f"1000000 0 0 0 {rest} {beams}\n2000000 0 1e300 1e300 {rest} {beams}\n")
+    with pytest.raises(LogError, match=r"r.dat: line 2: the wheel ticks \(1e\+300, 1e\+300\) "
+                                       r"put the robot beyond"):
+        read_rover(bad)

@@ -138,6 +138,10 @@ def read_rover(path: str | os.PathLike[str]) -> list[LogScan]:
             ds = ROVER_WHEEL_R_M * (dl + dr) / 2
             dth = ROVER_WHEEL_R_M * (dr - dl) / (2 * ROVER_HALF_AXLE_M)
             pose = advance(pose, ds, dth)
+            if not (abs(pose.x) <= MAX_POSITION_M and abs(pose.y) <= MAX_POSITION_M
+                    and math.isfinite(pose.theta)):
+                raise LogError(f"{p}: line {n}: the wheel ticks ({left:g}, {right:g}) put the "
+                               f"robot beyond {MAX_POSITION_M:g} m from its start")
         last = (left, right)
         r = np.array(vals[24:24 + ROVER_BEAMS]) / 1000.0
         ranges = np.where(r > 0, r, np.nan)
