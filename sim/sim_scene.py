@@ -46,6 +46,7 @@ from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
 from robot_app.files import read_text
 from robot_app.names import RULE_TEXT, is_file_name
+from robot_app.planning.grid import distance_to_segment
 from sim.textures import KINDS
 from sim.world import ObjectSpec, RobotSpec
 
@@ -92,15 +93,6 @@ def _vec(where: str, v: Any, n: int) -> tuple[float, ...]:
     return out
 
 
-def _distance_to_segment(p: tuple[float, float], a: tuple[float, float],
-                         b: tuple[float, float]) -> float:
-    ax, ay = a
-    dx, dy = b[0] - ax, b[1] - ay
-    t = max(0.0, min(1.0, ((p[0] - ax) * dx + (p[1] - ay) * dy) / max(dx * dx + dy * dy,
-                                                                         1e-12)))
-    return math.hypot(p[0] - ax - t * dx, p[1] - ay - t * dy)
-
-
 def _outside_rooms(start: Pose2D, walls) -> bool:
     """Whether the walls close some room and ``start`` lies in none: on a raster of the
     walls, the start's cell joins the open space round the scene while some free cell
@@ -131,7 +123,7 @@ def _check_start(p: Path, start: Pose2D, walls, objects) -> None:
             raise SimSceneError(f"{p}: robot.start ({start.x:g}, {start.y:g}) lies outside "
                                 f"the rooms the walls close")
         for i, w in enumerate(walls):
-            d = _distance_to_segment(xy, (w[0], w[1]), (w[2], w[3]))
+            d = distance_to_segment(xy, (w[0], w[1]), (w[2], w[3]))
             if d < r:
                 raise SimSceneError(f"{p}: robot.start ({start.x:g}, {start.y:g}) is {d:.2f} m "
                                     f"from walls[{i}]: the robot (radius {r:g} m) would stand "
@@ -142,16 +134,9 @@ def _check_start(p: Path, start: Pose2D, walls, objects) -> None:
             d = math.hypot(start.x - ox, start.y - oy) - o.radius_m
         else:
             c, s_ = math.cos(o.pose.theta), math.sin(o.pose.theta)
-            pts = [(ox + c * vx - s_ * vy, oy + s_ * vx + c * vy) for vx, vy in o.vertices]
-            edges = list(zip(pts, pts[1:] + pts[:1], strict=True))
-            d = min(_distance_to_segment(xy, a, b) for a, b in edges)
-            inside = False
-            for (x0, y0), (x1, y1) in edges:
-                if (y0 > start.y) != (y1 > start.y) and \
-                        start.x < x0 + (start.y - y0) * (x1 - x0) / (y1 - y0):
-                    inside = not inside
-            if inside:
-                d = -d
+            pts = np.array([(ox + c * vx - s_ * vy, oy + s_ * vx + c * vy)
+                            for vx, vy in o.vertices], np.float32)
+            d = -cv2.pointPolygonTest(pts, xy, True)       # negative inside
         if d < r:
             raise SimSceneError(f"{p}: robot.start ({start.x:g}, {start.y:g}) is "
                                 f"{'inside' if d < 0 else f'{d:.2f} m from'} object "

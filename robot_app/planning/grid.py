@@ -149,3 +149,11 @@ class OccupancyGrid:
         xs = self.origin[0] + c * corners_lx - s * corners_ly
         ys = self.origin[1] + s * corners_lx + c * corners_ly
         return float(xs.min()), float(ys.min()), float(xs.max()), float(ys.max())
+
+
+def distance_to_segment(p, a, b) -> float:
+    """Distance (m) from point ``p`` to the segment ``a``-``b`` (world m)."""
+    p, a, b = (np.asarray(v, float) for v in (p, a, b))
+    d = b - a
+    u = float(np.clip(np.dot(p - a, d) / max(float(np.dot(d, d)), 1e-12), 0.0, 1.0))
+    return float(np.hypot(*(p - a - u * d)))

@@ -24,7 +24,7 @@ import numpy as np
 
 from robot_app.errors import PlanningError
 from robot_app.haptic_tag import HapticTag
-from robot_app.planning.grid import CellState, OccupancyGrid
+from robot_app.planning.grid import CellState, OccupancyGrid, distance_to_segment
 from robot_app.planning.haptic_graph import (
     OBJECTIVES,
     HapticGraph,
@@ -284,14 +284,6 @@ def _leg(nav: NavGraph, g: nx.Graph, by_node: dict[int, ManipulationNode], start
 IN_THE_WAY_S = 10.0
 
 
-def _to_segment(p, a, b) -> float:
-    """Distance (m) from point ``p`` to the segment ``a``-``b``."""
-    p, a, b = (np.asarray(v, float) for v in (p, a, b))
-    d = b - a
-    u = float(np.clip(np.dot(p - a, d) / max(float(np.dot(d, d)), 1e-12), 0.0, 1.0))
-    return float(np.hypot(*(p - a - u * d)))
-
-
 def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
                mp: ManipulationParams) -> PushPlan | None:
     """Of the object's valid pushes, the one quickest from ``start`` to ``goal``: the
@@ -336,7 +328,7 @@ def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
         else:
             t += mn.reach.cost_to(*nav.grid.world_to_cell(*goal)) \
                 if mn.reach is not None else 0.0
-            if _to_segment(push.target, centre, goal) < clear:
+            if distance_to_segment(push.target, centre, goal) < clear:
                 t += IN_THE_WAY_S
         if t < best_t:
             best, best_t = push, t
