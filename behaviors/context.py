@@ -64,6 +64,7 @@ class Context:
     pose_offset: Pose2D = field(default_factory=Pose2D)   # map frame <- odometry frame
     mapper: Any = None                          # the live mapper while mapping
     localiser: Any = None                       # scan-to-map matching on the current map
+    telemetry: Any = None                       # the recording and live view, if any
     extra: dict[str, Any] = field(default_factory=dict)
 
     def use_map(self, grid: OccupancyGrid, name: str | None, pose: Pose2D) -> None:

@@ -121,8 +121,10 @@ class Probe(Behavior):
         # not a folder name
         name = target.object_id if is_file_name(target.object_id) else "object"
         folder = self.ctx.state_dir.probes / f"{name}-{stamp}"
+        tm = self.ctx.telemetry
         writer = ProbeWriter(folder, cam, foam, params.push_capability_n,
-                             probe_settings(self.ctx).speed_m_s)
+                             probe_settings(self.ctx).speed_m_s,
+                             sink=None if tm is None else tm.probe_channel(target.object_id))
         self.ctx.extra["probe"] = ProbeRun(target, ProbeSession(cam, foam, params), writer,
                                            now, folder=str(folder))
         self.ctx.emit(f"probing {target.object_id}")

@@ -154,6 +154,45 @@ class ButtonsSection:
                             minval=0, maxval=1)
 
 
+#: The recording's channels, by name (``[recording] channels_off`` takes these).
+RECORDING_CHANNELS = ("scan", "tf", "pose", "map", "route", "path", "camera", "overlay",
+                      "foam", "state", "commands", "log", "faults", "tags", "probe")
+COMPRESSIONS = ("zstd", "lz4", "none")
+
+
+@dataclass(frozen=True)
+class RecordingSection:
+    """MCAP recordings of every run, in <state dir>/recordings/."""
+
+    enabled: bool = key("record every run as MCAP")
+    compression: str = key("chunk compression", choices=COMPRESSIONS)
+    flush_s: float = key("a chunk is closed and written at least this often (s): a crash "
+                         "loses no more", above=0, maxval=2)
+    max_file_mb: float = key("a recording is closed and a new one begun at this size (MB)",
+                             above=0, maxval=1e6)
+    max_file_age_s: float = key("... or after this long (s)", above=0, maxval=1e7)
+    max_total_mb: float = key("recordings are kept up to this much disk (MB), the oldest "
+                              "deleted first; 0 keeps every one", minval=0, maxval=1e8)
+    camera_hz: float = key("camera frames recorded as JPEG this often (Hz; 0: none)",
+                           minval=0, maxval=60)
+    overlay_hz: float = key("the foam overlay image this often while the rod is read (Hz; "
+                            "0: none)", minval=0, maxval=60)
+    jpeg_quality: int = key("JPEG quality of the camera and overlay images (1..100)",
+                            minval=1, maxval=100)
+    channels_off: tuple = key("channels not recorded nor served: any of "
+                              + ", ".join(RECORDING_CHANNELS), choices=RECORDING_CHANNELS)
+
+
+@dataclass(frozen=True)
+class ViewerSection:
+    """The live view: a Foxglove WebSocket server."""
+
+    enabled: bool = key("serve the live view")
+    host: str = key("address to listen on (127.0.0.1: this machine only; 0.0.0.0: every "
+                    "network)")
+    port: int = key("TCP port (Foxglove's default: 8765)", minval=1, maxval=65535)
+
+
 @dataclass(frozen=True)
 class Config:
     """The whole robot configuration; one attribute per TOML section."""
@@ -170,6 +209,8 @@ class Config:
     commands: CommandsSection
     teleop: TeleopSection
     buttons: ButtonsSection
+    recording: RecordingSection
+    viewer: ViewerSection
     source: str = "<defaults>"
 
 
@@ -178,7 +219,8 @@ _SECTIONS: dict[str, type] = {"robot": RobotConfig, "map": MapConfig, "graph": G
                               "laser": LaserSection, "camera": CameraSection,
                               "scene": SceneSection, "process": ProcessSection,
                               "commands": CommandsSection, "teleop": TeleopSection,
-                              "buttons": ButtonsSection}
+                              "buttons": ButtonsSection, "recording": RecordingSection,
+                              "viewer": ViewerSection}
 
 
 def _fmt(value: Any) -> str:
@@ -206,6 +248,15 @@ def _check_value(where: str, section: str, f: dataclasses.Field, value: Any) -> 
         if not value:
             raise ConfigError(f"{place}: must not be empty")
         return value
+    elif f.type in ("tuple", tuple):
+        # a list of words (TOML array of strings), each one of the key's choices
+        if not isinstance(value, list) or not all(isinstance(v, str) for v in value):
+            raise ConfigError(f"{place}: must be a list of strings")
+        choices = f.metadata.get("choices")
+        for v in value:
+            if choices and v not in choices:
+                raise ConfigError(f"{place}: {v!r} is not one of {', '.join(choices)}")
+        return tuple(value)
     elif f.type in ("bool", bool):
         if not isinstance(value, bool):
             raise ConfigError(f"{place}: must be true or false")

@@ -129,18 +129,24 @@ class TagStore:
             self.db.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
 
     class _Tx:
-        def __init__(self, db: sqlite3.Connection) -> None:
-            self.db = db
+        def __init__(self, store: TagStore) -> None:
+            self.store = store
 
         def __enter__(self) -> sqlite3.Connection:
-            self.db.execute("BEGIN IMMEDIATE")
-            return self.db
+            self.store.db.execute("BEGIN IMMEDIATE")
+            return self.store.db
 
         def __exit__(self, exc_type, *_: object) -> None:
-            self.db.execute("ROLLBACK" if exc_type else "COMMIT")
+            self.store.db.execute("ROLLBACK" if exc_type else "COMMIT")
+            if not exc_type:
+                self.store.revision += 1
+
+    #: counts this connection's committed writes: a reader that kept the last value it saw
+    #: knows whether to read the objects again
+    revision = 0
 
     def _transaction(self) -> TagStore._Tx:
-        return TagStore._Tx(self.db)
+        return TagStore._Tx(self)
 
     def close(self) -> None:
         self.db.close()

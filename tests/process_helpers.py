@@ -15,8 +15,9 @@ from robot_app.process.run import Process
 def fake_config(**sections: dict) -> Config:
     """The default configuration with every driver fake, and ``sections``' keys changed."""
     cfg = load_config()
+    # no live view unless a test asks: tests must not contend for one TCP port
     changes = {"base": {"driver": "fake"}, "laser": {"driver": "fake"},
-               "camera": {"driver": "fake"}}
+               "camera": {"driver": "fake"}, "viewer": {"enabled": False}}
     for name, kv in sections.items():
         changes.setdefault(name, {}).update(kv)
     return dataclasses.replace(cfg, **{n: dataclasses.replace(getattr(cfg, n), **kv)

@@ -26,6 +26,7 @@ import shutil
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Protocol
 
 import cv2
 import numpy as np
@@ -37,7 +38,7 @@ from robot_app.perception.camera import Camera, load_camera, save_camera
 from robot_app.perception.foam import Contact, Foam, load_foam, save_foam
 from robot_app.perception.primitives import best_primitive
 from robot_app.perception.scene_tracking import ObjectMotion, SceneParams
-from robot_app.perception.snake import FoamTracker
+from robot_app.perception.snake import FoamTracker, Measurement
 from robot_app.perception.tag_acquisition import Event, ProbeParams, TagSegmenter
 
 
@@ -141,15 +142,32 @@ def read_probe(folder: str | os.PathLike[str]) -> Probe:
     return Probe(cam, foam, cap, speed, frames, np.array(ts), odo_a)
 
 
+class ProbeSink(Protocol):
+    """Somewhere else a probe goes as it is written (a recording): the folder's small
+    files (name -> text), each frame's PNG bytes with its name and time (s), each
+    odometry row (s, m, m, rad), and the end with the number of frames. ``frame`` and
+    ``end`` are called from the writer thread."""
+
+    def begin(self, folder: str, files: dict[str, str]) -> None: ...
+    def frame(self, name: str, t_s: float, png: bytes) -> None: ...
+    def odometry(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> None: ...
+    def end(self, frames: int) -> None: ...
+
+
+SMALL_FILES = ("camera.toml", "foam.toml", "probe.toml")
+
+
 class ProbeWriter:
     """Writes a probe folder while the probe runs: frames go to a writer thread (PNG
     encoding costs more than a control period), so the caller never waits for the disk.
     Everything lands in ``<folder>.partial`` and the folder gets its name only when
     :meth:`close` has written the last file, so a crash leaves no half recording under
-    the real name."""
+    the real name. A ``sink`` gets the same probe as it is written (each frame encoded
+    once)."""
 
     def __init__(self, folder: str | os.PathLike[str], cam: Camera, foam: Foam,
-                 push_capability_n: float, speed_m_s: float, queue_frames: int = 64) -> None:
+                 push_capability_n: float, speed_m_s: float, queue_frames: int = 64,
+                 sink: ProbeSink | None = None) -> None:
         self.folder = Path(folder)
         self.tmp = self.folder.with_name(self.folder.name + ".partial")
         (self.tmp / "frames").mkdir(parents=True, exist_ok=True)
@@ -164,6 +182,10 @@ class ProbeWriter:
         self.error: str | None = None
         self.done: Path | None = None
         self._limit = queue_frames
+        self.sink = sink
+        if sink is not None:
+            sink.begin(self.folder.name, {n: (self.tmp / n).read_text(encoding="utf-8")
+                                          for n in SMALL_FILES})
         self._queue: queue.Queue = queue.Queue()
         self._thread = threading.Thread(target=self._write, name="probe-writer", daemon=True)
         self._thread.start()
@@ -174,24 +196,33 @@ class ProbeWriter:
             self.dropped += 1            # the disk is slower than the camera: say so
             return
         name = f"frame{len(self.frames):06d}.png"
-        self._queue.put((name, image))
+        self._queue.put((name, t_s, image))
         self.frames.append((name, t_s))
 
     def add_odometry(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> None:
         self.odometry.append((t_s, x_m, y_m, theta_rad))
+        if self.sink is not None:
+            self.sink.odometry(t_s, x_m, y_m, theta_rad)
 
     def _write(self) -> None:
         while True:
             item = self._queue.get()
             if item is None:
                 break
-            name, img = item
+            name, t_s, img = item
             path = self.tmp / "frames" / name
             try:
-                if not cv2.imwrite(str(path), img, [cv2.IMWRITE_PNG_COMPRESSION, 1]):
-                    self.error = f"{path}: cannot write"
+                ok, png = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+                if not ok:
+                    self.error = f"{path}: cannot encode"
+                    continue
+                path.write_bytes(png.tobytes())
+                if self.sink is not None:
+                    self.sink.frame(name, t_s, png.tobytes())
             except (cv2.error, OSError) as exc:
                 self.error = f"{path}: cannot write ({exc})"
+        if self.sink is not None:
+            self.sink.end(len(self.frames))
         if self.error is None:
             try:
                 self.done = self._finish()
@@ -303,6 +334,9 @@ class ProbeSession:
         self._obj_travel = 0.0
         self._tracking = False
         self._last: ProbeStep | None = None
+        #: the latest frame and what the foam tracker made of it (for pictures of it)
+        self.last_image: np.ndarray | None = None
+        self.last_measurement: Measurement | None = None
 
     def step(self, t_s: float, image: np.ndarray,
              odometry_xy: tuple[float, float]) -> ProbeStep:
@@ -313,6 +347,7 @@ class ProbeSession:
             tracker.initialise(image)
             self._start = odometry_xy
         m = tracker.track(image)
+        self.last_image, self.last_measurement = image, m
         centres, prim, step = [], None, None
         last = len(m.s_m) - 1
         for c in m.contacts:

@@ -72,6 +72,25 @@ class Robot:
         self._due = {"tick": 0.0, "camera": 0.0}
         self._timers: list = []
         self.dispatcher = build_dispatcher(self)
+        self.telemetry = None
+        self._telemetry_failed = False
+
+    def attach_telemetry(self, telemetry) -> None:
+        """Show the robot on ``telemetry``'s channels (recording, live view)."""
+        self.telemetry = self.ctx.telemetry = telemetry
+
+    def _show(self, what: str, *args) -> None:
+        """One call into the telemetry. Seeing the robot must never stop it: a failure is
+        logged once and the recording and live view go on without that message."""
+        if self.telemetry is None:
+            return
+        try:
+            getattr(self.telemetry, what)(*args)
+        except Exception:
+            if not self._telemetry_failed:
+                self._telemetry_failed = True
+                log.error("telemetry failed; the robot runs on", call=what,
+                          traceback=traceback.format_exc())
 
     # --- machine wiring -----------------------------------------------------------
 
@@ -102,6 +121,7 @@ class Robot:
             return
         structlog.contextvars.bind_contextvars(state=dst)
         log.info("state changed", src=src, dst=dst, trigger=event.event.name)
+        self._show("state_changed", self.reactor.monotonic(), src, dst, event.event.name)
         self.notifier.status(f"state {dst}")
         self.emit(f"state {src} -> {dst} ({event.event.name})")
 
@@ -193,6 +213,7 @@ class Robot:
             if event is not None:
                 self.fire(event)
                 break
+        self._show("tick", self, now, inputs)
         return self._next("tick", now, BASE_PERIOD_S)
 
     def _localise(self, inputs: Inputs) -> None:
@@ -301,6 +322,7 @@ class Robot:
             self.callback_failed("command", exc)
         log.info("command", line=raw[:80].decode("utf-8", "replace"), reply=reply[:120],
                  ms=round(1000 * (time.perf_counter() - t0), 2))
+        self._show("command", now, raw[:200].decode("utf-8", "replace"), reply)
         for write in self.listeners:
             write(reply)
         return reply
@@ -308,6 +330,7 @@ class Robot:
     def emit(self, text: str) -> None:
         """An asynchronous ``// `` line to every listener (and the log)."""
         log.info("event", text=text)
+        self._show("event", self.reactor.monotonic(), text)
         for write in self.listeners:
             write("// " + " ".join(text.split()))
 

@@ -27,6 +27,7 @@ from robot_app.process.command_port import CommandPort, open_transport
 from robot_app.process.notify import Notifier
 from robot_app.process.reactor import Reactor, TimeSource, WallTime
 from robot_app.process.robot import Robot
+from robot_app.recording.telemetry import Telemetry
 from robot_app.statedir import StateDir, StateDirError, resolve_state_dir
 
 EXIT_OK = 0
@@ -74,6 +75,14 @@ class Process:
                                                              name="command"),
             on_emergency=lambda: self.robot.gate.close_gate("STOP (command port)"))
         self.robot.listeners.append(self.port.write_line)
+        self.telemetry = None
+        if cfg.recording.enabled or cfg.viewer.enabled:
+            self.telemetry = Telemetry(cfg, self.state.root, clock)
+            self.robot.attach_telemetry(self.telemetry)
+            if cfg.viewer.enabled:
+                why = self.telemetry.serve(cfg.viewer.host, cfg.viewer.port)
+                if why is not None:
+                    log.warning("no live view", why=why)
 
     def serve(self) -> int:
         """Run until the robot asks to exit; the motors are left at zero."""
@@ -104,7 +113,7 @@ class Process:
         self.notifier.stopping()
         for step in (self.robot.gate.stop, self.port.close,
                      *[d.close for d in self.drivers], self._finish_recordings,
-                     self._close_store,
+                     self._close_telemetry, self._close_store,
                      *([self.sim.close] if self.sim is not None else []),
                      self.reactor.close):
             try:
@@ -118,6 +127,10 @@ class Process:
                 w.close(timeout_s=30.0)
             except RobotAppError as exc:
                 log.warning("probe recording not finished", error=str(exc))
+
+    def _close_telemetry(self) -> None:
+        if self.telemetry is not None:
+            self.telemetry.close()
 
     def _close_store(self) -> None:
         store = self.robot.ctx.extra.get("store")

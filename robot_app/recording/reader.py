@@ -1,0 +1,90 @@
+"""Reading recordings back, including one a crash or kill -9 cut short: the messages up to
+its last complete chunk (what ``mcap recover`` would keep), and whether the end was cut."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from mcap.exceptions import McapError
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
+
+from robot_app.errors import RobotAppError
+
+
+class RecordingError(RobotAppError):
+    """A recording cannot be read."""
+
+
+@dataclass
+class Recorded:
+    """One message: its topic, schema name and encoding, log time (ns) and bytes."""
+
+    topic: str
+    schema_name: str
+    schema_encoding: str
+    schema_data: bytes
+    encoding: str
+    log_time_ns: int
+    data: bytes
+
+    def json(self) -> dict:
+        """The message as JSON (channels with JSON encoding)."""
+        return json.loads(self.data)
+
+
+@dataclass
+class ReadResult:
+    messages: list[Recorded] = field(default_factory=list)
+    truncated: str | None = None       # why reading stopped before the file's end
+
+
+def iter_recording(path: str | os.PathLike[str], result: ReadResult | None = None
+                   ) -> Iterator[Recorded]:
+    """The file's messages in file order (chunks decompressed as they come). A cut-short
+    end stops the iteration and is noted in ``result.truncated``; a file that is not MCAP
+    at all raises :class:`RecordingError`."""
+    p = Path(path)
+    try:
+        fh = open(p, "rb")
+    except OSError as exc:
+        raise RecordingError(f"{p}: cannot open ({exc.strerror or exc})") from None
+    with fh:
+        schemas: dict[int, Schema] = {}
+        channels: dict[int, Channel] = {}
+        reader = StreamReader(fh, skip_magic=False, emit_chunks=False)
+        count = 0
+        try:
+            for rec in reader.records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec
+                elif isinstance(rec, Channel):
+                    channels[rec.id] = rec
+                elif isinstance(rec, Message):
+                    ch = channels.get(rec.channel_id)
+                    if ch is None:
+                        continue
+                    sc = schemas.get(ch.schema_id)
+                    count += 1
+                    yield Recorded(ch.topic, sc.name if sc else "", sc.encoding if sc else "",
+                                   sc.data if sc else b"", ch.message_encoding,
+                                   rec.log_time, rec.data)
+        except (McapError, EOFError, ValueError, OSError) as exc:
+            if count == 0 and not schemas and not channels:
+                raise RecordingError(f"{p}: not an MCAP recording ({exc})") from None
+            if result is not None:
+                result.truncated = f"{type(exc).__name__}: {exc}"
+
+
+def read_recording(path: str | os.PathLike[str], topics: set[str] | None = None
+                   ) -> ReadResult:
+    """Every message (of ``topics``, when given) of a recording, cut short or not."""
+    res = ReadResult()
+    for m in iter_recording(path, res):
+        if topics is None or m.topic in topics:
+            res.messages.append(m)
+    return res
