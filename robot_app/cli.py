@@ -247,6 +247,8 @@ def make_parser() -> argparse.ArgumentParser:
     add_run_commands(sub)
     from robot_app.cli_experiment import add_commands as add_experiment_commands
     add_experiment_commands(sub)
+    from robot_app.cli_recording import add_commands as add_recording_commands
+    add_recording_commands(sub)
 
     pl = sub.add_parser("plan", help="plan on the visuo-haptic graph: push or detour")
     pl.add_argument("map", metavar="MAP", help="map_server YAML, or a bare image (ipa maps)")

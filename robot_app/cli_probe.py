@@ -1,7 +1,8 @@
-"""``robot-app tag PROBE_DIR``: replay a probe recording into a haptic tag, printed as one
-JSON object (the tag keys, undefined ones null, and the events), and draw timeline.png:
-force, deformation, platform and object travel against time, phases shaded, events
-marked."""
+"""``robot-app tag PROBE_DIR`` or ``robot-app tag RECORDING.mcap --object ID``: replay a
+probe (a probe folder, or a probe out of a run's MCAP recording) into a haptic tag,
+printed as one JSON object (the tag keys, undefined ones null, and the events), and draw
+timeline.png: force, deformation, platform and object travel against time, phases shaded,
+events marked."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from robot_app.errors import RobotAppError
 from robot_app.haptic_tag import EVENTS, NUMERIC
 from robot_app.perception.probe import Acquired, acquire_probe, read_probe
 from robot_app.perception.scene_tracking import scene_params
@@ -56,10 +58,21 @@ def timeline_picture(acq: Acquired) -> np.ndarray:
 
 
 def cmd_tag(args: argparse.Namespace, cfg) -> int:
-    probe = read_probe(args.probe)
+    src = Path(args.probe)
+    if src.suffix == ".mcap":
+        if not args.object:
+            raise RobotAppError(f"{src}: a recording holds many probes: name one with "
+                                f"--object ID")
+        from robot_app.recording.probes import extract_probe
+        folder = Path(args.out) if args.out else src.with_name(f"{src.stem}-{args.object}")
+        src = extract_probe(args.probe, args.object, folder, args.index)
+    elif args.object:
+        raise RobotAppError(f"{src}: --object picks a probe out of a recording (.mcap); a "
+                            f"probe folder holds one")
+    probe = read_probe(src)
     acq = acquire_probe(probe, scene_params(cfg.scene))
     print(json.dumps(tag_json(acq)))
-    out = Path(args.out) if args.out else Path(args.probe)
+    out = Path(args.out) if args.out else src
     out.mkdir(parents=True, exist_ok=True)
     write_png(out / "timeline.png", timeline_picture(acq))
     return 0
@@ -67,6 +80,12 @@ def cmd_tag(args: argparse.Namespace, cfg) -> int:
 
 def add_commands(sub) -> None:
     t = sub.add_parser("tag", help="replay a probe recording into a haptic tag")
-    t.add_argument("probe", metavar="PROBE_DIR", help="probe recording folder")
-    t.add_argument("--out", help="where timeline.png goes (default: the probe folder)")
+    t.add_argument("probe", metavar="PROBE_DIR|RECORDING.mcap",
+                   help="a probe folder, or a run's MCAP recording (with --object)")
+    t.add_argument("--object", help="with a recording: the probed object's id")
+    t.add_argument("--index", type=int, default=-1,
+                   help="with a recording: which of the object's probes (0 the first; "
+                        "default -1, the last)")
+    t.add_argument("--out", help="where timeline.png goes (default: the probe folder; from a "
+                   "recording, the rebuilt probe folder, default <recording>-<ID>/ beside it)")
     t.set_defaults(func=cmd_tag)

@@ -74,10 +74,11 @@ def status(proc: Process) -> dict:
 
 
 def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps: float | None
-                = None) -> tuple[Process, object]:
+                = None, **sections: dict) -> tuple[Process, object]:
     """The process in-process on a scene's simulator (``scene`` a file, or TOML text),
     its map the scene's walls and ``map_objects(objects)`` (default: all) rasterised and
-    loaded, the pose set to the scene's start; returns (process, SimSetup)."""
+    loaded, the pose set to the scene's start; ``sections`` change config keys as in
+    :func:`fake_config`; returns (process, SimSetup)."""
     from robot_app.mapping.localise import grid_from_segments
     from robot_app.process.sim_setup import SimSetup
     from robot_app.statedir import StateDir
@@ -88,7 +89,7 @@ def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps:
     drivers = {"base": {"driver": "sim"}, "laser": {"driver": "sim"}}
     if camera_fps is not None:
         drivers["camera"] = {"driver": "sim", "fps": camera_fps}
-    cfg = fake_config(**drivers)
+    cfg = fake_config(**drivers, **sections)
     sim = SimSetup(str(scene), cfg)
     objs = sim.scene.objects if map_objects is None else map_objects(sim.scene.objects)
     StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls, objs), "m")

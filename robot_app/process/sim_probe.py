@@ -47,9 +47,11 @@ def _footprint(spec) -> list[tuple[float, float]]:
 def sim_probe(scene: str | Path, object_id: str, out: str | Path, cfg: Config, *,
               camera: str | None = None, speed_m_s: float = 0.03, gap_m: float = 0.03,
               capability_n: float = 20.0, wait_s: float = 1.0, fps: float = 20.0,
-              max_s: float = 20.0, seed: int = 0) -> dict:
+              max_s: float = 20.0, seed: int = 0, state_dir: str | Path | None = None) -> dict:
     """Probe ``object_id`` of ``scene`` with the firmware; writes the recording (the
-    documented probe layout) and ``true_tag.json`` into ``out``; returns the truth."""
+    documented probe layout) and ``true_tag.json`` into ``out``; returns the truth. The
+    process keeps its state (store, probes, MCAP recording) in ``state_dir`` when given,
+    else in a temporary folder."""
     cfg = replace_section(on_simulator(cfg, fps), "robot",
                           push_capability_n=float(capability_n))
     sim = SimSetup(str(scene), cfg, seed=seed, camera_path=camera)
@@ -68,6 +70,8 @@ def sim_probe(scene: str | Path, object_id: str, out: str | Path, cfg: Config, *
     w.robot.angle = w.control.angle = start.theta
     truth = ProbeTruth(w, object_id)
     with tempfile.TemporaryDirectory(prefix="robot-app-sim-probe-") as tmp:
+        if state_dir is not None:
+            tmp = str(state_dir)
         state = StateDir(Path(tmp))
         state.save_map(grid, MAP_NAME)
         proc = Process(cfg, Path(tmp), sim=sim, env={})

@@ -85,6 +85,13 @@ SCHEMAS = {
 }
 
 
+def _json_channel(topic: str, name: str, context: foxglove.Context) -> foxglove.Channel:
+    """A JSON channel whose schema is named ``robot_app.<name>`` (a JSON schema)."""
+    schema = foxglove.Schema(name=f"robot_app.{name}", encoding="jsonschema",
+                             data=json.dumps(SCHEMAS[name]).encode())
+    return foxglove.Channel(topic, schema=schema, message_encoding="json", context=context)
+
+
 def stamp(t_ns: int) -> Timestamp:
     return Timestamp(sec=t_ns // 1_000_000_000, nsec=t_ns % 1_000_000_000)
 
@@ -122,11 +129,10 @@ class Channels:
             if name in typed:
                 self.ch[name] = typed[name](TOPICS[name], context=c)
             else:
-                self.ch[name] = foxglove.Channel(TOPICS[name], schema=SCHEMAS[name], context=c)
+                self.ch[name] = _json_channel(TOPICS[name], name, c)
         if "probe" in self.ch:
             self.ch["probe_frames"] = CompressedImageChannel(PROBE_FRAMES, context=c)
-            self.ch["probe_odometry"] = foxglove.Channel(
-                PROBE_ODOMETRY, schema=SCHEMAS["probe_odometry"], context=c)
+            self.ch["probe_odometry"] = _json_channel(PROBE_ODOMETRY, "probe_odometry", c)
 
     def on(self, name: str) -> bool:
         return name in self.ch
@@ -164,9 +170,9 @@ class Channels:
         rows = np.ascontiguousarray(occupancy[::-1])    # Grid rows run up from the origin
         self.log("map", Grid(
             timestamp=stamp(t_ns), frame_id="map", pose=pose(*origin),
-            column_count=int(state.shape[1]),
+            column_count=int(occupancy.shape[1]),
             cell_size=Vector2(x=float(resolution_m), y=float(resolution_m)),
-            row_stride=int(state.shape[1]), cell_stride=1,
+            row_stride=int(occupancy.shape[1]), cell_stride=1,
             fields=[PackedElementField(name="occupancy", offset=0,
                                        type=PackedElementFieldNumericType.Uint8)],
             data=rows.tobytes()), t_ns)
@@ -202,5 +208,4 @@ class Channels:
 
     def log_json(self, name: str, t_ns: int, doc: dict) -> None:
         if name in self.ch:
-            # through json once, so numpy numbers and tuples arrive as plain JSON
-            self.ch[name].log(json.loads(json.dumps(doc, default=float)), log_time=int(t_ns))
+            self.ch[name].log(json.dumps(doc, default=float).encode(), log_time=int(t_ns))

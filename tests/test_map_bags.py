@@ -1,0 +1,284 @@
+"""``robot-app map-log`` on ROS bags written here with rosbags' own writers: the simulator
+drives a room twice round (a box in the middle, a stub of wall at one side) with noisy
+odometry, and its scans and odometry go into a ROS 1 bag (Odometry, the laser's offset in
+/tf_static), a ROS 2 sqlite3 bag (Odometry, no tf: the laser at the origin) and a ROS 2
+mcap bag (/tf odom -> base_footprint, /tf_static base_footprint -> base_link -> laser with
+an offset and a yaw). The maps' walls must lie where the scene's are; bad bags must be
+errors that name the bag, the topic and the rule."""
+
+from __future__ import annotations
+
+import csv
+import math
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag1 import Writer as Writer1
+from rosbags.rosbag2 import StoragePlugin
+from rosbags.rosbag2 import Writer as Writer2
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+from drivers.fakes import URG_ANGLES
+from drivers.interfaces import Pose2D, wrap_angle
+from robot_app.cli import main
+from robot_app.mapping.bags import BagError, laser_beams, read_bag, read_bag_log
+from robot_app.mapping.logs import LogError
+from robot_app.mapping.scan_match import between, compose, transform
+from robot_app.planning.grid import CellState
+from robot_app.planning.mapio import load_map
+from sim.sim_drivers import BaseNoise, SimBase, SimLaser
+from sim.sim_scene import load_sim_scene
+from sim.world import World
+from tests.sensor_helpers import foam
+
+SCENE = """\
+walls = [
+  [0.0, 0.0, 5.0, 0.0], [5.0, 0.0, 5.0, 3.6], [5.0, 3.6, 0.0, 3.6], [0.0, 3.6, 0.0, 0.0],
+  [2.0, 1.5, 3.0, 1.5], [3.0, 1.5, 3.0, 2.1], [3.0, 2.1, 2.0, 2.1], [2.0, 2.1, 2.0, 1.5],
+  [0.0, 2.6, 0.6, 2.6],
+]
+[robot]
+start = [0.9, 0.8, 0.0]
+"""
+CORNERS = [(4.1, 0.8), (4.1, 2.8), (0.9, 2.8), (0.9, 0.8)]
+MOUNT_X = 0.12                  # the laser ahead of base_link (m)
+MOUNT_YAW = 0.3                 # and turned left (rad) in the mcap bag
+EPOCH = 1.7e9                   # header stamps are wall-clock times (s)
+RECORD_LAG_NS = 4_000_000       # the bag records a message this long after its stamp
+R1 = get_typestore(Stores.ROS1_NOETIC)
+R2 = get_typestore(Stores.ROS2_HUMBLE)
+# rosbags' Noetic store leaves out tf2_msgs; its one message, as ROS 1 defines it
+R1.register(get_types_from_msg("geometry_msgs/TransformStamped[] transforms",
+                               "tf2_msgs/msg/TFMessage"))
+
+
+@dataclass
+class Run:
+    walls: list[tuple[float, float, float, float]]
+    scan_t: np.ndarray                  # scan stamps (s, EPOCH on)
+    truth: list[Pose2D]                 # the robot's true pose at each scan
+    ranges: dict[float, np.ndarray]     # by the laser's mount (m): (scans, beams), inf none
+    odom_t: np.ndarray                  # the base's feedback stamps (s)
+    odom: list[Pose2D]
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory) -> Run:
+    """Two laps round the box at up to 0.6 m/s; scans at 5 Hz (every other of the
+    simulated laser's), odometry at 50 Hz."""
+    path = tmp_path_factory.mktemp("scene") / "room.toml"
+    path.write_text(SCENE)
+    scene = load_sim_scene(path)
+    w = World(foam(), scene.objects, scene.walls, start=scene.start, drops=scene.drops)
+    base = SimBase(w, BaseNoise(scale=0.03, per_m=0.01, per_rad=0.02), seed=3)
+    lasers = {0.0: SimLaser(w, mount_x_m=0.0, seed=1), MOUNT_X: SimLaser(w, MOUNT_X, seed=2)}
+    for dev in (base, *lasers.values()):
+        dev.open()
+    scan_t, truth, odom_t, odom = [], [], [], []
+    ranges: dict[float, list[np.ndarray]] = {k: [] for k in lasers}
+    for gx, gy in CORNERS * 2 + CORNERS[:1]:
+        while math.hypot(gx - w.robot_pose.x, gy - w.robot_pose.y) > 0.06:
+            r = w.robot_pose
+            err = wrap_angle(math.atan2(gy - r.y, gx - r.x) - r.theta)
+            d = math.hypot(gx - r.x, gy - r.y)
+            v = min(0.6, 1.5 * d) * max(0.0, math.cos(err)) ** 4
+            base.drive(v, float(np.clip(3.0 * err, -2.5, 2.5)))
+            w.run(0.02)
+            fb = base.latest()
+            if not odom_t or fb.t_s > odom_t[-1] - EPOCH:
+                odom_t.append(EPOCH + fb.t_s)
+                odom.append(fb.odometry)
+            scan = lasers[0.0].latest()
+            if not scan_t or EPOCH + scan.t_s > scan_t[-1] + 0.15:
+                scan_t.append(EPOCH + scan.t_s)
+                truth.append(w.robot_pose)
+                for k, las in lasers.items():
+                    # the simulated laser reads no return as NaN; a ROS driver writes inf
+                    ranges[k].append(np.nan_to_num(las.latest().ranges_m, nan=np.inf))
+    return Run(scene.walls, np.array(scan_t), truth, {k: np.array(v) for k, v in ranges.items()},
+               np.array(odom_t), odom)
+
+
+# -- writing bags
+
+def _time(ts, t: float):
+    sec = math.floor(t)
+    return ts.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=int(round((t - sec) * 1e9)))
+
+
+def _header(ts, t: float, frame: str):
+    hdr = ts.types["std_msgs/msg/Header"]
+    extra = {"seq": 0} if "seq" in hdr.__dataclass_fields__ else {}
+    return hdr(stamp=_time(ts, t), frame_id=frame, **extra)
+
+
+def _quat(ts, yaw: float = 0.0, roll: float = 0.0):
+    cy, sy, cr, sr = math.cos(yaw / 2), math.sin(yaw / 2), math.cos(roll / 2), math.sin(roll / 2)
+    return ts.types["geometry_msgs/msg/Quaternion"](x=sr * cy, y=sr * sy, z=cr * sy, w=cr * cy)
+
+
+def scan_msg(ts, t: float, ranges, frame: str = "laser", angle_min: float = URG_ANGLES[0],
+             increment: float = URG_ANGLES[1] - URG_ANGLES[0], range_max: float = 5.6):
+    r = np.asarray(ranges, np.float32)
+    return ts.types["sensor_msgs/msg/LaserScan"](
+        header=_header(ts, t, frame), angle_min=angle_min,
+        angle_max=angle_min + increment * (len(r) - 1), angle_increment=increment,
+        time_increment=0.0, scan_time=0.1, range_min=0.02, range_max=range_max, ranges=r,
+        intensities=np.array([], np.float32))
+
+
+def odom_msg(ts, t: float, p: Pose2D, child: str = "base_link"):
+    T = ts.types
+    pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=p.x, y=p.y, z=0.0),
+                                       orientation=_quat(ts, p.theta))
+    twist = T["geometry_msgs/msg/Twist"](linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
+                                         angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0))
+    return T["nav_msgs/msg/Odometry"](
+        header=_header(ts, t, "odom"), child_frame_id=child,
+        pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
+        twist=T["geometry_msgs/msg/TwistWithCovariance"](twist=twist, covariance=np.zeros(36)))
+
+
+def tf_msg(ts, links):
+    """A TFMessage of (t s, parent, child, x, y, z, yaw rad[, roll rad]) links."""
+    T = ts.types
+    out = []
+    for t, parent, child, x, y, z, yaw, *roll in links:
+        tr = T["geometry_msgs/msg/Transform"](
+            translation=T["geometry_msgs/msg/Vector3"](x=x, y=y, z=z),
+            rotation=_quat(ts, yaw, *roll))
+        out.append(T["geometry_msgs/msg/TransformStamped"](
+            header=_header(ts, t, parent), child_frame_id=child, transform=tr))
+    return T["tf2_msgs/msg/TFMessage"](transforms=out)
+
+
+def write_bag(path: Path, streams: dict[str, tuple[str, list]], ros: int = 2,
+              storage: StoragePlugin = StoragePlugin.SQLITE3) -> Path:
+    """``streams``: topic -> (message type, [(stamp s, message)]), written in time order."""
+    ts = R1 if ros == 1 else R2
+    writer = Writer1(path) if ros == 1 else Writer2(path, version=9, storage_plugin=storage)
+    with writer as w:
+        conns = {topic: w.add_connection(topic, typ, typestore=ts)
+                 for topic, (typ, _) in streams.items()}
+        items = sorted((int(round(t * 1e9)) + RECORD_LAG_NS, topic, msg)
+                       for topic, (_, msgs) in streams.items() for t, msg in msgs)
+        ser = ts.serialize_ros1 if ros == 1 else ts.serialize_cdr
+        for t_ns, topic, msg in items:
+            w.write(conns[topic], t_ns, ser(msg, streams[topic][0]))
+    return path
+
+
+SCAN = "sensor_msgs/msg/LaserScan"
+ODOM = "nav_msgs/msg/Odometry"
+TF = "tf2_msgs/msg/TFMessage"
+
+
+def scan_stream(ts, run: Run, mount: float, yaw: float = 0.0, frame: str = "laser"):
+    # a laser turned left by ``yaw`` sees the robot's beam at angle a at a - yaw
+    return SCAN, [(t, scan_msg(ts, t, r, frame, angle_min=URG_ANGLES[0] - yaw))
+                  for t, r in zip(run.scan_t, run.ranges[mount], strict=True)]
+
+
+def odom_stream(ts, run: Run, every: int = 1):
+    return ODOM, [(t, odom_msg(ts, t, p))
+                  for t, p in zip(run.odom_t[::every], run.odom[::every], strict=True)]
+
+
+@pytest.fixture(scope="module")
+def bags(run, tmp_path_factory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("bags")
+    t0 = float(run.odom_t[0])
+    out = {}
+    out["ros1"] = write_bag(d / "run.bag", {
+        "/scan": scan_stream(R1, run, MOUNT_X, frame="base_laser"),
+        "/odom": odom_stream(R1, run),
+        "/tf_static": (TF, [(t0, tf_msg(R1, [(t0, "/base_link", "/base_laser", MOUNT_X, 0.0,
+                                               0.3, 0.0)]))]),
+    }, ros=1)
+    out["sqlite3"] = write_bag(d / "run_sqlite3", {
+        "/scan": scan_stream(R2, run, 0.0),
+        "/wheel/odom": odom_stream(R2, run),
+    })
+    # odometry by tf at 25 Hz: most scans fall between two of its samples
+    tf = [(t, tf_msg(R2, [(t, "odom", "base_footprint", p.x, p.y, 0.0, p.theta)]))
+          for t, p in zip(run.odom_t[::2], run.odom[::2], strict=True)]
+    static = tf_msg(R2, [(t0, "base_footprint", "base_link", 0.0, 0.0, 0.05, 0.0),
+                         (t0, "base_link", "laser", MOUNT_X, 0.0, 0.25, MOUNT_YAW)])
+    out["mcap"] = write_bag(d / "run_mcap", {
+        "/scan": scan_stream(R2, run, MOUNT_X, yaw=MOUNT_YAW),
+        "/tf": (TF, tf),
+        "/tf_static": (TF, [(t0, static)]),
+    }, storage=StoragePlugin.MCAP)
+    out["bare_mcap"] = d / "run.mcap"
+    shutil.copy(next(out["mcap"].glob("*.mcap")), out["bare_mcap"])
+    return out
+
+
+# -- what a map is checked against
+
+def segment_distance(pts: np.ndarray, walls) -> np.ndarray:
+    """Distance (m) from each point (N, 2) to the nearest wall segment."""
+    w = np.asarray(walls, float)
+    a, b = w[None, :, :2], w[None, :, 2:]
+    d = b - a
+    u = np.clip(np.sum((pts[:, None] - a) * d, axis=2) / np.sum(d * d, axis=2), 0, 1)
+    return np.hypot(*np.moveaxis(pts[:, None] - a - u[..., None] * d, 2, 0)).min(axis=1)
+
+
+def map_fit(out: Path, run: Run) -> tuple[float, float, float]:
+    """(the share of occupied cells within 5 cm and a cell of a wall, the share of the
+    walls' length with an occupied cell that near, the trajectory's worst error in m),
+    the map taken into the scene by the first scan's true pose."""
+    with open(out / "trajectory.csv") as fh:
+        rows = np.array(list(csv.reader(fh))[1:], float)
+    first = int(np.argmin(np.abs(run.scan_t - rows[0, 0])))
+    align = compose(run.truth[first], between(Pose2D(*rows[0, 1:4]), Pose2D()))
+    grid = load_map(out / "map.yaml")
+    tol = 0.05 + grid.resolution
+    rr, cc = np.nonzero(grid.state == CellState.OCCUPIED)
+    occ = transform(np.stack(grid.cell_to_world(rr, cc), axis=1), align)
+    near = float(np.mean(segment_distance(occ, run.walls) <= tol))
+    covered = total = 0.0
+    for x0, y0, x1, y1 in run.walls:
+        n = max(2, int(math.hypot(x1 - x0, y1 - y0) / 0.02))
+        pts = np.stack([np.linspace(x0, x1, n), np.linspace(y0, y1, n)], axis=1)
+        dist = np.hypot(pts[:, None, 0] - occ[None, :, 0], pts[:, None, 1] - occ[None, :, 1])
+        covered += float(np.sum(dist.min(axis=1) <= tol)) / n * math.hypot(x1 - x0, y1 - y0)
+        total += math.hypot(x1 - x0, y1 - y0)
+    idx = [int(np.argmin(np.abs(run.scan_t - t))) for t in rows[:, 0]]
+    est = transform(rows[:, 1:3], Pose2D()) if False else np.array(
+        [[compose(align, Pose2D(*r[1:4])).x, compose(align, Pose2D(*r[1:4])).y] for r in rows])
+    err = np.hypot(est[:, 0] - [run.truth[i].x for i in idx],
+                   est[:, 1] - [run.truth[i].y for i in idx])
+    return near, covered / total, float(err.max())
+
+
+# -- the bags mapped end to end
+
+@pytest.mark.parametrize("kind,args", [
+    ("ros1", []),
+    ("sqlite3", ["--format", "bag"]),
+    ("mcap", ["--scan-topic", "/scan", "--odom-topic", "/tf"]),
+])
+def test_map_log_maps_a_bag_whose_walls_lie_where_the_scenes_are(bags, run, tmp_path, capsys,
+                                                                  kind, args):
+    out = tmp_path / "out"
+    assert main(["map-log", str(bags[kind]), "--out", str(out), *args]) == 0
+    cap = capsys.readouterr()
+    assert f"{len(run.scan_t)} scans" in cap.out and "accepted" in cap.out
+    near, covered, worst = map_fit(out, run)
+    assert near > 0.99, f"{kind}: {near:.3f} of the occupied cells lie near a wall"
+    assert covered > 0.9, f"{kind}: {covered:.3f} of the walls' length mapped"
+    assert worst < 0.08
+    print(kind, near, covered, worst)
+
+
+def test_the_odometry_is_far_off_the_truth(run):
+    # else the maps above would say nothing of the reading and the matching
+    drift = max(math.hypot(b.x - (a.x - 0.9), b.y - (a.y - 0.8))
+                for a, b in zip(run.truth, [run.odom[int(np.argmin(np.abs(run.odom_t - t)))]
+                                            for t in run.scan_t], strict=True))
+    assert drift > 0.2
