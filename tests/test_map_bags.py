@@ -249,8 +249,7 @@ def map_fit(out: Path, run: Run) -> tuple[float, float, float]:
         covered += float(np.sum(dist.min(axis=1) <= tol)) / n * math.hypot(x1 - x0, y1 - y0)
         total += math.hypot(x1 - x0, y1 - y0)
     idx = [int(np.argmin(np.abs(run.scan_t - t))) for t in rows[:, 0]]
-    est = transform(rows[:, 1:3], Pose2D()) if False else np.array(
-        [[compose(align, Pose2D(*r[1:4])).x, compose(align, Pose2D(*r[1:4])).y] for r in rows])
+    est = transform(rows[:, 1:3], align)
     err = np.hypot(est[:, 0] - [run.truth[i].x for i in idx],
                    est[:, 1] - [run.truth[i].y for i in idx])
     return near, covered / total, float(err.max())
@@ -258,22 +257,27 @@ def map_fit(out: Path, run: Run) -> tuple[float, float, float]:
 
 # -- the bags mapped end to end
 
-@pytest.mark.parametrize("kind,args", [
-    ("ros1", []),
-    ("sqlite3", ["--format", "bag"]),
-    ("mcap", ["--scan-topic", "/scan", "--odom-topic", "/tf"]),
+@pytest.mark.parametrize("kind,args,source", [
+    ("ros1", [], "odometry odom -> base_link from /odom; laser 'base_laser' 0.120 m ahead, "
+                 "yaw 0.0 deg (/tf_static)"),
+    ("sqlite3", ["--format", "bag"], "odometry odom -> base_link from /wheel/odom; laser "
+                                     "'laser': no transform from base_link"),
+    ("mcap", ["--scan-topic", "/scan", "--odom-topic", "/tf"],
+     "odometry odom -> base_footprint from /tf; laser 'laser' 0.120 m ahead, yaw 17.2 deg"),
 ])
 def test_map_log_maps_a_bag_whose_walls_lie_where_the_scenes_are(bags, run, tmp_path, capsys,
-                                                                  kind, args):
+                                                                  kind, args, source):
     out = tmp_path / "out"
     assert main(["map-log", str(bags[kind]), "--out", str(out), *args]) == 0
     cap = capsys.readouterr()
-    assert f"{len(run.scan_t)} scans" in cap.out and "accepted" in cap.out
+    n = len(run.scan_t)
+    assert f"map-log: {n} scans from /scan, " in cap.err and source in cap.err
+    assert f"{n} scans" in cap.out and "accepted" in cap.out
     near, covered, worst = map_fit(out, run)
+    # walls 2 cm thick: their faces lie 1 cm off the segments
     assert near > 0.99, f"{kind}: {near:.3f} of the occupied cells lie near a wall"
     assert covered > 0.9, f"{kind}: {covered:.3f} of the walls' length mapped"
-    assert worst < 0.08
-    print(kind, near, covered, worst)
+    assert worst < 0.06
 
 
 def test_the_odometry_is_far_off_the_truth(run):
@@ -282,3 +286,220 @@ def test_the_odometry_is_far_off_the_truth(run):
                 for a, b in zip(run.truth, [run.odom[int(np.argmin(np.abs(run.odom_t - t)))]
                                             for t in run.scan_t], strict=True))
     assert drift > 0.2
+
+
+def test_the_simulated_odometry_is_far_off_the_truth(run):
+    # else the maps above would say nothing of the matching
+    start = Pose2D(0.9, 0.8, 0.0)
+    odo = [run.odom[int(np.argmin(np.abs(run.odom_t - t)))] for t in run.scan_t]
+    drift = max(math.hypot(*(lambda q: (q.x - a.x, q.y - a.y))(compose(start, b)))
+                for a, b in zip(run.truth, odo, strict=True))
+    assert drift > 0.2 and 150 <= len(run.scan_t) <= 300
+
+
+# -- what the reader makes of each bag
+
+@pytest.mark.parametrize("kind", ["ros1", "sqlite3", "mcap", "bare_mcap"])
+def test_the_reader_gives_the_scans_the_odometry_at_their_stamps_and_the_mount(bags, run,
+                                                                              kind):
+    bag = read_bag_log(bags[kind])
+    assert bag.dropped == 0 and len(bag.scans) == len(run.scan_t)
+    mount = 0.0 if kind == "sqlite3" else MOUNT_X
+    ref = np.array([[p.x, p.y, p.theta] for p in run.odom])
+    ref[:, 2] = np.unwrap(ref[:, 2])
+    t_ref = np.maximum(run.scan_t, run.odom_t[0])        # the first scan holds the first pose
+    want = np.stack([np.interp(t_ref, run.odom_t, ref[:, k]) for k in range(3)], axis=1)
+    got = np.array([[s.odometry.x, s.odometry.y, s.odometry.theta] for s in bag.scans])
+    assert np.allclose([s.t_s for s in bag.scans], run.scan_t, atol=1e-6, rtol=0)
+    assert np.abs(got[:, :2] - want[:, :2]).max() < 1e-3               # 25 Hz tf: 0.3 mm
+    assert np.abs(wrap_angle(got[:, 2] - want[:, 2])).max() < 1e-3
+    sim = run.ranges[mount]
+    for s, r in zip(bag.scans[::25], sim[::25], strict=False):
+        assert s.laser_offset_m == pytest.approx(mount) and s.max_range_m == pytest.approx(5.6)
+        assert np.allclose(s.angles_rad, URG_ANGLES, atol=1e-5, rtol=0)    # the yaw undone
+        hit = np.isfinite(r) & (r < 5.6)
+        assert np.array_equal(np.isfinite(s.ranges_m), hit)
+        assert np.allclose(s.ranges_m[hit], r[hit], atol=1e-5)
+
+
+def test_a_bare_mcap_file_reads_as_its_bag_folder(bags):
+    a, b = read_bag(bags["mcap"]), read_bag(bags["bare_mcap"])
+    assert [s.odometry for s in a] == [s.odometry for s in b]
+    assert all(np.array_equal(x.ranges_m, y.ranges_m, equal_nan=True)
+               for x, y in zip(a, b, strict=True))
+
+
+def tiny_scan(ts, t: float, ranges=(1.0, 2.0, 3.0), frame: str = "laser", **kw):
+    return scan_msg(ts, t, ranges, frame, angle_min=-0.5, increment=0.5, **kw)
+
+
+def test_odometry_interpolated_at_the_stamp_scans_outside_it_dropped(tmp_path):
+    odo = [(10.0, Pose2D(0.0, 0.0, 3.0)), (11.0, Pose2D(1.0, 2.0, -3.0)),
+           (20.0, Pose2D(2.0, 2.0, -3.0))]
+    zero = tiny_scan(R2, 0.0)                    # a driver that leaves the stamp unset
+    p = write_bag(tmp_path / "b", {
+        "/scan": (SCAN, [(9.0, tiny_scan(R2, 9.0)), (10.5, tiny_scan(R2, 10.5)),
+                         (10.75, zero), (15.0, tiny_scan(R2, 15.0)),
+                         (20.05, tiny_scan(R2, 20.05)), (21.0, tiny_scan(R2, 21.0))]),
+        "/odom": (ODOM, [(t, odom_msg(R2, t, q)) for t, q in odo]),
+    })
+    bag = read_bag_log(p)
+    # 9 s is before the odometry, 15 s in a 9 s gap of it, 21 s long after it
+    assert [s.t_s for s in bag.scans] == pytest.approx([10.5, 10.754, 20.05]) and \
+        bag.dropped == 3
+    mid = bag.scans[0].odometry
+    assert (mid.x, mid.y) == pytest.approx((0.5, 1.0))
+    assert abs(wrap_angle(mid.theta - math.pi)) < 1e-9       # across +-pi, not through 0
+    assert bag.scans[1].odometry.x == pytest.approx(0.754)
+    assert bag.scans[2].odometry == Pose2D(2.0, 2.0, pytest.approx(-3.0))    # held 50 ms
+
+
+def test_ranges_that_are_not_returns_read_as_nan_as_in_the_carmen_reader():
+    r = [np.nan, np.inf, -np.inf, 0.01, 5.6, 7.0, 2.0, 0.02]
+    out, angles, offset = laser_beams(np.array(r), np.zeros(8), 0.02, 5.6, np.eye(4))
+    assert np.isnan(out[:6]).all() and list(out[6:]) == [2.0, 0.02] and offset == 0.0
+
+
+def _mount(x=0.0, y=0.0, yaw=0.0, roll=0.0) -> np.ndarray:
+    from robot_app.mapping.bags import _matrix
+    tr = tf_msg(R2, [(0.0, "base_link", "laser", x, y, 0.2, yaw, roll)]).transforms[0]
+    return _matrix(tr.transform)
+
+
+def test_an_upside_down_or_sideways_laser_keeps_its_returns_where_they_are():
+    a = np.linspace(-2.0, 2.0, 9)
+    r = np.linspace(1.0, 3.0, 9)
+    _, flipped, _ = laser_beams(r, a, 0.02, 5.6, _mount(0.1, roll=math.pi))
+    assert np.allclose(flipped, -a)
+    m = _mount(0.1, 0.05, yaw=0.4)
+    out, ang, off = laser_beams(r, a, 0.02, 5.6, m)
+    truth = np.stack([0.1 + r * np.cos(a + 0.4), 0.05 + r * np.sin(a + 0.4)], axis=1)
+    seen = np.stack([off + out * np.cos(ang), out * np.sin(ang)], axis=1)
+    assert off == pytest.approx(0.1) and np.allclose(seen, truth)
+
+
+# -- bad bags
+
+def _scan_odom(ts=R2, scan_topics=("/scan",), odom_topics=("/odom",), tf=None):
+    streams = {t: (SCAN, [(1.0 + 0.1 * i, tiny_scan(ts, 1.0 + 0.1 * i)) for i in range(3)])
+               for t in scan_topics}
+    streams |= {t: (ODOM, [(1.0 + 0.1 * i, odom_msg(ts, 1.0 + 0.1 * i, Pose2D()))
+                           for i in range(3)]) for t in odom_topics}
+    if tf is not None:
+        streams["/tf"] = (TF, [(1.0, tf_msg(ts, tf))])
+    return streams
+
+
+BAD = {
+    "no scan topic": (_scan_odom(scan_topics=()), {},
+                      r"b: no sensor_msgs/msg/LaserScan topic; the bag has /odom "
+                      r"\(nav_msgs/msg/Odometry\)"),
+    "two scan topics": (_scan_odom(scan_topics=("/front/scan", "/rear/scan")), {},
+                        r"several sensor_msgs/msg/LaserScan topics \(/front/scan, /rear/scan\)"
+                        r": choose one with --scan-topic"),
+    "two odometry topics": (_scan_odom(odom_topics=("/odom", "/odometry/filtered")), {},
+                            r"several nav_msgs/msg/Odometry topics \(/odom, /odometry/filtered"
+                            r"\): choose one with --odom-topic"),
+    "no odometry": (_scan_odom(odom_topics=()), {},
+                    r"no odometry: no nav_msgs/msg/Odometry topic and no /tf topic; the bag "
+                    r"has /scan \(sensor_msgs/msg/LaserScan\)"),
+    "tf without odom": (_scan_odom(odom_topics=(), tf=[(1.0, "map", "odom", 0, 0, 0, 0)]), {},
+                        r"no odometry: no nav_msgs/msg/Odometry topic, and topic /tf holds no "
+                        r"odom -> base_link \(or base_footprint\) transform \(it holds map -> "
+                        r"odom\)"),
+    "scan topic of another type": (_scan_odom(), {"scan_topic": "/odom"},
+                                   r"--scan-topic /odom: the topic holds nav_msgs/msg/Odometry, "
+                                   r"not sensor_msgs/msg/LaserScan"),
+    "odom topic of another type": (_scan_odom(), {"odom_topic": "/scan"},
+                                   r"--odom-topic /scan: the topic holds sensor_msgs/msg/"
+                                   r"LaserScan; it takes a nav_msgs/msg/Odometry topic, or a "
+                                   r"tf2_msgs/msg/TFMessage topic such as /tf"),
+    "no such scan topic": (_scan_odom(), {"scan_topic": "/laser"},
+                           r"--scan-topic /laser: no such topic; the bag has /odom "
+                           r"\(nav_msgs/msg/Odometry\), /scan \(sensor_msgs/msg/LaserScan\)"),
+    "no tf topic": (_scan_odom(), {"odom_topic": "/tf"}, r"--odom-topic /tf: no such topic"),
+    "other clocks": ({**_scan_odom(odom_topics=()),
+                      "/odom": (ODOM, [(500.0 + i, odom_msg(R2, 500.0 + i, Pose2D()))
+                                       for i in range(3)])}, {},
+                     r"no scan on /scan falls within the odometry on /odom \(scans 1.000 .. "
+                     r"1.200 s, odometry 500.000 .. 502.000 s\): stamped by different clocks"),
+    "bad range_max": ({**_scan_odom(scan_topics=()),
+                       "/scan": (SCAN, [(1.0, tiny_scan(R2, 1.0, range_max=math.inf))])}, {},
+                      r"topic /scan: the scan stamped 1.000 s: range_min 0.02, range_max inf: "
+                      r"must be finite"),
+    "tilted laser": ({**_scan_odom(), "/tf_static": (TF, [(1.0, tf_msg(R2, [
+        (1.0, "base_link", "laser", 0.1, 0, 0.2, 0.0, math.radians(45))]))])}, {},
+        r"topic /scan: the laser frame 'laser' is tilted 45 deg from level"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD))
+def test_a_bad_bag_is_an_error_naming_the_bag_topic_and_rule(tmp_path, name):
+    streams, kw, message = BAD[name]
+    p = write_bag(tmp_path / "b", streams)
+    with pytest.raises(BagError, match=message):
+        read_bag(p, **kw)
+
+
+def test_a_named_topic_chooses_among_several(tmp_path):
+    p = write_bag(tmp_path / "b", _scan_odom(scan_topics=("/front/scan", "/rear/scan"),
+                                             odom_topics=("/odom", "/odom2")))
+    bag = read_bag_log(p, scan_topic="/rear/scan", odom_topic="odom2")     # ROS 1 style name
+    assert (bag.scan_topic, bag.odom_topic, len(bag.scans)) == ("/rear/scan", "/odom2", 3)
+
+
+@pytest.mark.parametrize("kind,path,cut", [
+    ("ros1", "", 0.5), ("mcap", "run_mcap.mcap", 0.7), ("sqlite3", "run_sqlite3.db3", 0.4),
+])
+def test_a_truncated_bag_is_named(bags, tmp_path, kind, path, cut):
+    src = bags[kind]
+    dst = tmp_path / src.name
+    if src.is_dir():
+        shutil.copytree(src, dst)
+    else:
+        shutil.copy(src, dst)
+    f = dst / path if path else dst
+    data = f.read_bytes()
+    f.write_bytes(data[:int(len(data) * cut)])
+    with pytest.raises(LogError, match=rf"{dst.name}: cannot read the bag \(.+\): truncated "
+                                       r"or corrupt\?"):
+        read_bag(dst)
+
+
+def test_garbled_bytes_in_a_bag_are_named(bags, tmp_path):
+    dst = tmp_path / "run.bag"
+    data = bytearray(bags["ros1"].read_bytes())
+    data[:64] = bytes(b ^ 0x5A for b in data[:64])           # the version line and header
+    dst.write_bytes(bytes(data))
+    with pytest.raises(BagError, match=r"run.bag: cannot read the bag"):
+        read_bag(dst)
+
+
+def test_map_log_reports_a_bad_bag_without_a_traceback(tmp_path, capsys):
+    p = write_bag(tmp_path / "two", _scan_odom(scan_topics=("/a/scan", "/b/scan")))
+    out = tmp_path / "out"
+    assert main(["map-log", str(p), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("robot-app: error: ") and "Traceback" not in err
+    assert f"{p}: several sensor_msgs/msg/LaserScan topics (/a/scan, /b/scan)" in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("setup,args,message", [
+    ("folder", [], "a folder without metadata.yaml: not a ROS 2 bag"),
+    ("text", ["--format", "bag"], "not a ROS bag by its name: a ROS 1 bag ends in .bag"),
+    ("text", [], "give --format (bag, carmen, rover): only a ROS bag"),
+    ("text", ["--format", "carmen", "--scan-topic", "/scan"],
+     "--scan-topic: for ROS bags (--format bag), not --format carmen"),
+    ("missing", [], "none.bag: no such log file"),
+])
+def test_map_log_argument_errors(tmp_path, capsys, setup, args, message):
+    target = {"folder": tmp_path / "bagdir", "text": tmp_path / "run.log",
+              "missing": tmp_path / "none.bag"}[setup]
+    if setup == "folder":
+        target.mkdir()
+    elif setup == "text":
+        target.write_text("FLASER 2 1.0 2.0 0 0 0 0 0 0 7.5 host 7.5\n")
+    assert main(["map-log", str(target), "--out", str(tmp_path / "out"), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("robot-app: error: ") and message in err
