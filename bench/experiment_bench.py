@@ -64,8 +64,8 @@ def main() -> None:
 
     run_mod.Process.close = keep_stats
     t0 = time.perf_counter()
-    e = run_experiment(OFFICE, (2.0, 2.4), (4.2, 1.6), tempfile.mkdtemp(),
-                       progress=lambda _: None)
+    with tempfile.TemporaryDirectory() as state:     # recorded, as every run
+        e = run_experiment(OFFICE, (2.0, 2.4), (4.2, 1.6), state, progress=lambda _: None)
     wall = time.perf_counter() - t0
     sim_s = e.trace.t_s[-1] - e.trace.t_s[0]
     sc = load_sim_scene(str(OFFICE))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import sys
 import tempfile
 
@@ -46,15 +47,25 @@ def table(doc: dict) -> str:
 
 def cmd_experiment(args: argparse.Namespace, cfg) -> int:
     from robot_app.experiment import run_experiment
+    from robot_app.process.run import replace_section
     from robot_app.render_experiment import write_pictures
 
     def progress(text: str) -> None:
         print(text, file=sys.stderr, flush=True)
 
-    state = args.state_dir or tempfile.mkdtemp(prefix="robot-app-experiment-")
-    e = run_experiment(args.scene, tuple(args.start), tuple(args.goal), state,
-                       map_path=args.map, real_time=args.real_time, cfg=cfg,
-                       progress=progress)
+    state = args.state_dir
+    if state is None:
+        # nothing of a throw-away state dir outlives the run (its probes alone take a few
+        # GB), so it is not recorded either: --state-dir keeps both
+        state = tempfile.mkdtemp(prefix="robot-app-experiment-")
+        cfg = replace_section(cfg, "recording", enabled=False)
+    try:
+        e = run_experiment(args.scene, tuple(args.start), tuple(args.goal), state,
+                           map_path=args.map, real_time=args.real_time, cfg=cfg,
+                           progress=progress)
+    finally:
+        if args.state_dir is None:
+            shutil.rmtree(state, ignore_errors=True)
     print(table(e.doc), file=sys.stderr)
     if args.out:
         for p in write_pictures(e, args.out):

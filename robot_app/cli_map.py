@@ -8,10 +8,14 @@ import math
 import sys
 import time
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from robot_app.mapping.export import write_mapping
 from robot_app.mapping.logs import LogError, LogScan, read_carmen, read_rover
 from robot_app.mapping.slam import Slam
+
+if TYPE_CHECKING:
+    from robot_app.mapping.bags import BagLog
 
 READERS = {"carmen": read_carmen, "rover": read_rover}
 FORMATS = sorted([*READERS, "bag"])
@@ -42,7 +46,7 @@ def _progress(done: int, total: int, width: int = 30) -> None:
     sys.stderr.flush()
 
 
-def _bag_summary(bag) -> str:
+def _bag_summary(bag: BagLog) -> str:
     """One line on where a bag's scans came from, for stderr."""
     odom, base = bag.odom_frames
     lasers = []

@@ -20,6 +20,10 @@ def cmd_replay(args: argparse.Namespace, cfg) -> int:
     info = summary(args.recording)
     if info["messages"] == 0:
         raise RecordingError(f"{args.recording}: no messages")
+    if args.picture:
+        from robot_app.recording.picture import run_picture
+        from robot_app.render import write_png
+        info["picture"] = str(write_png(args.picture, run_picture(args.recording)))
     if args.viewer:
         ctx = foxglove.Context()
         host = args.host or cfg.viewer.host
@@ -63,6 +67,8 @@ def add_commands(sub) -> None:
     r.add_argument("--port", type=int, help="... and on this port (0: any free one)")
     r.add_argument("--speed", type=_speed, default=1.0,
                    help="times the original pace (default 1; 0: as fast as it goes)")
+    r.add_argument("--picture", metavar="PNG", help="also draw the run: the foam overlay at "
+                   "its largest force, the force and the machine's state over time")
     r.add_argument("--wait", type=float, default=2.0,
                    help="seconds to wait for a viewer before playing (default 2)")
     r.set_defaults(func=cmd_replay)

@@ -12,7 +12,7 @@ OFFICE = Path(__file__).resolve().parent.parent / "config" / "scenes" / "office.
 
 def test_the_office_experiment(tmp_path, capsys):
     rc = main(["experiment", str(OFFICE), "--from", "2.0", "2.4", "--to", "4.2", "1.6",
-               "--out", str(tmp_path / "out"), "--state-dir", str(tmp_path / "state")])
+               "--out", str(tmp_path / "out")])
     assert rc == 0
     captured = capsys.readouterr()
     doc = json.loads(captured.out.strip().splitlines()[-1])
@@ -61,8 +61,7 @@ def test_a_second_layout_a_hallway_with_a_crate_in_the_near_opening(tmp_path, ca
     """Not the office: a hallway and a room joined by two openings, a light crate in the
     near one. The visual run takes the far opening; the haptic run pushes the crate."""
     scene = OFFICE.parent / "hallway.toml"
-    rc = main(["experiment", str(scene), "--from", "2.5", "0.6", "--to", "2.5", "2.6",
-               "--state-dir", str(tmp_path / "state")])
+    rc = main(["experiment", str(scene), "--from", "2.5", "0.6", "--to", "2.5", "2.6"])
     assert rc == 0
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     v, h = doc["visual"], doc["haptic"]
@@ -78,11 +77,19 @@ def test_a_second_layout_a_hallway_with_a_crate_in_the_near_opening(tmp_path, ca
     assert doc["collisions"] == 0 and doc["localisation"]["rms_m"] <= 0.05
 
 
-def test_a_start_the_robot_cannot_stand_at_is_refused_with_its_reason(tmp_path, capsys):
+def test_a_start_the_robot_cannot_stand_at_is_refused_with_its_reason(tmp_path, capsys,
+                                                                    monkeypatch):
     rc = main(["experiment", str(OFFICE), "--from", "0.05", "0.05", "--to", "4.2", "1.6",
                "--state-dir", str(tmp_path / "state")])
     assert rc == 2
     err = capsys.readouterr().err
     assert "--from 0.05 0.05: the robot (radius 0.18 m) cannot stand there" in err
+    # without --state-dir the process's state is a temporary folder, gone afterwards
+    import tempfile
+    made = []
+    real = tempfile.mkdtemp
+    monkeypatch.setattr(tempfile, "mkdtemp",
+                        lambda **k: made.append(real(dir=tmp_path, **k)) or made[-1])
     rc = main(["experiment", str(OFFICE), "--from", "20", "2.4", "--to", "4.2", "1.6"])
     assert rc == 2 and "--from 20 2.4 is outside the map" in capsys.readouterr().err
+    assert made and not Path(made[0]).exists()

@@ -9,6 +9,7 @@ import json
 import struct
 import threading
 import time
+from pathlib import Path
 
 import foxglove
 import pytest
@@ -121,3 +122,16 @@ def test_the_channel_set_is_the_documented_one():
     ch = Channels(foxglove.Context(), load_config().recording.channels_off)
     assert {"scan", "tf", "pose", "map", "route", "path", "camera", "overlay", "foam",
             "state", "commands", "log", "faults", "tags", "probe"} <= set(ch.ch)
+
+
+def test_the_shipped_layout_is_the_built_one_and_shows_only_published_topics():
+    from robot_app.recording.channels import TOPICS
+    from robot_app.recording.layout import layout_json
+    shipped = (Path(__file__).resolve().parent.parent / "config" / "foxglove-layout.json")
+    assert shipped.read_text() == layout_json(), \
+        "config/foxglove-layout.json is stale: write layout_json() to it"
+    text = shipped.read_text()
+    import re
+    used = set(re.findall(r'"(/[a-z/_]+)', text))
+    assert used and used <= set(TOPICS.values())
+    assert {"/map", "/scan", "/camera/image", "/foam/overlay", "/state"} <= used

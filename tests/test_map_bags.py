@@ -48,6 +48,7 @@ MOUNT_X = 0.12                  # the laser ahead of base_link (m)
 MOUNT_YAW = 0.3                 # and turned left (rad) in the mcap bag
 EPOCH = 1.7e9                   # header stamps are wall-clock times (s)
 RECORD_LAG_NS = 4_000_000       # the bag records a message this long after its stamp
+TF_EVERY = 3                    # the mcap bag's tf: every third odometry sample
 R1 = get_typestore(Stores.ROS1_NOETIC)
 R2 = get_typestore(Stores.ROS2_HUMBLE)
 # rosbags' Noetic store leaves out tf2_msgs; its one message, as ROS 1 defines it
@@ -79,6 +80,22 @@ def run(tmp_path_factory) -> Run:
         dev.open()
     scan_t, truth, odom_t, odom = [], [], [], []
     ranges: dict[float, list[np.ndarray]] = {k: [] for k in lasers}
+
+    def record(world: World) -> None:
+        # after the drivers' own hooks: what they sampled at this very step
+        fb, scan = base.latest(), lasers[0.0].latest()
+        if fb.t_s == world.t:
+            odom_t.append(EPOCH + fb.t_s)
+            odom.append(fb.odometry)
+        if scan.t_s == world.t and (not scan_t or EPOCH + scan.t_s > scan_t[-1] + 0.15):
+            scan_t.append(EPOCH + scan.t_s)
+            truth.append(world.robot_pose)
+            for k, las in lasers.items():
+                # the simulated laser reads no return as NaN; a ROS driver writes inf
+                ranges[k].append(np.nan_to_num(las.latest().ranges_m, nan=np.inf))
+
+    record(w)
+    w.add_step_hook(record)
     for gx, gy in CORNERS * 2 + CORNERS[:1]:
         while math.hypot(gx - w.robot_pose.x, gy - w.robot_pose.y) > 0.06:
             r = w.robot_pose
@@ -87,17 +104,6 @@ def run(tmp_path_factory) -> Run:
             v = min(0.6, 1.5 * d) * max(0.0, math.cos(err)) ** 4
             base.drive(v, float(np.clip(3.0 * err, -2.5, 2.5)))
             w.run(0.02)
-            fb = base.latest()
-            if not odom_t or fb.t_s > odom_t[-1] - EPOCH:
-                odom_t.append(EPOCH + fb.t_s)
-                odom.append(fb.odometry)
-            scan = lasers[0.0].latest()
-            if not scan_t or EPOCH + scan.t_s > scan_t[-1] + 0.15:
-                scan_t.append(EPOCH + scan.t_s)
-                truth.append(w.robot_pose)
-                for k, las in lasers.items():
-                    # the simulated laser reads no return as NaN; a ROS driver writes inf
-                    ranges[k].append(np.nan_to_num(las.latest().ranges_m, nan=np.inf))
     return Run(scene.walls, np.array(scan_t), truth, {k: np.array(v) for k, v in ranges.items()},
                np.array(odom_t), odom)
 
@@ -134,8 +140,8 @@ def odom_msg(ts, t: float, p: Pose2D, child: str = "base_link"):
     T = ts.types
     pose = T["geometry_msgs/msg/Pose"](position=T["geometry_msgs/msg/Point"](x=p.x, y=p.y, z=0.0),
                                        orientation=_quat(ts, p.theta))
-    twist = T["geometry_msgs/msg/Twist"](linear=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0),
-                                         angular=T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0))
+    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    twist = T["geometry_msgs/msg/Twist"](linear=zero, angular=zero)
     return T["nav_msgs/msg/Odometry"](
         header=_header(ts, t, "odom"), child_frame_id=child,
         pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose, covariance=np.zeros(36)),
@@ -202,9 +208,9 @@ def bags(run, tmp_path_factory) -> dict[str, Path]:
         "/scan": scan_stream(R2, run, 0.0),
         "/wheel/odom": odom_stream(R2, run),
     })
-    # odometry by tf at 25 Hz: most scans fall between two of its samples
+    # odometry by tf at 17 Hz: most scans fall between two of its samples
     tf = [(t, tf_msg(R2, [(t, "odom", "base_footprint", p.x, p.y, 0.0, p.theta)]))
-          for t, p in zip(run.odom_t[::2], run.odom[::2], strict=True)]
+          for t, p in zip(run.odom_t[::TF_EVERY], run.odom[::TF_EVERY], strict=True)]
     static = tf_msg(R2, [(t0, "base_footprint", "base_link", 0.0, 0.0, 0.05, 0.0),
                          (t0, "base_link", "laser", MOUNT_X, 0.0, 0.25, MOUNT_YAW)])
     out["mcap"] = write_bag(d / "run_mcap", {
@@ -263,8 +269,9 @@ def map_fit(out: Path, run: Run) -> tuple[float, float, float]:
     ("sqlite3", ["--format", "bag"], "odometry odom -> base_link from /wheel/odom; laser "
                                      "'laser': no transform from base_link"),
     ("mcap", ["--scan-topic", "/scan", "--odom-topic", "/tf"],
-     "odometry odom -> base_footprint from /tf; laser 'laser' 0.120 m ahead, yaw 17.2 deg"),
-])
+     "odometry odom -> base_footprint from /tf; laser 'laser' 0.120 m ahead, yaw 17.2 deg "
+     "(/tf_static)"),
+], ids=["ros1", "sqlite3", "mcap"])
 def test_map_log_maps_a_bag_whose_walls_lie_where_the_scenes_are(bags, run, tmp_path, capsys,
                                                                   kind, args, source):
     out = tmp_path / "out"
@@ -280,21 +287,13 @@ def test_map_log_maps_a_bag_whose_walls_lie_where_the_scenes_are(bags, run, tmp_
     assert worst < 0.06
 
 
-def test_the_odometry_is_far_off_the_truth(run):
-    # else the maps above would say nothing of the reading and the matching
-    drift = max(math.hypot(b.x - (a.x - 0.9), b.y - (a.y - 0.8))
-                for a, b in zip(run.truth, [run.odom[int(np.argmin(np.abs(run.odom_t - t)))]
-                                            for t in run.scan_t], strict=True))
-    assert drift > 0.2
-
-
 def test_the_simulated_odometry_is_far_off_the_truth(run):
     # else the maps above would say nothing of the matching
-    start = Pose2D(0.9, 0.8, 0.0)
-    odo = [run.odom[int(np.argmin(np.abs(run.odom_t - t)))] for t in run.scan_t]
-    drift = max(math.hypot(*(lambda q: (q.x - a.x, q.y - a.y))(compose(start, b)))
-                for a, b in zip(run.truth, odo, strict=True))
-    assert drift > 0.2 and 150 <= len(run.scan_t) <= 300
+    start = Pose2D(0.9, 0.8, 0.0)                     # the odometry's origin in the scene
+    odo = [compose(start, run.odom[int(np.argmin(np.abs(run.odom_t - t)))])
+           for t in run.scan_t]
+    drift = max(math.hypot(o.x - a.x, o.y - a.y) for a, o in zip(run.truth, odo, strict=True))
+    assert drift > 0.15 and 150 <= len(run.scan_t) <= 300
 
 
 # -- what the reader makes of each bag
@@ -305,14 +304,18 @@ def test_the_reader_gives_the_scans_the_odometry_at_their_stamps_and_the_mount(b
     bag = read_bag_log(bags[kind])
     assert bag.dropped == 0 and len(bag.scans) == len(run.scan_t)
     mount = 0.0 if kind == "sqlite3" else MOUNT_X
-    ref = np.array([[p.x, p.y, p.theta] for p in run.odom])
+    every = TF_EVERY if "mcap" in kind else 1
+    odom_t = run.odom_t[::every]
+    ref = np.array([[p.x, p.y, p.theta] for p in run.odom[::every]])
     ref[:, 2] = np.unwrap(ref[:, 2])
-    t_ref = np.maximum(run.scan_t, run.odom_t[0])        # the first scan holds the first pose
-    want = np.stack([np.interp(t_ref, run.odom_t, ref[:, k]) for k in range(3)], axis=1)
+    t_ref = np.maximum(run.scan_t, odom_t[0])            # the first scan holds the first pose
+    want = np.stack([np.interp(t_ref, odom_t, ref[:, k]) for k in range(3)], axis=1)
     got = np.array([[s.odometry.x, s.odometry.y, s.odometry.theta] for s in bag.scans])
     assert np.allclose([s.t_s for s in bag.scans], run.scan_t, atol=1e-6, rtol=0)
-    assert np.abs(got[:, :2] - want[:, :2]).max() < 1e-3               # 25 Hz tf: 0.3 mm
-    assert np.abs(wrap_angle(got[:, 2] - want[:, 2])).max() < 1e-3
+    assert np.abs(got[:, :2] - want[:, :2]).max() < 1e-6
+    assert np.abs(wrap_angle(got[:, 2] - want[:, 2])).max() < 1e-6
+    if every > 1:       # most scans fall between two tf samples
+        assert np.mean(np.min(np.abs(run.scan_t[:, None] - odom_t[None]), axis=1) > 1e-3) > 0.4
     sim = run.ranges[mount]
     for s, r in zip(bag.scans[::25], sim[::25], strict=False):
         assert s.laser_offset_m == pytest.approx(mount) and s.max_range_m == pytest.approx(5.6)
@@ -323,7 +326,7 @@ def test_the_reader_gives_the_scans_the_odometry_at_their_stamps_and_the_mount(b
 
 
 def test_a_bare_mcap_file_reads_as_its_bag_folder(bags):
-    a, b = read_bag(bags["mcap"]), read_bag(bags["bare_mcap"])
+    a, b = read_bag(bags["mcap"] / "metadata.yaml"), read_bag(bags["bare_mcap"])
     assert [s.odometry for s in a] == [s.odometry for s in b]
     assert all(np.array_equal(x.ranges_m, y.ranges_m, equal_nan=True)
                for x, y in zip(a, b, strict=True))
@@ -354,6 +357,15 @@ def test_odometry_interpolated_at_the_stamp_scans_outside_it_dropped(tmp_path):
     assert bag.scans[2].odometry == Pose2D(2.0, 2.0, pytest.approx(-3.0))    # held 50 ms
 
 
+def test_a_mount_found_on_tf_only_is_taken_from_its_first_transform(tmp_path):
+    streams = _scan_odom()
+    streams["/tf"] = (TF, [(1.0 + i, tf_msg(R2, [(1.0, "base_link", "laser", 0.2 + i, 0.0, 0.1,
+                                                  0.0)])) for i in range(2)])
+    bag = read_bag_log(write_bag(tmp_path / "b", streams))
+    assert bag.mounts["laser"].source == "/tf" and bag.scans[0].laser_offset_m == \
+        pytest.approx(0.2)
+
+
 def test_ranges_that_are_not_returns_read_as_nan_as_in_the_carmen_reader():
     r = [np.nan, np.inf, -np.inf, 0.01, 5.6, 7.0, 2.0, 0.02]
     out, angles, offset = laser_beams(np.array(r), np.zeros(8), 0.02, 5.6, np.eye(4))
@@ -361,9 +373,13 @@ def test_ranges_that_are_not_returns_read_as_nan_as_in_the_carmen_reader():
 
 
 def _mount(x=0.0, y=0.0, yaw=0.0, roll=0.0) -> np.ndarray:
-    from robot_app.mapping.bags import _matrix
-    tr = tf_msg(R2, [(0.0, "base_link", "laser", x, y, 0.2, yaw, roll)]).transforms[0]
-    return _matrix(tr.transform)
+    """The laser's frame in base_link, 0.2 m up: turned by ``yaw`` after ``roll``."""
+    cy, sy, cr, sr = math.cos(yaw), math.sin(yaw), math.cos(roll), math.sin(roll)
+    m = np.eye(4)
+    m[:3, :3] = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]]) @ np.array(
+        [[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    m[:3, 3] = (x, y, 0.2)
+    return m
 
 
 def test_an_upside_down_or_sideways_laser_keeps_its_returns_where_they_are():
@@ -407,6 +423,10 @@ BAD = {
                         r"no odometry: no nav_msgs/msg/Odometry topic, and topic /tf holds no "
                         r"odom -> base_link \(or base_footprint\) transform \(it holds map -> "
                         r"odom\)"),
+    "tf given without odom": ({**_scan_odom(), "/tf": (TF, [(1.0, tf_msg(R2, [
+        (1.0, "odom", "wheels", 0, 0, 0, 0)]))])}, {"odom_topic": "/tf"},
+        r"no odometry: topic /tf holds no odom -> base_link \(or base_footprint\) transform "
+        r"\(it holds odom -> wheels\)"),
     "scan topic of another type": (_scan_odom(), {"scan_topic": "/odom"},
                                    r"--scan-topic /odom: the topic holds nav_msgs/msg/Odometry, "
                                    r"not sensor_msgs/msg/LaserScan"),

@@ -17,12 +17,12 @@ import foxglove
 import numpy as np
 import pytest
 
-from tests.process_helpers import run_until, send, sim_process
 from robot_app.config import ConfigError, load_config, parse_config
 from robot_app.recording.channels import Channels
 from robot_app.recording.probes import _image_fields
 from robot_app.recording.reader import RecordingError, read_recording
 from robot_app.recording.recorder import McapRecorder, recording_files
+from tests.process_helpers import run_until, send, sim_process
 
 REPO = Path(__file__).resolve().parent.parent
 OFFICE = REPO / "config" / "scenes" / "office.toml"
@@ -123,7 +123,7 @@ def test_recordings_rotate_by_size_and_age_and_keep_to_the_total(tmp_path):
     rec = McapRecorder(tmp_path / "rec", cfg, ctx, wall)
     rec.open()
     noise = np.random.default_rng(0)
-    for i in range(400):              # 400 x ~680 floats of noise: about 1 MB raw
+    for _i in range(400):              # 400 x ~680 floats of noise: about 1 MB raw
         t[0] += 0.05
         ch.log_scan(int(t[0] * 1e9), noise.uniform(0, 5, 682), np.linspace(-2, 2, 682))
         rec.tick()

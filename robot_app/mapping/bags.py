@@ -58,7 +58,7 @@ class BagError(LogError):
     """A ROS bag cannot be read as a laser log."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Mount:
     """The laser's frame in the robot's base frame: a 4x4 homogeneous transform (m), and
     where it came from (``None``: no transform links them, the laser taken at the origin)."""
@@ -94,7 +94,7 @@ class BagLog:
 def is_bag(path: str | os.PathLike[str]) -> bool:
     """Whether ``path`` names a ROS bag by its form: a folder, or a .bag, .mcap or .db3."""
     p = Path(path)
-    return p.is_dir() or p.suffix.lower() in BAG_SUFFIXES
+    return p.is_dir() or p.suffix in BAG_SUFFIXES or p.name == "metadata.yaml"
 
 
 def read_bag(path: str | os.PathLike[str], scan_topic: str | None = None,
@@ -115,6 +115,8 @@ def read_bag_log(path: str | os.PathLike[str], scan_topic: str | None = None,
     from rosbags.typesys import Stores, get_typestore
 
     p = Path(path)
+    if p.name == "metadata.yaml":           # a ROS 2 bag named by its metadata file
+        p = p.parent
     _check_path(p)
     # ROS 2 bags recorded before Iron carry no message definitions; these types are
     # the same in every distribution
@@ -135,7 +137,7 @@ def read_bag_log(path: str | os.PathLike[str], scan_topic: str | None = None,
         raw = _collect(p, reader, conns, scan_t, odom_t, use_tf)
     finally:
         reader.close()
-    return _assemble(p, raw, scan_t, odom_t, use_tf)
+    return _assemble(p, raw, scan_t, odom_t, use_tf, chosen=odom_topic is not None)
 
 
 # -- choosing the topics
@@ -146,7 +148,7 @@ def _check_path(p: Path) -> None:
     if p.is_dir():
         if not (p / "metadata.yaml").is_file():
             raise BagError(f"{p}: a folder without metadata.yaml: not a ROS 2 bag")
-    elif p.suffix.lower() not in BAG_SUFFIXES:
+    elif p.suffix not in BAG_SUFFIXES:
         raise BagError(f"{p}: not a ROS bag by its name: a ROS 1 bag ends in .bag, a ROS 2 "
                        f"bag is a folder with metadata.yaml or a .mcap or .db3 file")
 
@@ -364,17 +366,18 @@ def _add_tf(raw: _Raw, topic: str, t_ns: int, msg: Any, odom: bool) -> None:
 
 # -- odometry, mounting and the scans
 
-def _odometry(p: Path, raw: _Raw, odom_t: str, use_tf: bool) -> tuple[np.ndarray, str, str]:
+def _odometry(p: Path, raw: _Raw, odom_t: str, use_tf: bool,
+              chosen: bool) -> tuple[np.ndarray, str, str]:
     """The odometry samples (N, 4: t s, x m, y m, theta rad) in time order, and the
-    (odom, base) frames."""
+    (odom, base) frames; ``chosen``: the topic was named, not found."""
     if use_tf:
         child = next((c for base in BASE_FRAMES for c in raw.odom_tf if _last(c) == base),
                      None)
         if child is None:
             seen = ", ".join(f"{a} -> {b}" for a, b in sorted(raw.tf_pairs)[:12]) or "nothing"
-            raise BagError(f"{p}: no odometry: no {ODOM_TYPE} topic, and topic {odom_t} holds "
-                           f"no {ODOM_FRAME} -> base_link (or base_footprint) transform (it "
-                           f"holds {seen})")
+            none = "" if chosen else f"no {ODOM_TYPE} topic, and "
+            raise BagError(f"{p}: no odometry: {none}topic {odom_t} holds no {ODOM_FRAME} -> "
+                           f"base_link (or base_footprint) transform (it holds {seen})")
         parent, samples = raw.odom_tf[child]
         frames = (parent, child)
     else:
@@ -412,32 +415,29 @@ def _mount(p: Path, topic: str, frame: str, base: str, raw: _Raw) -> Mount:
     """The laser ``frame`` in the ``base`` frame, walking up the tf tree from the laser."""
     if frame in ("", base):
         return Mount(np.eye(4), "the robot's base frame")
-    chain: list[tuple[str, np.ndarray]] = []
-    m, f, sources = np.eye(4), frame, set()
-    while f not in {c for c, _ in chain}:
-        chain.append((f, m))
-        link = raw.static.get(f)
-        src = TF_STATIC_TOPIC
+    # (frame, the laser in it, the topics of the links walked to reach it)
+    chain: list[tuple[str, np.ndarray, frozenset[str]]] = [(frame, np.eye(4), frozenset())]
+    while True:
+        f, m, src = chain[-1]
+        link, topic_of = raw.static.get(f), TF_STATIC_TOPIC
         if link is None:
-            link, src = raw.dynamic.get(f), TF_TOPIC
-        if link is None:
+            link, topic_of = raw.dynamic.get(f), TF_TOPIC
+        if link is None or link[0] in {c for c, _, _ in chain}:
             break
-        sources.add(src)
-        f, m = link[0], link[1] @ m
-    chain.append((f, m))
+        chain.append((link[0], link[1] @ m, src | {topic_of}))
     # base_link and base_footprint differ in height only (REP 120): either will do when
     # the odometry's own frame is not above the laser
-    found = next((mm for c, mm in chain if c == base), None)
-    if found is None:
-        found = next((mm for c, mm in chain if _last(c) in BASE_FRAMES), None)
+    found = next((c for c in chain if c[0] == base), None) or \
+        next((c for c in chain if _last(c[0]) in BASE_FRAMES), None)
     if found is None:
         return Mount(np.eye(4), None)
-    tilt = math.acos(min(1.0, abs(found[2, 2])))
+    m = found[1]
+    tilt = math.acos(min(1.0, abs(m[2, 2])))
     if tilt > MAX_TILT_RAD:
         raise BagError(f"{p}: topic {topic}: the laser frame {frame!r} is tilted "
                        f"{math.degrees(tilt):.0f} deg from level in the tf tree: a scan for "
                        f"mapping lies within {math.degrees(MAX_TILT_RAD):.0f} deg of the floor")
-    return Mount(found, " and ".join(sorted(sources)))
+    return Mount(m, " and ".join(sorted(found[2])))
 
 
 def laser_beams(ranges_m: np.ndarray, angles_rad: np.ndarray, range_min_m: float,
@@ -464,10 +464,11 @@ def laser_beams(ranges_m: np.ndarray, angles_rad: np.ndarray, range_min_m: float
     return r, angles, tx
 
 
-def _assemble(p: Path, raw: _Raw, scan_t: str, odom_t: str, use_tf: bool) -> BagLog:
+def _assemble(p: Path, raw: _Raw, scan_t: str, odom_t: str, use_tf: bool,
+              chosen: bool) -> BagLog:
     if not raw.scans:
         raise BagError(f"{p}: topic {scan_t}: no scans with beams")
-    track, odom_frame, base = _odometry(p, raw, odom_t, use_tf)
+    track, odom_frame, base = _odometry(p, raw, odom_t, use_tf, chosen)
     scans = sorted(raw.scans, key=lambda s: s.t_s)
     t = np.array([s.t_s for s in scans])
     poses, ok = _interpolate(track, t)

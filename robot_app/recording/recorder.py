@@ -5,7 +5,6 @@ file stays readable up to its last complete chunk (:mod:`robot_app.recording.rea
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
 from pathlib import Path
