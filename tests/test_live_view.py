@@ -135,3 +135,23 @@ def test_the_shipped_layout_is_the_built_one_and_shows_only_published_topics():
     used = set(re.findall(r'"(/[a-z/_]+)', text))
     assert used and used <= set(TOPICS.values())
     assert {"/map", "/scan", "/camera/image", "/foam/overlay", "/state"} <= used
+
+
+def test_replay_on_the_command_line_serves_a_recording_and_refuses_bad_ones(tmp_path, capsys):
+    from robot_app.cli import main
+    proc, _sim = sim_process(tmp_path, TWO_ROOMS)
+    try:
+        run_for(proc, 1.0)
+    finally:
+        proc.close()
+    rec = _recordings(tmp_path / "state")[0]
+    assert main(["replay", str(rec), "--viewer", "--port", "0", "--speed", "0", "--wait", "0",
+                 "--picture", str(tmp_path / "run.png")]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["sent"] == out["messages"] > 0 and (tmp_path / "run.png").stat().st_size > 1000
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(rec.read_bytes()[: rec.stat().st_size // 2])
+    assert main(["replay", str(cut)]) == 0
+    assert json.loads(capsys.readouterr().out)["truncated"]
+    assert main(["replay", str(tmp_path / "none.mcap")]) == 2
+    assert "none.mcap: cannot open" in capsys.readouterr().err
