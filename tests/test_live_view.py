@@ -150,7 +150,7 @@ def test_replay_on_the_command_line_serves_a_recording_and_refuses_bad_ones(tmp_
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert out["sent"] == out["messages"] > 0 and (tmp_path / "run.png").stat().st_size > 1000
     cut = tmp_path / "cut.mcap"
-    cut.write_bytes(rec.read_bytes()[: rec.stat().st_size // 2])
+    cut.write_bytes(rec.read_bytes()[: rec.stat().st_size - 100])      # the footer gone
     assert main(["replay", str(cut)]) == 0
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["truncated"]
     assert main(["replay", str(tmp_path / "none.mcap")]) == 2
