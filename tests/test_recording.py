@@ -253,3 +253,26 @@ def test_a_telemetry_failure_never_stops_the_robot(tmp_path):
     finally:
         proc.robot.telemetry = None
         proc.close()
+
+
+def test_a_recording_cut_anywhere_reads_up_to_the_cut_or_is_refused_by_name(tmp_path):
+    proc, _sim = sim_process(tmp_path, TWO_ROOMS)
+    try:
+        from tests.process_helpers import run_for
+        run_for(proc, 3.0)
+    finally:
+        proc.close()
+    data = _recordings(tmp_path / "state")[0].read_bytes()
+    whole = len(read_recording(_recordings(tmp_path / "state")[0]).messages)
+    cut = tmp_path / "cut.mcap"
+    counts = []
+    for n in np.linspace(0, len(data) - 1, 60).astype(int):
+        cut.write_bytes(data[:n])
+        try:
+            r = read_recording(cut)
+        except RecordingError as exc:
+            assert "cut.mcap" in str(exc)
+            continue
+        assert r.truncated and len(r.messages) <= whole
+        counts.append(len(r.messages))
+    assert counts == sorted(counts) and counts[-1] > 0     # the more kept, the more read

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import struct
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,7 +74,7 @@ def iter_recording(path: str | os.PathLike[str], result: ReadResult | None = Non
                     yield Recorded(ch.topic, sc.name if sc else "", sc.encoding if sc else "",
                                    sc.data if sc else b"", ch.message_encoding,
                                    rec.log_time, rec.data)
-        except (McapError, EOFError, ValueError, OSError) as exc:
+        except (McapError, EOFError, ValueError, OSError, struct.error) as exc:
             if count == 0 and not schemas and not channels:
                 raise RecordingError(f"{p}: not an MCAP recording ({exc})") from None
             if result is not None:
