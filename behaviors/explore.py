@@ -15,18 +15,23 @@ from the store on the next EXPLORE: what was acknowledged is never probed again.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from behaviors.base import Behavior
 from behaviors.context import Inputs
 from behaviors.navigate import planner_for, robot_pose, store_obstacles, turn_towards
-from behaviors.probe import ProbeRun, ProbeTarget, probe_settings, probe_start
+from behaviors.probe import ProbeRun, ProbeTarget, probe_settings, probe_start, sensor_models
 from robot_app.control.pursuit import PurePursuit, PursuitParams
 from robot_app.haptic_tag import HapticTag
 from robot_app.planning.planner import Unreachable
 from robot_app.planning.route import check_point
 
-ALIGN_RAD = 0.05
+#: a probe meets a flat face square when the rod's two ends reach it within this (m): a
+#: few mm is the whole compression before the push capability, so a rod a few degrees
+#: off meets the face with one end and reads its strain, not the object's give
+SQUARE_M = 0.002
 
 
 class Explore(Behavior):
@@ -92,7 +97,9 @@ class Goto(Behavior):
         if not cmd.done:
             ctx.motors.drive(cmd.v_m_s, cmd.omega_rad_s)
             return None
-        return "at_start" if turn_towards(ctx, pose, self.goal.theta, ALIGN_RAD) else None
+        _cam, foam = sensor_models(ctx)
+        align = math.atan2(SQUARE_M, foam.length_m)
+        return "at_start" if turn_towards(ctx, pose, self.goal.theta, align) else None
 
 
 class Record(Behavior):

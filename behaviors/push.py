@@ -36,7 +36,7 @@ from behaviors.navigate import (
 )
 from behaviors.probe import sensor_models
 from drivers.interfaces import wrap_angle
-from robot_app.control.pursuit import PurePursuit, PursuitParams, speed_limit
+from robot_app.control.pursuit import PurePursuit, PursuitParams
 from robot_app.perception.probe import ProbeSession
 from robot_app.perception.tag_acquisition import ProbeParams
 from robot_app.planning.planner import NavigateStep, PushStep, Unreachable
@@ -285,22 +285,19 @@ class Clear(Behavior):
         # after a failed push the object is where it was: room to turn away from it
         back = self.back_m if self.back_m is not None else \
             CLEAR_M if run.failed is None else CLEAR_FAILED_M
-        if math.dist(self.start, (pose.x, pose.y)) < back:
-            v = CLEAR_M_S
-            if self.back_m is not None:
-                # on along the way on, at the speed the map (the object in its new
-                # place) allows there, as forwards
-                planner = planner_for(self.ctx)
-                limit = speed_limit(planner.nav.mc, planner.grid, pose)
-                v = min(BACK_MAX_M_S, max(CLEAR_M_S, limit or CLEAR_M_S))
+        backed = math.dist(self.start, (pose.x, pose.y))
+        if backed >= back and self.back_m is None:
+            self._update_map(pose)
+            self.back_m = back + self._way_back(pose, run)
+            back = self.back_m
+        if backed < back:
+            # the rod comes free slowly; further back, along the corridor the push has just
+            # swept (the laser saw it clear, and every step leaves the object further
+            # behind), as fast as backing is allowed, without a stop between the two
+            v = CLEAR_M_S if self.back_m is None else BACK_MAX_M_S
             self.ctx.motors.drive(-v, 0.0)
             return None
         self.ctx.motors.stop()
-        if self.back_m is None:
-            self._update_map(pose)
-            self.back_m = back + self._way_back(pose, run)
-            if self.back_m > back + 0.01:
-                return None
         return "cleared"
 
     def _way_back(self, pose, run: PushRun) -> float:

@@ -41,7 +41,9 @@ def test_the_office_experiment(tmp_path, capsys):
     h = doc["haptic"]
     assert h["planned"]["length_m"] < 0.7 * v["planned"]["length_m"]
     assert h["planned"]["time_s"] < v["planned"]["time_s"]
-    assert h["executed"]["time_s"] < v["executed"]["time_s"]
+    # the paper's point: pushing the stool aside beats the long way round (paper: 14 s
+    # against 26 s)
+    assert h["executed"]["time_s"] <= 0.7 * v["executed"]["time_s"]
     # the plans' times are what driving them takes
     for run in (v, h):
         assert 0.8 * run["planned"]["time_s"] < run["executed"]["time_s"] \

@@ -169,3 +169,42 @@ def test_before_the_meeting_zone_the_robot_approaches_at_the_push_speed():
     assert speeds[0.1] == pytest.approx(STEP.push_speed_m_s)
     assert speeds[0.25] == pytest.approx(MEET_M_S)
     assert speeds[0.31] == pytest.approx(SLOW_START_M_S)
+
+
+@pytest.mark.parametrize("way_back_m", [0.0, 0.25])
+def test_clear_frees_the_rod_slowly_then_backs_along_the_way_on_without_a_stop(way_back_m):
+    """Clear backs ``CLEAR_M`` slowly (the rod comes off the object); when the way on
+    leads back along the swept corridor it carries on at the backing speed, with no stop
+    between the two, and stops only when it is done."""
+    from behaviors.push import BACK_MAX_M_S, CLEAR_M, CLEAR_M_S, Clear
+
+    class Planned(Clear):                 # the map update and the way on, planned
+        def _update_map(self, pose):
+            self.updated_at = pose.x
+
+        def _way_back(self, pose, run):
+            return way_back_m
+
+    run = PushRun(STEP, FakeSession())
+    ctx = SimpleNamespace(config=fake_config(), motors=Motors(), extra={"push": run},
+                          pose_offset=Pose2D())
+    beh = Planned(ctx)
+    beh.enter(0.0)
+    x, event, k = 0.5, None, 0
+    while event is None and k < 500:
+        fb = BaseFeedback(t_s=0.02 * k, stamp_s=0.02 * k, odometry=Pose2D(x, 0.0, 0.0),
+                          wheel_speed_m_s=(0.0, 0.0), gyro_heading_rad=0.0,
+                          gyro_rate_rad_s=0.0)
+        event = beh.tick(0.02 * k, Inputs(now=0.02 * k, state="navigate.push.clear",
+                                          feedback=fb))
+        if event is None:
+            x += 0.02 * ctx.motors.cmds[-1][0]           # the base does what it is told
+        k += 1
+    assert event == "cleared"
+    v = [c[0] for c in ctx.motors.cmds]
+    assert v[-1] == 0.0 and all(s < 0 for s in v[:-1])  # one stop: at the end
+    assert beh.updated_at == pytest.approx(0.5 - CLEAR_M, abs=0.01)
+    assert x == pytest.approx(0.5 - CLEAR_M - way_back_m, abs=0.01)
+    assert max(v[:-1]) == pytest.approx(-CLEAR_M_S)       # slowly off the rod
+    if way_back_m:
+        assert min(v) == pytest.approx(-BACK_MAX_M_S)     # then as fast as backing goes

@@ -162,3 +162,41 @@ def test_the_maps_edge_counts_as_an_obstacle():
     tiny = OccupancyGrid.from_state(np.full((1, 1), CellState.FREE, dtype=np.int8), 0.05)
     with pytest.raises((Unreachable, PlanningError)):
         route(build_nav_graph(tiny, GraphParams()), (0.02, 0.02), (0.03, 0.03))
+
+
+@pytest.mark.parametrize("start", [(3.85, 2.4), (3.75, 2.4), (3.6, 2.4)])
+def test_ends_close_together_are_joined_near_the_grid_optimum_round_a_pushed_object(start):
+    """The office after the stool was pushed out of the door to (4.35, 2.4): from behind it
+    to a goal beside it. The graph's way by its nodes detours (its region's node lies
+    elsewhere); the search round the two ends finds the way the grid would."""
+    from scipy.sparse import csgraph
+
+    from robot_app.mapping.localise import grid_from_segments
+    from robot_app.planning.route import LOCAL_SPAN_M, _graph_cells, local_path
+    from sim.sim_scene import load_sim_scene
+    scene = load_sim_scene(Path(__file__).resolve().parent.parent / "config" / "scenes"
+                           / "office.toml")
+    import dataclasses
+
+    from drivers.interfaces import Pose2D
+    pushed = [o if o.id != "stool" else dataclasses.replace(o, pose=Pose2D(4.35, 2.4, 0.0))
+              for o in scene.objects]
+    grid = grid_from_segments(scene.walls, pushed, 0.05, source="office, stool pushed")
+    nav = build_nav_graph(grid, GraphParams())
+    goal = (4.2, 1.6)
+    gg = grid_graph(nav.mc, grid.resolution)
+    s, t = (int(gg.vertex[np.ravel_multi_index(grid.world_to_cell(*p), grid.shape)])
+            for p in (start, goal))
+    best = csgraph.dijkstra(gg.matrix, indices=s)[t]
+    r = route(nav, start, goal)
+    assert r.time_s <= 1.05 * best
+    # the graph's way alone is dearer here: what the local search is for
+    sc, gc = grid.world_to_cell(*start), grid.world_to_cell(*goal)
+    reg = nav.regions
+    from robot_app.planning.route import graph_path
+    nodes = graph_path(nav, int(reg.region[sc]), int(reg.region[gc]))
+    _cells, graph_s = _graph_cells(nav, nodes, sc, gc)
+    assert r.time_s < graph_s
+    assert local_path(nav, sc, gc) is not None
+    far = (sc[0], sc[1] + int(LOCAL_SPAN_M / grid.resolution) + 5)
+    assert local_path(nav, sc, far) is None              # beyond the span: the graph alone

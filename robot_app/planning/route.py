@@ -1,7 +1,10 @@
 """Routes on the navigation graph (SPEC section 8): start cell -> its node (down ``MP``),
 the cheapest node path over the graph, node -> goal cell; then line-of-sight shortcuts
 (:mod:`robot_app.planning.smoothing`) so the robot does not drive the medial axis's
-zig-zags. The time estimate integrates ``mc`` along the returned path.
+zig-zags. The time estimate integrates ``mc`` along the returned path. Ends close
+together are also joined by a grid search over the cost map around them (the graph's
+way by its nodes can be a detour there, e.g. round an object just pushed), and the
+quicker of the two is taken.
 
 A start or goal outside the reachable area, or a goal no path leads to, raises
 :class:`Unreachable`; callers catch that type (its ``point`` says which end, or None for
@@ -18,6 +21,7 @@ from scipy.sparse import csgraph
 from robot_app.errors import PlanningError
 from robot_app.planning.grid import CellState
 from robot_app.planning.navgraph import NavGraph
+from robot_app.planning.regions import grid_graph
 from robot_app.planning.smoothing import shortcut
 
 
@@ -103,6 +107,41 @@ def graph_path(nav: NavGraph, source: int, target: int) -> list[int] | None:
     return path[::-1]
 
 
+#: ends at most this far apart (m) are also joined by a search of the cost map around them
+LOCAL_SPAN_M = 4.0
+#: ... over their bounding box grown by this much (m) on every side
+LOCAL_MARGIN_M = 1.0
+
+
+def local_path(nav: NavGraph, a: tuple[int, int], b: tuple[int, int]
+               ) -> np.ndarray | None:
+    """The cheapest 8-connected cell path (k, 2) from cell ``a`` to cell ``b`` over the
+    cost map within their bounding box grown by :data:`LOCAL_MARGIN_M`; None when the
+    ends are more than :data:`LOCAL_SPAN_M` apart or no way joins them in there."""
+    res = nav.grid.resolution
+    if math.hypot(a[0] - b[0], a[1] - b[1]) * res > LOCAL_SPAN_M:
+        return None
+    m = int(math.ceil(LOCAL_MARGIN_M / res))
+    h, w = nav.mc.shape
+    r0, r1 = max(0, min(a[0], b[0]) - m), min(h, max(a[0], b[0]) + m + 1)
+    c0, c1 = max(0, min(a[1], b[1]) - m), min(w, max(a[1], b[1]) + m + 1)
+    gg = grid_graph(nav.mc[r0:r1, c0:c1], res)
+    ww = c1 - c0
+    va = int(gg.vertex[(a[0] - r0) * ww + (a[1] - c0)])
+    vb = int(gg.vertex[(b[0] - r0) * ww + (b[1] - c0)])
+    if va < 0 or vb < 0:
+        return None
+    dist, pred = csgraph.dijkstra(gg.matrix, directed=True, indices=va,
+                                  return_predecessors=True)
+    if not math.isfinite(dist[vb]):
+        return None
+    chain = [vb]
+    while chain[-1] != va:
+        chain.append(int(pred[chain[-1]]))
+    flat = gg.cells[np.asarray(chain[::-1])]
+    return np.stack([flat // ww + r0, flat % ww + c0], axis=1)
+
+
 def route(nav: NavGraph, start: tuple[float, float], goal: tuple[float, float]) -> Route:
     """Plan from ``start`` to ``goal`` (world m); raises :class:`Unreachable` (a bad
     end, or no path) or :class:`PlanningError` (non-finite coordinates)."""
@@ -111,8 +150,35 @@ def route(nav: NavGraph, start: tuple[float, float], goal: tuple[float, float]) 
     reg = nav.regions
     ns, ng = int(reg.region[sr, sc]), int(reg.region[gr, gc])
     nodes = graph_path(nav, ns, ng)
-    if nodes is None:
+    near = local_path(nav, (sr, sc), (gr, gc))
+    if nodes is None and near is None:
         raise Unreachable(no_path_message(start, goal))
+    cells, time_s = _graph_cells(nav, nodes, (sr, sc), (gr, gc)) if nodes is not None \
+        else (None, math.inf)
+    if near is not None:
+        near_cells, near_s = shortcut(near, nav.mc, nav.clear_cost(), nav.grid.resolution)
+        if near_s < time_s:
+            cells, time_s = near_cells, near_s
+    xs, ys = nav.grid.cell_to_world(cells[:, 0], cells[:, 1])
+    poly = np.stack([xs, ys], axis=1)
+    if len(poly) == 1:   # start and goal share a cell: drive straight, at that cell's speed
+        poly = np.array([start, goal], dtype=float)
+        time_s = math.dist(start, goal) * float(nav.mc[sr, sc])
+    poly[0] = start
+    poly[-1] = goal
+    length = float(np.hypot(*np.diff(poly, axis=0).T).sum())
+    return Route(nodes=[int(n) for n in nodes or []], polyline=poly, length_m=length,
+                 time_s=time_s)
+
+
+def _graph_cells(nav: NavGraph, nodes: list[int], s: tuple[int, int], g: tuple[int, int]
+                 ) -> tuple[np.ndarray, float]:
+    """The graph's way: start cell down to its node, the node path, up to the goal cell,
+    shortcut; (cells (k, 2), time s)."""
+    reg = nav.regions
+    (sr, sc), (gr, gc) = s, g
+    ns = int(reg.region[sr, sc])
+    ng = int(reg.region[gr, gc])
     down_s, down_g = reg.descend(sr, sc), reg.descend(gr, gc)
     if ns == ng:
         # both ends in one region: the two descents meet in the predecessor tree;
@@ -127,13 +193,4 @@ def route(nav: NavGraph, start: tuple[float, float], goal: tuple[float, float]) 
         pieces.append(down_g[::-1])
     cells = np.concatenate(pieces)
     keep = np.r_[True, np.any(np.diff(cells, axis=0) != 0, axis=1)]
-    cells, time_s = shortcut(cells[keep], nav.mc, nav.clear_cost(), nav.grid.resolution)
-    xs, ys = nav.grid.cell_to_world(cells[:, 0], cells[:, 1])
-    poly = np.stack([xs, ys], axis=1)
-    if len(poly) == 1:   # start and goal share a cell: drive straight, at that cell's speed
-        poly = np.array([start, goal], dtype=float)
-        time_s = math.dist(start, goal) * float(nav.mc[sr, sc])
-    poly[0] = start
-    poly[-1] = goal
-    length = float(np.hypot(*np.diff(poly, axis=0).T).sum())
-    return Route(nodes=[int(n) for n in nodes], polyline=poly, length_m=length, time_s=time_s)
+    return shortcut(cells[keep], nav.mc, nav.clear_cost(), nav.grid.resolution)
