@@ -27,9 +27,13 @@ def kobuki(data: bytes) -> dict:
         length = data[k + 2]
         end = k + 3 + length
         if end >= n:
+            # a false header (0xAA 0x55 in data) may claim more than is left: the search
+            # goes on from its next byte, so a real frame after it is still found
             errors.append({"offset": k, "error": f"frame cut off: length {length} needs "
                            f"{length + 4} bytes, {n - k} left"})
-            break
+            garbage += 1
+            i = k + 1
+            continue
         body = data[k + 2:end]
         if checksum(body) != data[end]:
             errors.append({"offset": k, "error": f"bad checksum 0x{data[end]:02X}, expected "
@@ -42,7 +46,12 @@ def kobuki(data: bytes) -> dict:
             frames.append({"offset": k, "sub_payloads": subs,
                            **({"unknown_ids": unknown} if unknown else {})})
         except FrameError as exc:
+            # a checksum can match by chance (1 in 256) behind a false header: what breaks
+            # the protocol is no frame, and a real one may start inside it
             errors.append({"offset": k, "error": str(exc)})
+            garbage += 1
+            i = k + 1
+            continue
         i = end + 1
     return {"frames": frames, "errors": errors, "garbage_bytes": garbage}
 

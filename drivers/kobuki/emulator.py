@@ -70,7 +70,7 @@ class KobukiEmulator(PtyEmulator):
         super().__init__(path)
         self.state = RobotState()
         self.real_time = real_time
-        self._finder = kp.PacketFinder()
+        self._finder = kp.PacketFinder(plausible=kp.plausible_command)
         self._pending: list[bytes] = []
         self._gyro_frame = 0
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -290,17 +291,42 @@ def decode_payload(payload: bytes) -> tuple[dict[str, dict], list[int]]:
     return out, unknown
 
 
+#: the command sub-payloads the base takes: id -> data length (bytes)
+COMMAND_LENGTHS = {0x01: 4, 0x03: 3, 0x04: 1, 0x09: 2, 0x0C: 2, 0x0D: 13, 0x0E: 1}
+
+
+def plausible_start(length: int, first_id: int, first_length: int) -> bool:
+    """Whether a feedback payload of ``length`` bytes may begin with a sub-payload
+    ``first_id`` of ``first_length`` bytes: a feedback id the protocol defines, of a
+    length it allows, that fits in the payload."""
+    spec = FEEDBACK.get(first_id)
+    if spec is None or 2 + first_length > length:
+        return False
+    return spec.lengths is None or first_length in spec.lengths
+
+
+def plausible_command(length: int, first_id: int, first_length: int) -> bool:
+    """The same for a command payload (what the base, or its emulator, reads)."""
+    return COMMAND_LENGTHS.get(first_id) == first_length and 2 + first_length <= length
+
+
 @dataclass
 class PacketFinder:
     """Feed bytes as they arrive; complete, checksummed payloads come out.
 
     Bytes before a header are garbage (counted); after a bad checksum the hunt restarts
-    at the byte after the header's 0xAA, since 0xAA 0x55 can occur inside data."""
+    at the byte after the header's 0xAA, since 0xAA 0x55 can occur inside data. A header
+    is judged as soon as its first sub-payload's id and length have arrived: one the
+    protocol does not have is a false header (0xAA 0x55 in data), passed over at once
+    rather than waited behind for up to 255 bytes (a bumper frame must not wait)."""
 
     buf: bytearray = field(default_factory=bytearray)
     garbage: int = 0
     bad_checksums: int = 0
+    false_headers: int = 0
     frames: int = 0
+    #: which payloads may start how: feedback (the default) or commands
+    plausible: Callable[[int, int, int], bool] = plausible_start
 
     def feed(self, data: bytes) -> list[bytes]:
         self.buf += data
@@ -316,9 +342,14 @@ class PacketFinder:
             if k:
                 self.garbage += k
                 del self.buf[:k]
-            if len(self.buf) < 3:
+            if len(self.buf) < 5:
                 return out
             n = self.buf[2]
+            if not self.plausible(n, self.buf[3], self.buf[4]):
+                self.false_headers += 1
+                self.garbage += 1
+                del self.buf[:1]
+                continue
             if len(self.buf) < 3 + n + 1:
                 return out
             body = bytes(self.buf[2:3 + n])
