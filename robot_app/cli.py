@@ -141,7 +141,10 @@ def cmd_plan(args: argparse.Namespace, cfg: Config) -> int:
     obstacles = hp.load_objects(args.objects)
     grid = load_any(args.map, cfg.map.bare_resolution_m, cfg.map.bare_free_min_gray)
     params = GraphParams.from_config(cfg, radius_m=args.radius)
-    planner = hp.Planner(grid, obstacles, params)
+    try:
+        planner = hp.Planner(grid, obstacles, params)
+    except RobotAppError as exc:        # an object the map cannot hold: the file's fault
+        raise RobotAppError(f"{args.objects}: {exc}") from None
     start, goal = tuple(args.start), tuple(args.goal)
     # typed plans (None: no path joins the points); a bad start or goal is an error
     visual = hp.plan_or_none(planner, start, goal, "visual")

@@ -10,6 +10,7 @@ has one, to its visual class; an exploration refines both.
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -28,6 +29,19 @@ SCHEMA_VERSION = 2
 
 class StoreError(RobotAppError):
     """The store file cannot be used as it is."""
+
+
+def _damage_named(method):
+    """SQLite's own errors from a damaged file (what a quick check at open cannot see:
+    a page found broken only when read) become a :class:`StoreError` naming the file."""
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        try:
+            return method(self, *args, **kwargs)
+        except sqlite3.DatabaseError as exc:
+            raise StoreError(f"{self.path}: the database is damaged ({exc}); it was left as "
+                             f"it is") from None
+    return wrapper
 
 
 @dataclass(frozen=True)
@@ -107,7 +121,10 @@ class TagStore:
             self.db.close()
             raise StoreError(f"{self.path}: a robot-app store without its table(s) "
                              f"{', '.join(missing)}; it was left untouched")
-        check = self.db.execute("PRAGMA quick_check").fetchone()[0]
+        try:
+            check = self.db.execute("PRAGMA quick_check").fetchone()[0]
+        except sqlite3.DatabaseError as exc:     # too damaged even to be checked
+            check = str(exc)
         if check != "ok":
             self.db.close()
             raise StoreError(f"{self.path}: the database is damaged ({check}); it was left "
@@ -153,6 +170,7 @@ class TagStore:
 
     # --- objects ----------------------------------------------------------------------
 
+    @_damage_named
     def add_object(self, object_id: str, footprint: list[tuple[float, float]],
                    visual_class: str | None = None) -> None:
         """Add an object, or update its footprint (it was moved) and class."""
@@ -188,6 +206,7 @@ class TagStore:
                              f"row was left as it is")
         return replace(tag, samples=samples)
 
+    @_damage_named
     def object(self, object_id: str) -> StoredObject:
         row = self.db.execute("SELECT footprint, visual_class FROM objects WHERE id = ?",
                               (object_id,)).fetchone()
@@ -204,9 +223,11 @@ class TagStore:
         return StoredObject(object_id, [tuple(p) for p in pts], row[1],
                             self.tag_for(object_id))
 
+    @_damage_named
     def objects(self) -> list[StoredObject]:
         return [self.object(r[0]) for r in self.db.execute("SELECT id FROM objects ORDER BY id")]
 
+    @_damage_named
     def tag_for(self, object_id: str) -> HapticTag | None:
         """The object's own tag, else its visual class's tag, else None (unknown)."""
         own = self._tag(f"object:{object_id}")
@@ -216,11 +237,13 @@ class TagStore:
                               (object_id,)).fetchone()
         return self._tag(f"class:{row[0]}") if row and row[0] else None
 
+    @_damage_named
     def class_tag(self, visual_class: str) -> HapticTag | None:
         return self._tag(f"class:{visual_class}")
 
     # --- explorations -------------------------------------------------------------
 
+    @_damage_named
     def record_exploration(self, object_id: str, measured: HapticTag, failed: bool = False,
                            t_s: float | None = None) -> HapticTag:
         """Store one exploration and refine the object's (and its class's) tag, in one
@@ -246,6 +269,7 @@ class TagStore:
                 refined = refined or new
             return refined
 
+    @_damage_named
     def history(self, object_id: str) -> list[tuple[float, HapticTag, bool]]:
         return [(t, HapticTag.from_json(json.loads(tag)), bool(f)) for t, tag, f in
                 self.db.execute("SELECT t_s, tag, failed FROM explorations WHERE object_id = ?"

@@ -112,6 +112,7 @@ ROVER_TICKS_PER_REV = 2000
 ROVER_LASER_OFFSET_M = 0.145
 ROVER_BEAMS = 682
 ROVER_BAD_END_BEAMS = 70       # at each end of the scan: unreliable on this rover
+ROVER_MAX_RANGE_M = 5.6        # the URG-04LX's reach
 
 
 def read_rover(path: str | os.PathLike[str]) -> list[LogScan]:
@@ -144,9 +145,11 @@ def read_rover(path: str | os.PathLike[str]) -> list[LogScan]:
                                f"robot beyond {MAX_POSITION_M:g} m from its start")
         last = (left, right)
         r = np.array(vals[24:24 + ROVER_BEAMS]) / 1000.0
-        ranges = np.where(r > 0, r, np.nan)
+        # 0 is the URG's "no return"; beyond its range a reading is no reading either
+        ranges = np.where((r > 0) & (r <= ROVER_MAX_RANGE_M), r, np.nan)
         ranges[:ROVER_BAD_END_BEAMS] = ranges[-ROVER_BAD_END_BEAMS:] = np.nan
-        scans.append(LogScan(t, ranges, angles, pose, ROVER_LASER_OFFSET_M, None, 5.6))
+        scans.append(LogScan(t, ranges, angles, pose, ROVER_LASER_OFFSET_M, None,
+                             ROVER_MAX_RANGE_M))
     if not scans:
         raise LogError(f"{p}: no scan lines")
     return scans

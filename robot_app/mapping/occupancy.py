@@ -85,7 +85,9 @@ def build_log_odds(scans: list[LogScan], poses: list[Pose2D], resolution: float 
     ends, origins = [], []
     for s, p in zip(scans, poses, strict=True):
         ox, oy = laser_origin(p, s.laser_offset_m)
-        r = np.where(np.isfinite(s.ranges_m), s.ranges_m, np.nan)
+        # a range beyond the sensor's reach is no return, whatever a reader let through
+        r = np.where(np.isfinite(s.ranges_m) & (s.ranges_m <= s.max_range_m), s.ranges_m,
+                     np.nan)
         a = p.theta + s.angles_rad
         origins.append((ox, oy))
         ends.append(np.stack([ox + r * np.cos(a), oy + r * np.sin(a)], axis=1))
