@@ -45,6 +45,12 @@ class Select(Behavior):
         queue: list[ProbeTarget] = self.ctx.extra.setdefault("explore_queue", [])
         store = self.ctx.extra.get("store")
         again = self.ctx.extra.get("explore_again", False)
+        low = self.ctx.extra.get("battery_low")
+        if low is not None and queue:
+            self.ctx.emit(f"explore: stopped for a low battery ({low:.2f} V); "
+                          f"{len(queue)} not probed: {', '.join(t.object_id for t in queue)}")
+            queue.clear()
+            return "explored"
         while queue:
             target = queue.pop(0)
             known = store is not None and store.tag_for(target.object_id) is not None

@@ -118,6 +118,13 @@ class ProcessSection:
                                 above=0, maxval=10)
     budget_s: float = key("a loop callback that runs longer than this is logged with its "
                           "name and duration (s)", above=0, maxval=10)
+    battery_low_v: float = key("below this battery voltage (V) for battery_low_s the robot "
+                               "stops exploring and refuses EXPLORE, until it is charged "
+                               "back above it by battery_hysteresis_v", minval=0, maxval=60)
+    battery_low_s: float = key("... held this long (s), so a current spike is no alarm",
+                               minval=0, maxval=600)
+    battery_hysteresis_v: float = key("... and cleared this far above it (V)", minval=0,
+                                      maxval=10)
     probes_max_mb: float = key("probe recordings (camera frames, for replaying a probe) are "
                                "kept up to this much disk (MB), the oldest deleted first; "
                                "0 keeps every one", minval=0, maxval=1e7)

@@ -269,3 +269,38 @@ def test_a_failing_command_handler_still_replies_once_and_faults(proc, monkeypat
     reply = send(proc, "TAGS")
     assert reply.startswith("!! internal error: KeyError") and "\n" not in reply
     assert proc.robot.state == "fault" and proc.base.cmd == (0.0, 0.0)
+
+
+def test_a_low_battery_stops_exploring_refuses_explore_and_clears_when_charged(proc):
+    from types import SimpleNamespace
+
+    from behaviors.explore import Select
+    from behaviors.probe import ProbeTarget
+    lines = []
+    proc.robot.listeners.append(lines.append)
+    run_until(proc, lambda: proc.robot.state == "idle")
+    pc = proc.cfg.process
+    proc.base.battery_v = pc.battery_low_v - 0.5
+    run_for(proc, pc.battery_low_s * 0.5)
+    assert not status(proc)["battery_low"]              # a dip shorter than the hold
+    run_for(proc, pc.battery_low_s * 0.6)
+    st = status(proc)
+    assert st["battery_low"] and any(x.startswith("// battery low:") for x in lines)
+    reply = send(proc, "MAP LOAD NAME=none")             # (no map: EXPLORE says so first)
+    proc.robot.ctx.current_map = object()
+    reply = send(proc, "EXPLORE")
+    assert reply.startswith("!! EXPLORE: the battery is low") and "charge it" in reply
+    # exploring under way stops at the next selection, saying what was left
+    emitted = []
+    ctx = SimpleNamespace(extra={"explore_queue": [ProbeTarget("a", [(0, 0), (1, 0), (0, 1)])],
+                                 "battery_low": 13.4}, emit=emitted.append)
+    assert Select(ctx).tick(0.0, None) == "explored"
+    assert "stopped for a low battery (13.40 V)" in emitted[0] and "a" in emitted[0]
+    # charged: above the limit plus the hysteresis it clears
+    proc.base.battery_v = pc.battery_low_v + pc.battery_hysteresis_v / 2
+    run_for(proc, 0.5)
+    assert status(proc)["battery_low"]
+    proc.base.battery_v = pc.battery_low_v + pc.battery_hysteresis_v + 0.1
+    run_for(proc, 0.5)
+    assert not status(proc)["battery_low"]
+    assert any(x.startswith("// battery charged again") for x in lines)

@@ -186,6 +186,11 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
             raise _not_in(cmd, robot, "idle", robot.refusal("explore"))
         if ctx.current_map is None:
             raise CommandError(f"{cmd.name}: no map (MAP LOAD NAME=..., or map a run first)")
+        if ctx.extra.get("battery_low") is not None:
+            raise CommandError(f"{cmd.name}: the battery is low "
+                               f"({ctx.extra['battery_low']:.2f} V, below [process] "
+                               f"battery_low_v {ctx.config.process.battery_low_v:g} V): "
+                               f"charge it first")
         if ctx.extra.get("store") is None:
             raise CommandError(f"{cmd.name}: the tag store is not open (STATUS shows why)")
         targets = explore_targets()

@@ -74,6 +74,7 @@ class Robot:
         self.dispatcher = build_dispatcher(self)
         self.telemetry = None
         self._telemetry_failed = False
+        self._low_since: float | None = None
 
     def attach_telemetry(self, telemetry) -> None:
         """Show the robot on ``telemetry``'s channels (recording, live view)."""
@@ -205,6 +206,7 @@ class Robot:
         if inputs.feedback is not None:
             for name in self.debouncer.update(now, inputs.feedback.buttons):
                 self.button(name)
+            self._battery(now, inputs.feedback.battery_v)
         self._localise(inputs)
         path = self.state.split(".")
         for k in range(1, len(path) + 1):
@@ -228,6 +230,28 @@ class Robot:
             res = loc.add_scan(inputs.scan)
             self.counters["scans_matched" if res.matched else "scans_unmatched"] += 1
         self.ctx.pose_offset = compose(loc.pose(), between(fb.odometry, Pose2D()))
+
+    def _battery(self, now: float, volts: float) -> None:
+        """Low battery, held ``battery_low_s``: exploring stops (``battery_low`` in the
+        context, which explore.select and EXPLORE read) and a line says so; cleared once
+        the voltage is back above the limit plus the hysteresis."""
+        pc = self.cfg.process
+        low = self.ctx.extra.get("battery_low")
+        if low is None:
+            if volts < pc.battery_low_v:
+                if self._low_since is None:
+                    self._low_since = now
+                if now - self._low_since >= pc.battery_low_s:
+                    self.ctx.extra["battery_low"] = volts
+                    self.emit(f"battery low: {volts:.2f} V, below [process] battery_low_v "
+                              f"{pc.battery_low_v:g} V for {pc.battery_low_s:g} s; exploring "
+                              f"stops until it is charged")
+            else:
+                self._low_since = None
+        elif volts > pc.battery_low_v + pc.battery_hysteresis_v:
+            self.ctx.extra.pop("battery_low")
+            self._low_since = None
+            self.emit(f"battery charged again: {volts:.2f} V; exploring may go on")
 
     def use_map(self, grid, name: str | None) -> None:
         """Make ``grid`` the current map and localise on it from the robot's pose now."""
@@ -344,6 +368,7 @@ class Robot:
             "pose": None if pose is None else {"x": round(pose.x, 4), "y": round(pose.y, 4),
                                                "theta": round(pose.theta, 4)},
             "battery_v": None if fb is None else round(fb.battery_v, 2),
+            "battery_low": "battery_low" in self.ctx.extra,
             "faults": [f.to_json() for f in self.faults.active],
             "loop": self.reactor.stats.percentiles_ms() | {
                 "over_budget": self.reactor.stats.over_budget,
