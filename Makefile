@@ -9,7 +9,7 @@ DEMO_OUT ?= demo-out
 PREFIX  ?= /opt/robot-app
 DESTDIR ?=
 
-.PHONY: demo graph-demo test bench lint clean venv install
+.PHONY: demo graph-demo test bench reliability lint clean venv install
 
 venv: $(STAMP)
 
@@ -33,6 +33,11 @@ graph-demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# the reliability campaign: fuzzing, kills during exploration, a 2 h simulated soak (long:
+# about an hour); SHORT=1 for the quick form
+reliability: $(STAMP)
+	$(BIN)/python bench/reliability.py $(if $(SHORT),--short,)
 
 bench: $(STAMP)
 	$(BIN)/python bench/graph_bench.py

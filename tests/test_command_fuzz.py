@@ -83,3 +83,19 @@ def test_the_port_delivers_each_line_once_however_the_bytes_are_split(data, cuts
     assert len(lines) == len(expect)
     for got, want in zip(lines, expect, strict=True):
         assert got == want or (len(want) > 257 and got == want[:257])
+
+
+def test_the_campaigns_line_fuzzer_finds_no_defect_in_two_thousand_lines(tmp_path):
+    """The reliability campaign's own fuzzer (bench/reliability.py runs 10^5): one reply
+    per line, a state of the machine after each, no motion without a drive, STATUS
+    answering at the end."""
+    from robot_app.reliability.commands import fuzz_lines
+    from tests.process_helpers import run_until
+    proc = fake_process(tmp_path)
+    try:
+        run_until(proc, lambda: proc.robot.state == "idle")
+        r = fuzz_lines(proc, 2000, seed=9, run_for=run_for)
+    finally:
+        proc.close()
+    assert r.lines > 1900 and r.refused > 1000 and r.replies_ok > 50
+    assert r.moved_without_drive == 0 and r.status_failures == 0

@@ -266,6 +266,7 @@ def mutate_store(work: Path, n: int, seed: int = 0) -> Campaign:
     from robot_app.store import StoreError, TagStore
     rng = np.random.default_rng(seed)
     camp = Campaign()
+    work.mkdir(parents=True, exist_ok=True)
     ref = work / "store_ref.sqlite"
     make_store(ref)
     data = ref.read_bytes()

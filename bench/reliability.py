@@ -1,0 +1,122 @@
+"""The reliability campaign, one report of figures (``make reliability``; ``--short`` is
+the quick form). Run: python bench/reliability.py [--short] [--soak-min N] [--kills N]
+
+1. Fuzzing: command lines into a running process (one reply each, a valid state, STATUS
+   answers, no motion without a DRIVE); bytes through each protocol parser (random,
+   bit-flipped frames, frames spliced into garbage: never a raise, every intact frame
+   found) with the time per byte for a 10x longer stream as the flatness ratio; every
+   kind of input file mutated (a clear error or success, never a traceback or a hang)
+   and the store (refused or its row reported, bytes unchanged).
+2. Kills: SIGKILL at random moments during exploration, a restart each time: the tags
+   acknowledged before each kill are there after it.
+3. Soak: explore and navigate cycles in the office on the simulator's clock: RSS, open
+   file descriptors and loop p99, the first 10 minutes against the last.
+Prints figures only; exit 1 if any defect was found.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from robot_app.log import configure_logging  # noqa: E402
+from robot_app.reliability import parsers  # noqa: E402
+from robot_app.reliability.commands import fuzz_lines  # noqa: E402
+from robot_app.reliability.files import mutate_files, mutate_store, small_probe  # noqa: E402
+from robot_app.reliability.kills import kill_campaign  # noqa: E402
+from robot_app.reliability.soak import soak  # noqa: E402
+
+
+def say(text: str) -> None:
+    print(text, file=sys.stderr, flush=True)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--short", action="store_true", help="the quick form (about a minute)")
+    ap.add_argument("--lines", type=int, help="command lines to fuzz (default 1e5; short 2e3)")
+    ap.add_argument("--bytes", type=int, help="bytes per parser (default 1e6; short 1e5)")
+    ap.add_argument("--files", type=int, help="mutants per file kind (default 50; short 6)")
+    ap.add_argument("--kills", type=int, help="SIGKILLs during exploration (default 20; "
+                    "short 2)")
+    ap.add_argument("--soak-min", type=float, help="simulated minutes of soak (default 120; "
+                    "short 0)")
+    a = ap.parse_args()
+    short = a.short
+    lines = a.lines or (2000 if short else 100_000)
+    nbytes = a.bytes or (100_000 if short else 1_000_000)
+    per_kind = a.files or (6 if short else 50)
+    kills = a.kills if a.kills is not None else (2 if short else 20)
+    soak_min = a.soak_min if a.soak_min is not None else (0 if short else 120)
+    configure_logging("error")
+    defects = 0
+    print("reliability campaign" + (" (short form)" if short else ""))
+    with tempfile.TemporaryDirectory(prefix="robot-app-reliability-") as tmp:
+        work = Path(tmp)
+        # 1a. the command port
+        from tests.process_helpers import fake_process, run_for, run_until
+        proc = fake_process(work / "lines")
+        run_until(proc, lambda: proc.robot.state == "idle")
+        t0 = time.perf_counter()
+        lf = fuzz_lines(proc, lines, seed=1, run_for=run_for)
+        proc.close()
+        print(f"  command lines fuzzed: {lf.lines} in {time.perf_counter() - t0:.0f} s, "
+              f"each one reply ({lf.replies_ok} ok, {lf.refused} refused); motion without "
+              f"a drive: {lf.moved_without_drive}; STATUS failures after: {lf.status_failures}")
+        defects += lf.moved_without_drive + lf.status_failures
+        # 1b. the parsers
+        for name, fn in (("kobuki", parsers.fuzz_kobuki), ("scip", parsers.fuzz_scip)):
+            small, big = fn(nbytes // 10, seed=2), fn(nbytes, seed=3)
+            print(f"  {name}: {big.bytes_fed} bytes fuzzed, {big.frames_planted} intact frames "
+                  f"planted, {big.lost} lost; {big.us_per_byte:.3f} us/byte "
+                  f"({big.us_per_byte / max(small.us_per_byte, 1e-9):.2f}x the rate of a "
+                  f"stream 10x shorter)")
+            defects += big.lost + small.lost
+        n = parsers.random_bytes_never_raise(nbytes, seed=4)
+        print(f"  random bytes through every parser: {n}, no exception")
+        # 1c. files
+        probe = small_probe(work / "probe")
+        camp = mutate_files(work / "files", per_kind, seed=5, probe_folder=probe, progress=say)
+        st = mutate_store(work / "store", per_kind * 6, seed=6)
+        kinds = camp.per_kind() | {"store": len(st.outcomes)}
+        print(f"  files mutated: {sum(kinds.values())} ("
+              + ", ".join(f"{k} {v}" for k, v in kinds.items()) + ")")
+        problems = camp.problems + st.problems
+        print(f"    clear errors {sum(o.code == 2 for o in camp.outcomes + st.outcomes)}, "
+              f"still valid {sum(o.code == 0 for o in camp.outcomes + st.outcomes)}, "
+              f"defects {len(problems)}")
+        for o in problems[:10]:
+            print(f"    DEFECT {o.kind}: {o.mutation}: {o.problem} ({o.error[:120]})")
+        defects += len(problems)
+        # 2. kills
+        if kills:
+            kr = kill_campaign(work / "kills", kills, seed=7, progress=say)
+            print(f"  kills survived: {kr.kills}, restarts {kr.restarts_ok}; tags acknowledged "
+                  f"before a kill {kr.tags_acknowledged}, kept {kr.tags_kept}, lost "
+                  f"{len(kr.lost)}")
+            defects += len(kr.lost) + (kr.restarts_ok != kr.kills + 1)
+        # 3. soak
+        if soak_min > 0:
+            rep = soak(soak_min * 60.0, progress=say).summary()
+            print(f"  soak: {rep['simulated_s'] / 60:.0f} min simulated, {rep['cycles']} "
+                  f"cycles; RSS {rep['rss_mb_start']} -> {rep['rss_mb_end']} MB (growth "
+                  f"{rep['rss_growth_mb']} MB); fds {rep['fds_start']} -> {rep['fds_end']}; "
+                  f"loop p99 {rep['loop_p99_ms_first_10min']} ms first 10 min, "
+                  f"{rep['loop_p99_ms_last_10min']} ms last 10 min; faults "
+                  f"{len(rep['faults'])}")
+            for f in rep["faults"][:10]:
+                print(f"    FAULT {f}")
+            defects += len(rep["faults"]) + ((rep["rss_growth_mb"] or 0) > 10) + \
+                ((rep["fds_end"] or 0) > (rep["fds_start"] or 0))
+    print(f"  defects: {defects}")
+    return 1 if defects else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
