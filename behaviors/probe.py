@@ -40,6 +40,10 @@ PROBE_M_S = 0.03
 SLOW_WITHIN_M = 0.12          # the laser sees the object this near the rod: probe speed
 MISS_AFTER_M = 1.0            # driven this far without a contact: the probe failed
 CAMERA_SILENT_S = 1.0
+#: a camera that repeats one image this many frames while the platform drives this far
+#: is frozen (a real sensor's noise never repeats; a renderer may, standing still)
+FROZEN_FRAMES = 8
+FROZEN_M = 0.01
 WAIT_S = 1.5                  # standing after the push (a door swings on about 0.6 s)
 RETREAT_M = 0.10
 
@@ -89,6 +93,9 @@ class ProbeRun:
     phase_xy: tuple[float, float] | None = None
     folder: str | None = None
     extra: dict = field(default_factory=dict)
+    #: the last image's fingerprint, how many frames in a row showed it, and where the
+    #: platform was (odometry m) at the first of them
+    same: tuple[bytes, int, tuple[float, float]] | None = None
 
 
 def sensor_models(ctx: Context) -> tuple[Camera, Foam]:
@@ -139,6 +146,10 @@ class Probe(Behavior):
             for t in sorted({fb.t_s} | ({inputs.frame.t_s} if inputs.frame else set())):
                 _record_odometry(run, t, fb.odometry)
         if inputs.frame is not None and fb is not None:
+            frozen = _frozen(run, inputs.frame.image, (fb.odometry.x, fb.odometry.y))
+            if frozen:
+                run.failed = frozen
+                return "probe_failed"
             run.last_frame_s = now
             run.session.step(inputs.frame.t_s, inputs.frame.image, (fb.odometry.x,
                                                                     fb.odometry.y))
@@ -161,6 +172,23 @@ class Probe(Behavior):
             run.writer.close_async()
             self.ctx.extra.setdefault("writers", []).append(run.writer)
             run.writer = None
+
+
+def _frozen(run: ProbeRun, image: np.ndarray, xy: tuple[float, float]) -> str | None:
+    """Why the camera counts as frozen now, or None: :data:`FROZEN_FRAMES` frames in a row
+    alike (a sparse fingerprint of the image) while the platform drove
+    :data:`FROZEN_M` or more."""
+    mark = np.ascontiguousarray(image[::31, ::29]).tobytes()
+    if run.same is None or run.same[0] != mark:
+        run.same = (mark, 1, xy)
+        return None
+    _, n, at = run.same
+    run.same = (mark, n + 1, at)
+    moved = math.dist(at, xy)
+    if n + 1 >= FROZEN_FRAMES and moved >= FROZEN_M:
+        return (f"the camera repeats one image ({n + 1} frames while the platform drove "
+                f"{moved * 100:.0f} cm): frozen")
+    return None
 
 
 def _record_odometry(run: ProbeRun, t_s: float, o: Pose2D) -> None:

@@ -75,6 +75,7 @@ class Robot:
         self.telemetry = None
         self._telemetry_failed = False
         self._low_since: float | None = None
+        self._recording_failed = False
 
     def attach_telemetry(self, telemetry) -> None:
         """Show the robot on ``telemetry``'s channels (recording, live view)."""
@@ -216,7 +217,26 @@ class Robot:
                 self.fire(event)
                 break
         self._show("tick", self, now, inputs)
+        self._watch_writers()
         return self._next("tick", now, BASE_PERIOD_S)
+
+    def _watch_writers(self) -> None:
+        """Probe recordings finish on their own thread after the probe: a finished one is
+        let go, one that failed (a full disk) is said on the port, once; so is a run
+        recording given up. The tags are in the store either way."""
+        writers = self.ctx.extra.get("writers")
+        for w in list(writers or ()):
+            if w.error is not None:
+                writers.remove(w)
+                log.warning("probe recording failed", folder=str(w.folder), error=w.error)
+                self.emit(f"probe recording {w.folder.name} failed: {w.error}; the tag is "
+                          f"stored, the recording is not")
+            elif w.done is not None:
+                writers.remove(w)
+        rec = getattr(self.telemetry, "recorder", None)
+        if rec is not None and rec.error and not self._recording_failed:
+            self._recording_failed = True
+            self.emit(f"recording stopped: {rec.error}")
 
     def _localise(self, inputs: Inputs) -> None:
         """Odometry and each new scan to the localiser while a map is loaded and the
