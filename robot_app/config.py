@@ -189,6 +189,12 @@ class RecordingSection:
     channels_off: tuple = key("channels not recorded nor served: any of "
                               + ", ".join(RECORDING_CHANNELS), choices=RECORDING_CHANNELS)
 
+    def check(self, where: str) -> None:
+        if self.max_total_mb and self.max_file_mb > self.max_total_mb:
+            raise ValueError(f"{where} [recording] max_file_mb = {self.max_file_mb:g}: must "
+                             f"not be above max_total_mb = {self.max_total_mb:g} (the file "
+                             f"being written counts too)")
+
 
 @dataclass(frozen=True)
 class ViewerSection:

@@ -120,7 +120,7 @@ def test_recordings_rotate_by_size_and_age_and_keep_to_the_total(tmp_path):
     ctx = foxglove.Context()
     ch = Channels(ctx)
     wall, t = _fake_wall()
-    rec = McapRecorder(tmp_path / "rec", cfg, ctx, wall)
+    rec = McapRecorder(tmp_path / "rec", cfg, ctx, wall, clock=wall)
     rec.open()
     noise = np.random.default_rng(0)
     for _i in range(400):              # 400 x ~680 floats of noise: about 1 MB raw
@@ -137,7 +137,7 @@ def test_recordings_rotate_by_size_and_age_and_keep_to_the_total(tmp_path):
         r = read_recording(p)
         assert r.truncated is None and r.messages
     # by age: nothing big, but the clock passes max_file_age_s
-    rec2 = McapRecorder(tmp_path / "age", cfg, ctx, wall)
+    rec2 = McapRecorder(tmp_path / "age", cfg, ctx, wall, clock=wall)
     first = rec2.open()
     t[0] += 11.0
     rec2.tick()
@@ -276,3 +276,72 @@ def test_a_recording_cut_anywhere_reads_up_to_the_cut_or_is_refused_by_name(tmp_
         assert r.truncated and len(r.messages) <= whole
         counts.append(len(r.messages))
     assert counts == sorted(counts) and counts[-1] > 0     # the more kept, the more read
+
+
+def test_probes_are_told_apart_by_folder_even_when_their_frames_interleave(tmp_path):
+    """A probe writer sends its last frames from its own thread, maybe after the next
+    probe (of the same object) began: each frame goes to the probe its folder names."""
+    from robot_app.recording.probes import probes_in
+    from robot_app.recording.telemetry import ProbeChannel
+
+    class Tm:                          # the part of Telemetry a ProbeChannel uses
+        def __init__(self, ch):
+            self.channels, self.open_probes = ch, set()
+
+        def t_ns_now(self):
+            return time.time_ns()
+
+    ctx = foxglove.Context()
+    w = foxglove.open_mcap(tmp_path / "r.mcap", context=ctx)
+    tm = Tm(Channels(ctx))
+    a, b = ProbeChannel(tm, "bin"), ProbeChannel(tm, "bin")
+    a.begin("bin-1", {"probe.toml": "x"})
+    a.frame("frame000000.png", 1.0, b"A0")
+    b.begin("bin-2", {"probe.toml": "y"})
+    a.frame("frame000001.png", 1.1, b"A1")        # a's last frame, after b began
+    a.end(2)
+    b.frame("frame000000.png", 5.0, b"B0")
+    b.end(1)
+    w.close()
+    got = probes_in(tmp_path / "r.mcap")
+    assert [(p.folder, p.complete, [f[2] for f in p.frames]) for p in got] == \
+        [("bin-1", True, [b"A0", b"A1"]), ("bin-2", True, [b"B0"])]
+
+
+def test_json_channels_carry_no_nan_and_bad_limits_are_refused(tmp_path):
+    import tomllib
+    ctx = foxglove.Context()
+    path = tmp_path / "n.mcap"
+    w = foxglove.open_mcap(path, context=ctx)
+    Channels(ctx).log_json("foam", 1, {"t_s": float("nan"), "force_n": np.float64("inf"),
+                                       "contacts": [{"s1_m": float("-inf")}]})
+    w.close()
+    doc = read_recording(path).messages[0].json()
+    assert doc == {"t_s": None, "force_n": None, "contacts": [{"s1_m": None}]}
+    data = tomllib.loads((REPO / "config" / "robot.toml").read_text())
+    data["recording"]["max_file_mb"] = 900.0
+    data["recording"]["max_total_mb"] = 500.0
+    with pytest.raises(ConfigError, match=r"max_file_mb = 900: must not be above "
+                                          r"max_total_mb = 500"):
+        parse_config(data, "robot.toml")
+
+
+def test_a_recording_with_flipped_bytes_reads_up_to_the_damage_or_is_refused(tmp_path):
+    proc, _sim = sim_process(tmp_path, TWO_ROOMS)
+    try:
+        from tests.process_helpers import run_for
+        run_for(proc, 3.0)
+    finally:
+        proc.close()
+    data = _recordings(tmp_path / "state")[0].read_bytes()
+    rng = np.random.default_rng(4)
+    bad = tmp_path / "bad.mcap"
+    for _ in range(40):
+        b = bytearray(data)
+        for i in rng.integers(0, len(b), 3):
+            b[int(i)] ^= 0xFF
+        bad.write_bytes(bytes(b))
+        try:
+            read_recording(bad)
+        except RecordingError as exc:
+            assert "bad.mcap" in str(exc)

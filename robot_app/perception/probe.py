@@ -183,9 +183,10 @@ class ProbeWriter:
         self.done: Path | None = None
         self._limit = queue_frames
         self.sink = sink
+        self.sink_error: str | None = None
         if sink is not None:
-            sink.begin(self.folder.name, {n: (self.tmp / n).read_text(encoding="utf-8")
-                                          for n in SMALL_FILES})
+            self._to_sink("begin", self.folder.name,
+                          {n: (self.tmp / n).read_text(encoding="utf-8") for n in SMALL_FILES})
         self._queue: queue.Queue = queue.Queue()
         self._thread = threading.Thread(target=self._write, name="probe-writer", daemon=True)
         self._thread.start()
@@ -201,8 +202,18 @@ class ProbeWriter:
 
     def add_odometry(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> None:
         self.odometry.append((t_s, x_m, y_m, theta_rad))
-        if self.sink is not None:
-            self.sink.odometry(t_s, x_m, y_m, theta_rad)
+        self._to_sink("odometry", t_s, x_m, y_m, theta_rad)
+
+    def _to_sink(self, what: str, *args) -> None:
+        """One call into the sink; the first failure ends the sink, never the probe or
+        its folder (a recording is a copy)."""
+        if self.sink is None:
+            return
+        try:
+            getattr(self.sink, what)(*args)
+        except Exception as exc:
+            self.sink_error = f"{type(exc).__name__}: {exc}"
+            self.sink = None
 
     def _write(self) -> None:
         while True:
@@ -217,12 +228,10 @@ class ProbeWriter:
                     self.error = f"{path}: cannot encode"
                     continue
                 path.write_bytes(png.tobytes())
-                if self.sink is not None:
-                    self.sink.frame(name, t_s, png.tobytes())
+                self._to_sink("frame", name, t_s, png.tobytes())
             except (cv2.error, OSError) as exc:
                 self.error = f"{path}: cannot write ({exc})"
-        if self.sink is not None:
-            self.sink.end(len(self.frames))
+        self._to_sink("end", len(self.frames))
         if self.error is None:
             try:
                 self.done = self._finish()

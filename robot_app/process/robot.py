@@ -233,10 +233,11 @@ class Robot:
                           f"stored, the recording is not")
             elif w.done is not None:
                 writers.remove(w)
-        rec = getattr(self.telemetry, "recorder", None)
-        if rec is not None and rec.error and not self._recording_failed:
-            self._recording_failed = True
-            self.emit(f"recording stopped: {rec.error}")
+        if self.telemetry is not None and not self._recording_failed:
+            error = getattr(getattr(self.telemetry, "recorder", None), "error", None)
+            if isinstance(error, str):
+                self._recording_failed = True
+                self.emit(f"recording stopped: {error}")
 
     def _localise(self, inputs: Inputs) -> None:
         """Odometry and each new scan to the localiser while a map is loaded and the
@@ -405,9 +406,21 @@ class Robot:
             "drivers": {"base": self.ctx.base.fault, "laser": self.ctx.laser.fault,
                         "camera": None if self.ctx.camera is None else self.ctx.camera.fault},
             "command": list(self.gate.command),
+            "recording": self._recording_status(),
             "counters": dict(self.counters),
             "uptime_s": round(self.reactor.monotonic() - self.started_s, 3),
         }
+
+    def _recording_status(self) -> dict | None:
+        from robot_app.recording.telemetry import Telemetry
+        tm = self.telemetry
+        if not isinstance(tm, Telemetry):
+            return None
+        rec = tm.recorder
+        return {"path": None if rec is None or rec.path is None else str(rec.path),
+                "error": None if rec is None else rec.error,
+                "images_dropped": tm.jpeg.dropped, "image_errors": tm.jpeg.errors,
+                "live_view": None if tm.server is None else tm.server.port}
 
     def pose(self) -> Pose2D | None:
         """The robot's pose in the map frame (m, rad): the map offset after odometry."""

@@ -86,10 +86,10 @@ class Process:
 
     def serve(self) -> int:
         """Run until the robot asks to exit; the motors are left at zero."""
-        self.port.open()
-        self.robot.start()
-        log.info("robot running", port=self.port.name, state_dir=str(self.state.root))
         try:
+            self.port.open()
+            self.robot.start()
+            log.info("robot running", port=self.port.name, state_dir=str(self.state.root))
             self.reactor.run()
         finally:
             self.close()

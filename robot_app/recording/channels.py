@@ -40,6 +40,8 @@ from foxglove.messages import (
     PoseInFrame,
     Quaternion,
     SceneEntity,
+    SceneEntityDeletion,
+    SceneEntityDeletionType,
     SceneUpdate,
     Timestamp,
     Vector2,
@@ -90,6 +92,17 @@ def _json_channel(topic: str, name: str, context: foxglove.Context) -> foxglove.
     schema = foxglove.Schema(name=f"robot_app.{name}", encoding="jsonschema",
                              data=json.dumps(SCHEMAS[name]).encode())
     return foxglove.Channel(topic, schema=schema, message_encoding="json", context=context)
+
+
+def _finite(v):
+    """``v`` with every non-finite number as None: JSON has no NaN or infinity."""
+    if isinstance(v, dict):
+        return {k: _finite(x) for k, x in v.items()}
+    if isinstance(v, list | tuple):
+        return [_finite(x) for x in v]
+    if isinstance(v, float | np.floating):
+        return float(v) if math.isfinite(v) else None
+    return v
 
 
 def stamp(t_ns: int) -> Timestamp:
@@ -177,10 +190,11 @@ class Channels:
                                        type=PackedElementFieldNumericType.Uint8)],
             data=rows.tobytes()), t_ns)
 
-    def log_lines(self, name: str, t_ns: int, lines: list[tuple[str, np.ndarray, tuple]]
-                  ) -> None:
+    def log_lines(self, name: str, t_ns: int, lines: list[tuple[str, np.ndarray, tuple]],
+                  replace: bool = False) -> None:
         """A scene update of polylines in the map frame: (entity id, (n, 2) points (m),
-        (r, g, b, a) colour 0..1); an entity with fewer than 2 points is deleted."""
+        (r, g, b, a) colour 0..1); an entity with fewer than 2 points is emptied;
+        ``replace`` deletes everything drawn on the topic before."""
         if name not in self.ch:
             return
         entities = []
@@ -193,7 +207,10 @@ class Channels:
                 color=Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]))]
             entities.append(SceneEntity(timestamp=stamp(t_ns), frame_id="map", id=eid,
                                         frame_locked=False, lines=prims))
-        self.log(name, SceneUpdate(entities=entities), t_ns)
+        # what the last update drew goes first (a push line of a plan since replaced)
+        clear = [SceneEntityDeletion(timestamp=stamp(t_ns), type=SceneEntityDeletionType.All,
+                                     id="")] if replace else []
+        self.log(name, SceneUpdate(deletions=clear, entities=entities), t_ns)
 
     def log_image(self, name: str, t_ns: int, data: bytes, fmt: str = "jpeg",
                   frame_id: str = "camera") -> None:
@@ -208,4 +225,5 @@ class Channels:
 
     def log_json(self, name: str, t_ns: int, doc: dict) -> None:
         if name in self.ch:
-            self.ch[name].log(json.dumps(doc, default=float).encode(), log_time=int(t_ns))
+            self.ch[name].log(json.dumps(_finite(doc), default=float, allow_nan=False)
+                              .encode(), log_time=int(t_ns))

@@ -20,6 +20,14 @@ WIDTH = 1200
 def run_picture(path: str | os.PathLike[str]) -> np.ndarray:
     """BGR image: the overlay (or, without one, the last camera frame), the force (N)
     against time (s) and the state timeline."""
+    try:
+        return _draw(path)
+    except (ValueError, KeyError, TypeError) as exc:
+        raise RecordingError(f"{path}: a message is not as the recorder writes it "
+                             f"({type(exc).__name__}: {exc})") from None
+
+
+def _draw(path) -> np.ndarray:
     t0 = None
     force_t, force = [], []
     states: list[tuple[float, str]] = []

@@ -25,7 +25,7 @@ class RecordedProbe:
 
 
 def _frame_id(frame_id: str) -> tuple[str, str, float] | None:
-    """(object, frame name, t_s) from a probe frame's ``<object>/<name>@<t_s>``."""
+    """(probe folder, frame name, t_s) from a probe frame's ``<folder>/<name>@<t_s>``."""
     head, _, t = frame_id.rpartition("@")
     obj, _, name = head.rpartition("/")
     try:
@@ -73,32 +73,36 @@ def probes_in(path: str | os.PathLike[str]) -> list[RecordedProbe]:
     """Every probe the recording holds, in order (the last may be incomplete)."""
     found: list[RecordedProbe] = []
     current: RecordedProbe | None = None
-    for m in iter_recording(path):
-        if m.topic == TOPICS["probe"]:
-            doc = m.json()
-            if doc.get("event") == "start":
-                current = RecordedProbe(str(doc.get("object", "")), str(doc.get("folder", "")),
-                                        dict(doc.get("files", {})))
-                found.append(current)
-            elif doc.get("event") == "end" and current is not None:
-                current.complete = True
-                current = None
-        elif m.topic == PROBE_ODOMETRY and current is not None:
-            d = m.json()
-            current.odometry.append((d["t_s"], d["x_m"], d["y_m"], d["theta_rad"]))
-        elif m.topic == PROBE_FRAMES and found:
-            try:
+    by_folder: dict[str, RecordedProbe] = {}
+    try:
+        for m in iter_recording(path):
+            if m.topic == TOPICS["probe"]:
+                doc = m.json()
+                folder = str(doc.get("folder", ""))
+                if doc.get("event") == "start":
+                    files = doc.get("files", {})
+                    current = RecordedProbe(str(doc.get("object", "")), folder,
+                                            dict(files) if isinstance(files, dict) else {})
+                    found.append(current)
+                    by_folder[folder] = current
+                elif doc.get("event") == "end" and folder in by_folder:
+                    by_folder[folder].complete = True
+            elif m.topic == PROBE_ODOMETRY and current is not None:
+                d = m.json()
+                current.odometry.append(tuple(float(d[k]) for k in
+                                              ("t_s", "x_m", "y_m", "theta_rad")))
+            elif m.topic == PROBE_FRAMES and found:
                 fid, png = _image_fields(m.data)
-            except ValueError as exc:
-                raise RecordingError(f"{path}: a {PROBE_FRAMES} message is not a "
-                                     f"CompressedImage ({exc})") from None
-            parsed = _frame_id(fid)
-            if parsed is not None:
-                obj, name, t = parsed
-                # the writer thread may send a probe's last frames after the next began
-                owner = next((p for p in reversed(found) if p.object_id == obj), None)
-                if owner is not None:
-                    owner.frames.append((name, t, png))
+                parsed = _frame_id(fid)
+                if parsed is not None:
+                    # frames come from the writer thread, maybe after the next probe
+                    # began: their folder says whose they are
+                    folder, name, t = parsed
+                    if folder in by_folder:
+                        by_folder[folder].frames.append((name, t, png))
+    except (ValueError, KeyError, TypeError) as exc:
+        raise RecordingError(f"{path}: a probe message is not as the recorder writes it "
+                             f"({type(exc).__name__}: {exc})") from None
     return found
 
 
@@ -120,6 +124,13 @@ def extract_probe(path: str | os.PathLike[str], object_id: str, out: Path,
     if not probe.complete or not probe.frames:
         raise RecordingError(f"{path}: the probe of {object_id!r} was cut short "
                              f"({len(probe.frames)} frames recorded)")
+    try:
+        return _write_probe(path, probe, object_id, out)
+    except OSError as exc:
+        raise RecordingError(f"{out}: cannot write the probe folder ({exc})") from None
+
+
+def _write_probe(path, probe: RecordedProbe, object_id: str, out: Path) -> Path:
     (out / "frames").mkdir(parents=True, exist_ok=True)
     for name, text in probe.files.items():
         if "/" in name or name.startswith("."):

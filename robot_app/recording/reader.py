@@ -16,6 +16,11 @@ from mcap.stream_reader import StreamReader
 
 from robot_app.errors import RobotAppError
 
+try:
+    from zstandard import ZstdError as _ZSTD_ERROR
+except ImportError:                                 # no zstd chunks can be read either
+    _ZSTD_ERROR = RuntimeError
+
 
 class RecordingError(RobotAppError):
     """A recording cannot be read."""
@@ -34,8 +39,15 @@ class Recorded:
     data: bytes
 
     def json(self) -> dict:
-        """The message as JSON (channels with JSON encoding)."""
-        return json.loads(self.data)
+        """The message as a JSON object (channels with JSON encoding);
+        :class:`RecordingError` when it is not one."""
+        try:
+            doc = json.loads(self.data)
+        except (ValueError, UnicodeDecodeError) as exc:
+            raise RecordingError(f"a {self.topic} message is not JSON ({exc})") from None
+        if not isinstance(doc, dict):
+            raise RecordingError(f"a {self.topic} message is not a JSON object")
+        return doc
 
 
 @dataclass
@@ -74,7 +86,8 @@ def iter_recording(path: str | os.PathLike[str], result: ReadResult | None = Non
                     yield Recorded(ch.topic, sc.name if sc else "", sc.encoding if sc else "",
                                    sc.data if sc else b"", ch.message_encoding,
                                    rec.log_time, rec.data)
-        except (McapError, EOFError, ValueError, OSError, struct.error) as exc:
+        except (McapError, EOFError, ValueError, OSError, struct.error, RuntimeError,
+                _ZSTD_ERROR) as exc:                # lz4 and zstd say a bad chunk so
             if count == 0 and not schemas and not channels:
                 raise RecordingError(f"{p}: not an MCAP recording ({exc})") from None
             if result is not None:

@@ -38,11 +38,14 @@ class McapRecorder:
 
     def __init__(self, folder: Path, cfg: RecordingSection, context: foxglove.Context,
                  wall: Callable[[], float] = time.time,
-                 on_new_file: Callable[[Path], None] | None = None) -> None:
+                 on_new_file: Callable[[Path], None] | None = None,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.folder = Path(folder)
         self.cfg = cfg
         self.context = context
-        self.wall = wall
+        self.wall = wall                 # names the files (UTC)
+        self.clock = clock               # times flushes and rotation (a clock step of
+        #                                  the wall's must not stop them)
         self.on_new_file = on_new_file
         self.path: Path | None = None
         self.error: str | None = None
@@ -67,11 +70,11 @@ class McapRecorder:
     def open(self) -> Path | None:
         """Begin a new file (closing the current one); None when it cannot be made."""
         self._close_writer()
-        now = self.wall()
+        self.path = None                 # the file just closed may be pruned too
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
             self.prune(keep_bytes=int(self.cfg.max_total_mb * 1e6))
-            path = self._new_name(now)
+            path = self._new_name(self.wall())
             self._writer = foxglove.open_mcap(path, context=self.context,
                                               writer_options=self._options())
         except (OSError, RuntimeError) as exc:       # the SDK raises these for its I/O
@@ -79,17 +82,18 @@ class McapRecorder:
             return None
         self.path = path
         self.files_opened += 1
-        self._opened_s = self._flushed_s = now
+        self._opened_s = self._flushed_s = self.clock()
         log.info("recording", path=str(path))
         if self.on_new_file is not None:
             self.on_new_file(path)
         return path
 
-    def tick(self) -> None:
-        """Flush every ``flush_s``; rotate past ``max_file_mb`` or ``max_file_age_s``."""
+    def tick(self, hold: bool = False) -> None:
+        """Flush every ``flush_s``; rotate past ``max_file_mb`` or ``max_file_age_s``,
+        unless ``hold`` (a probe under way keeps its file)."""
         if self._writer is None:
             return
-        now = self.wall()
+        now = self.clock()
         if now - self._flushed_s < self.cfg.flush_s:
             return
         self._flushed_s = now
@@ -99,7 +103,8 @@ class McapRecorder:
         except (OSError, RuntimeError) as exc:
             self._give_up(f"cannot write {self.path}: {exc}")
             return
-        if size >= self.cfg.max_file_mb * 1e6 or now - self._opened_s >= self.cfg.max_file_age_s:
+        if not hold and (size >= self.cfg.max_file_mb * 1e6
+                         or now - self._opened_s >= self.cfg.max_file_age_s):
             self.open()
 
     def prune(self, keep_bytes: int) -> list[Path]:
@@ -107,8 +112,15 @@ class McapRecorder:
         ``keep_bytes``; 0 keeps every one. Returns what was deleted."""
         if keep_bytes <= 0:
             return []
-        files = [p for p in recording_files(self.folder) if p != self.path]
-        sizes = {p: p.stat().st_size for p in files}
+        files, sizes = [], {}
+        for p in recording_files(self.folder):
+            if p == self.path:
+                continue
+            try:
+                sizes[p] = p.stat().st_size
+                files.append(p)
+            except OSError:              # gone meanwhile (someone cleaned up)
+                continue
         total = sum(sizes.values())
         gone = []
         for p in files:

@@ -25,8 +25,10 @@ from robot_app.render_foam import overlay
 log = structlog.get_logger("telemetry")
 
 PATH_STEP_M = 0.02            # the executed path keeps a point each this far
-PATH_POINTS = 5000            # ... and this many of the newest
+PATH_POINTS = 2000            # ... and this many of the newest
 SLOW_S = 1.0                  # the path, the state and the fixed transforms this often
+REPEAT_S = 30.0               # the map, route, faults and tags again this often, for a
+                              # viewer that joined late and a reader that seeks
 ROUTE_RGBA = (0.1, 0.45, 0.95, 1.0)
 PUSH_RGBA = (0.95, 0.45, 0.1, 1.0)
 PATH_RGBA = (0.8, 0.1, 0.8, 1.0)
@@ -43,7 +45,8 @@ class ProbeChannel:
         self.folder = ""
 
     def begin(self, folder: str, files: dict[str, str]) -> None:
-        self.folder = folder
+        self.folder, self.files = folder, files
+        self.tm.open_probes.add(self)
         self.tm.channels.log_json("probe", self.tm.t_ns_now(), {
             "event": "start", "object": self.object_id, "folder": folder, "files": files})
 
@@ -51,7 +54,7 @@ class ProbeChannel:
         ch = self.tm.channels
         if ch.on("probe"):
             ch.log_image("probe_frames", self.tm.t_ns_now(), png, fmt="png",
-                         frame_id=f"{self.object_id}/{name}@{t_s:.6f}")
+                         frame_id=f"{self.folder}/{name}@{t_s:.6f}")
 
     def odometry(self, t_s: float, x_m: float, y_m: float, theta_rad: float) -> None:
         self.tm.channels.log_json("probe_odometry", self.tm.t_ns_now(), {
@@ -59,6 +62,7 @@ class ProbeChannel:
             "theta_rad": theta_rad})
 
     def end(self, frames: int) -> None:
+        self.tm.open_probes.discard(self)
         self.tm.channels.log_json("probe", self.tm.t_ns_now(), {
             "event": "end", "object": self.object_id, "folder": self.folder,
             "frames": frames})
@@ -86,6 +90,8 @@ class Telemetry:
         self._path: list[tuple[float, float]] = []
         self._due = {"camera": -np.inf, "overlay": -np.inf, "slow": -np.inf}
         self._foam_t: float | None = None
+        self._path_sent = 0
+        self.open_probes: set[ProbeChannel] = set()
         self.state = "boot"
         if self.recorder is not None:
             self.recorder.open()
@@ -137,6 +143,14 @@ class Telemetry:
 
     def tick(self, robot, now: float, inputs) -> None:
         """Log what is new since the last tick (``robot``: the process's Robot)."""
+        try:
+            self._tick(robot, now, inputs)
+        finally:
+            if self.recorder is not None:
+                # a probe's frames stay in the file its start is in
+                self.recorder.tick(hold=bool(self.open_probes))
+
+    def _tick(self, robot, now: float, inputs) -> None:
         t = self.t_ns(now)
         ctx, ch = robot.ctx, self.channels
         fb = inputs.feedback
@@ -157,6 +171,9 @@ class Telemetry:
         if now >= self._due["slow"]:
             self._due["slow"] = now + SLOW_S
             self._slow(t, robot)
+        if now >= self._due.setdefault("repeat", now + REPEAT_S):
+            self._due["repeat"] = now + REPEAT_S
+            self._reset_news()
         self._map(t, ctx)
         self._route(t, ctx)
         self._images(now, t, inputs)
@@ -168,8 +185,6 @@ class Telemetry:
                     ch.log_text(t, f"fault {kind}: {msg}", "error")
             self._faults_sent = faults
             ch.log_json("faults", t, {"faults": [f.to_json() for f in robot.faults.active]})
-        if self.recorder is not None:
-            self.recorder.tick()
 
     def _slow(self, t: int, robot) -> None:
         ch, cfg = self.channels, self.cfg
@@ -177,7 +192,9 @@ class Telemetry:
                                         0.2),
                               transform(t, "base_link", "camera", 0, 0, 0, 0.4)])
         ch.log_json("state", t, {"state": robot.state, "src": robot.state, "trigger": ""})
-        ch.log_lines("path", t, [("executed", np.array(self._path), PATH_RGBA)])
+        if len(self._path) != self._path_sent or self._map_sent is None:
+            self._path_sent = len(self._path)
+            ch.log_lines("path", t, [("executed", np.array(self._path), PATH_RGBA)])
         store = robot.ctx.extra.get("store")
         if store is not None and getattr(store, "revision", 0) != self._tags_sent:
             self._tags_sent = store.revision
@@ -212,7 +229,7 @@ class Telemetry:
             lines = [("route", np.vstack(route) if route else np.zeros((0, 2)), ROUTE_RGBA)]
             lines += [(f"push {s.object_id}", np.array(s.push_line), PUSH_RGBA)
                       for s in plan.push_steps]
-        self.channels.log_lines("route", t, lines)
+        self.channels.log_lines("route", t, lines, replace=True)
 
     def _images(self, now: float, t: int, inputs) -> None:
         frame, rc = inputs.frame, self.cfg.recording
@@ -247,8 +264,8 @@ class Telemetry:
                 and now >= self._due["overlay"] and self.channels.on("overlay"):
             self._due["overlay"] = now + 1.0 / rc.overlay_hz
             cam = session.tracker.cam
-            self.jpeg.submit(lambda: overlay(image, cam, m, [],
-                                             f"{robot.state}: {step.force_n:.2f} N"),
+            label = f"{robot.state}: {step.force_n:.2f} N"
+            self.jpeg.submit(lambda: overlay(image, cam, m, [], label),
                              self.t_ns(step.t_s),
                              lambda data, tn: self.channels.log_image("overlay", tn, data))
 
