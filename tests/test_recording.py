@@ -179,7 +179,12 @@ def test_kill_9_leaves_a_recording_readable_up_to_its_last_two_seconds(tmp_path)
         deadline = time.time() + 60
         while not _recordings(state) and time.time() < deadline:
             time.sleep(0.2)
-        time.sleep(5.0)                                 # scans at 10 Hz meanwhile
+        # the loop runs and records (read back from the file as it is written)
+        while time.time() < deadline and sum(
+                m.topic == "/scan" for m in read_recording(_recordings(state)[0]).messages
+                ) < 10:
+            time.sleep(0.3)
+        time.sleep(3.0)
         killed_s = time.time()
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
@@ -191,7 +196,8 @@ def test_kill_9_leaves_a_recording_readable_up_to_its_last_two_seconds(tmp_path)
     res = read_recording(files[0])
     assert res.truncated is not None                     # no footer: it was killed
     scans = [m for m in res.messages if m.topic == "/scan"]
-    assert len(scans) >= 20
+    span_s = (scans[-1].log_time_ns - scans[0].log_time_ns) / 1e9 if scans else 0.0
+    assert span_s >= 2.0 and len(scans) >= 0.5 * 10 * span_s     # 10 Hz, loaded machines
     last_s = max(m.log_time_ns for m in res.messages) / 1e9
     assert last_s >= killed_s - 2.0 - 0.5               # at most the last 2 s (+ slack)
 

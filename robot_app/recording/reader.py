@@ -70,9 +70,10 @@ def iter_recording(path: str | os.PathLike[str], result: ReadResult | None = Non
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         reader = StreamReader(fh, skip_magic=False, emit_chunks=False)
-        count = 0
+        count = records = 0
         try:
             for rec in reader.records:
+                records += 1              # the header first: then it is an MCAP file
                 if isinstance(rec, Schema):
                     schemas[rec.id] = rec
                 elif isinstance(rec, Channel):
@@ -88,7 +89,7 @@ def iter_recording(path: str | os.PathLike[str], result: ReadResult | None = Non
                                    rec.log_time, rec.data)
         except (McapError, EOFError, ValueError, OSError, struct.error, RuntimeError,
                 _ZSTD_ERROR) as exc:                # lz4 and zstd say a bad chunk so
-            if count == 0 and not schemas and not channels:
+            if records == 0:
                 raise RecordingError(f"{p}: not an MCAP recording ({exc})") from None
             if result is not None:
                 result.truncated = f"{type(exc).__name__}: {exc}"
