@@ -5,8 +5,9 @@ and every import in it is checked, those inside functions included:
 - sim/ imports nothing from behaviors or robot_app.process (it stands beside the
   process, which runs it, and below what the robot does);
 - robot_app/ imports nothing from sim or behaviors, except the command line
-  (robot_app/cli*.py, robot_app/__main__.py) and the process (robot_app/process/),
-  which put the layers together;
+  (robot_app/cli*.py, robot_app/__main__.py), the process (robot_app/process/) and the
+  reliability campaign (robot_app/reliability/, which runs the process on the
+  simulator), which put the layers together;
 - behaviors/ imports nothing from sim, robot_app.process or the command line.
 """
 
@@ -25,7 +26,7 @@ CLI = r"robot_app\.(cli\w*|__main__)"
 RULES = [
     ("drivers", None, [r"robot_app", r"sim", r"behaviors"]),
     ("sim", None, [r"behaviors", r"robot_app\.process"]),
-    ("robot_app", rf"{CLI}|robot_app\.process", [r"sim", r"behaviors"]),
+    ("robot_app", rf"{CLI}|robot_app\.process|robot_app\.reliability", [r"sim", r"behaviors"]),
     ("behaviors", None, [r"sim", r"robot_app\.process", CLI]),
 ]
 
