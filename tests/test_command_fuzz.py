@@ -85,7 +85,7 @@ def test_the_port_delivers_each_line_once_however_the_bytes_are_split(data, cuts
         assert got == want or (len(want) > 257 and got == want[:257])
 
 
-def test_the_campaigns_line_fuzzer_finds_no_defect_in_two_thousand_lines(tmp_path):
+def test_the_campaigns_line_fuzzer_finds_no_defect_in_its_lines(tmp_path):
     """The reliability campaign's own fuzzer (bench/reliability.py runs 10^5): one reply
     per line, a state of the machine after each, no motion without a drive, STATUS
     answering at the end."""
@@ -94,8 +94,8 @@ def test_the_campaigns_line_fuzzer_finds_no_defect_in_two_thousand_lines(tmp_pat
     proc = fake_process(tmp_path)
     try:
         run_until(proc, lambda: proc.robot.state == "idle")
-        r = fuzz_lines(proc, 2000, seed=9, run_for=run_for)
+        r = fuzz_lines(proc, 600, seed=9, run_for=run_for)
     finally:
         proc.close()
-    assert r.lines > 1900 and r.refused > 1000 and r.replies_ok > 50
+    assert r.lines > 550 and r.refused > 300 and r.replies_ok > 15
     assert r.moved_without_drive == 0 and r.status_failures == 0

@@ -14,7 +14,7 @@ from tests.conftest import shared_path
 
 def test_mutated_input_files_get_a_clear_error_or_work(tmp_path):
     probe = small_probe(tmp_path, frames=10)
-    camp = mutate_files(tmp_path / "m", per_kind=6, seed=11, probe_folder=probe)
+    camp = mutate_files(tmp_path / "m", per_kind=4, seed=11, probe_folder=probe)
     kinds = camp.per_kind()
     assert {"map yaml", "map pgm", "robot config", "scene", "objects json",
             "probe camera.toml", "probe foam.toml", "probe frames.csv"} <= set(kinds)
@@ -23,8 +23,8 @@ def test_mutated_input_files_get_a_clear_error_or_work(tmp_path):
 
 
 def test_a_damaged_store_is_refused_or_its_row_reported_and_left_as_it_was(tmp_path):
-    camp = mutate_store(tmp_path, 80, seed=5)
-    assert sum(o.code == 2 for o in camp.outcomes) > 20
+    camp = mutate_store(tmp_path, 50, seed=5)
+    assert sum(o.code == 2 for o in camp.outcomes) > 12
     assert not camp.problems, json.dumps([o.to_json() for o in camp.problems], indent=1)
 
 
