@@ -20,7 +20,7 @@ from robot_app.config import load_config  # noqa: E402
 from robot_app.recording.channels import Channels  # noqa: E402
 from robot_app.recording.replay import Replayer, summary  # noqa: E402
 from tests.process_helpers import run_for, send, sim_process  # noqa: E402
-from tests.test_recording import TWO_ROOMS, _recordings  # noqa: E402
+from tests.test_recording import TWO_ROOMS, recorded_run  # noqa: E402
 
 SUBPROTOCOL = "foxglove.sdk.v1"
 
@@ -91,12 +91,7 @@ def test_a_foxglove_client_sees_the_channels_and_receives_a_scan_and_a_state(tmp
 
 
 def test_a_recording_replays_at_its_pace_with_its_channels(tmp_path):
-    proc, _sim = sim_process(tmp_path, TWO_ROOMS)
-    try:
-        run_for(proc, 2.0)
-    finally:
-        proc.close()
-    rec = _recordings(tmp_path / "state")[0]
+    rec = recorded_run(tmp_path, 2.0)
     info = summary(rec)
     assert info["topics"]["/scan"]["schema"] == "foxglove.LaserScan"
     assert info["duration_s"] > 1.0 and info["truncated"] is None
@@ -139,12 +134,7 @@ def test_the_shipped_layout_is_the_built_one_and_shows_only_published_topics():
 
 def test_replay_on_the_command_line_serves_a_recording_and_refuses_bad_ones(tmp_path, capsys):
     from robot_app.cli import main
-    proc, _sim = sim_process(tmp_path, TWO_ROOMS)
-    try:
-        run_for(proc, 1.0)
-    finally:
-        proc.close()
-    rec = _recordings(tmp_path / "state")[0]
+    rec = recorded_run(tmp_path, 1.0)
     assert main(["replay", str(rec), "--viewer", "--port", "0", "--speed", "0", "--wait", "0",
                  "--picture", str(tmp_path / "run.png")]) == 0
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])

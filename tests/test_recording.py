@@ -33,6 +33,17 @@ def _recordings(state: Path) -> list[Path]:
     return recording_files(state / "recordings")
 
 
+def recorded_run(tmp_path: Path, seconds: float = 3.0) -> Path:
+    """The recording of a process idling ``seconds`` (simulated) in the two-room scene."""
+    from tests.process_helpers import run_for
+    proc, _sim = sim_process(tmp_path, TWO_ROOMS)
+    try:
+        run_for(proc, seconds)
+    finally:
+        proc.close()
+    return _recordings(tmp_path / "state")[0]
+
+
 def test_a_run_records_the_documented_channels(tmp_path):
     proc, sim = sim_process(tmp_path, OFFICE, camera_fps=10.0)
     try:
@@ -262,14 +273,9 @@ def test_a_telemetry_failure_never_stops_the_robot(tmp_path):
 
 
 def test_a_recording_cut_anywhere_reads_up_to_the_cut_or_is_refused_by_name(tmp_path):
-    proc, _sim = sim_process(tmp_path, TWO_ROOMS)
-    try:
-        from tests.process_helpers import run_for
-        run_for(proc, 3.0)
-    finally:
-        proc.close()
-    data = _recordings(tmp_path / "state")[0].read_bytes()
-    whole = len(read_recording(_recordings(tmp_path / "state")[0]).messages)
+    rec = recorded_run(tmp_path)
+    data = rec.read_bytes()
+    whole = len(read_recording(rec).messages)
     cut = tmp_path / "cut.mcap"
     counts = []
     for n in np.linspace(0, len(data) - 1, 60).astype(int):
@@ -333,13 +339,7 @@ def test_json_channels_carry_no_nan_and_bad_limits_are_refused(tmp_path):
 
 
 def test_a_recording_with_flipped_bytes_reads_up_to_the_damage_or_is_refused(tmp_path):
-    proc, _sim = sim_process(tmp_path, TWO_ROOMS)
-    try:
-        from tests.process_helpers import run_for
-        run_for(proc, 3.0)
-    finally:
-        proc.close()
-    data = _recordings(tmp_path / "state")[0].read_bytes()
+    data = recorded_run(tmp_path).read_bytes()
     rng = np.random.default_rng(4)
     bad = tmp_path / "bad.mcap"
     for _ in range(40):
