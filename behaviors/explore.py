@@ -21,9 +21,10 @@ import numpy as np
 
 from behaviors.base import Behavior
 from behaviors.context import Inputs
-from behaviors.navigate import planner_for, robot_pose, store_obstacles, turn_towards
+from behaviors.navigate import planner_for, robot_pose, turn_towards
 from behaviors.probe import ProbeRun, ProbeTarget, probe_settings, probe_start, sensor_models
 from robot_app.control.pursuit import PurePursuit, PursuitParams
+from robot_app.errors import RobotAppError
 from robot_app.haptic_tag import HapticTag
 from robot_app.planning.planner import Unreachable
 from robot_app.planning.route import check_point
@@ -51,6 +52,9 @@ class Select(Behavior):
                           f"{len(queue)} not probed: {', '.join(t.object_id for t in queue)}")
             queue.clear()
             return "explored"
+        if self.ctx.extra.get("explore_unordered") and queue:
+            if not self._order(queue, inputs):
+                return None
         while queue:
             target = queue.pop(0)
             known = store is not None and store.tag_for(target.object_id) is not None
@@ -62,6 +66,37 @@ class Select(Behavior):
             return "selected"
         self.ctx.emit("explore: done")
         return "explored"
+
+
+    def _order(self, queue: list[ProbeTarget], inputs: Inputs) -> bool:
+        """Order ``queue`` in place by the planner's exploration order (Eqn. 6's benefit
+        against the drive there) from the robot's pose, once the planner's graphs are
+        built (the loop builds them a slice per tick; the robot waits, still); nearest
+        first on a map the planner cannot use. False while waiting."""
+        ctx = self.ctx
+        pose = robot_pose(ctx, inputs)
+        if pose is None:
+            return False
+        try:
+            planner = planner_for(ctx)
+            if not planner.ready("prior"):
+                ctx.motors.stop()
+                return False
+            order = planner.exploration_order((pose.x, pose.y),
+                                              [t.object_id for t in queue])
+        except (RobotAppError, ValueError) as exc:   # a map the planner cannot use
+            ctx.emit(f"explore: nearest first ({exc})")
+            order = sorted((t.object_id for t in queue),
+                           key=lambda i: math.dist(self._centre(queue, i), (pose.x, pose.y)))
+        by_id = {t.object_id: t for t in queue}
+        queue[:] = [by_id[i] for i in order]
+        ctx.extra["explore_unordered"] = False
+        ctx.emit(f"explore: order {', '.join(order)}")
+        return True
+
+    @staticmethod
+    def _centre(queue: list[ProbeTarget], object_id: str) -> tuple[float, float]:
+        return next(t.centre for t in queue if t.object_id == object_id)
 
 
 class Goto(Behavior):
@@ -76,7 +111,11 @@ class Goto(Behavior):
             return None
         target: ProbeTarget = ctx.extra["probe_target"]
         if self.pursuit is None:
-            nav = planner_for(ctx).nav
+            planner = planner_for(ctx)
+            if not planner.ready("nav"):       # built a slice per tick; waiting, still
+                ctx.motors.stop()
+                return None
+            nav = planner.nav
 
             def free(x: float, y: float) -> bool:
                 try:
@@ -120,14 +159,7 @@ class Record(Behavior):
         if store is not None:
             store.add_object(target.object_id, target.footprint)
             refined = store.record_exploration(target.object_id, tag, failed=failed, t_s=now)
-            # the next plan takes the new tag (a new object: a new planner)
-            planner = ctx.extra.get("planner")
-            obstacles = store_obstacles(ctx)
-            try:
-                if planner is not None:
-                    planner.update_tags(obstacles)
-            except ValueError:
-                ctx.extra.pop("planner", None)
+            planner_for(ctx)       # takes the new tag now, so the loop rebuilds G_H ahead
             ctx.extra.setdefault("explored", []).append(target.object_id)
             ctx.emit(f"recorded {target.object_id}: "
                      + (f"failed ({why})" if failed else f"tag {refined.to_json()}"))

@@ -1,8 +1,9 @@
 """``navigate`` and its children ``plan``, ``follow`` and ``recover``: going to a goal
 on the current map.
 
-- ``plan`` asks the planner (graphs built once per map and tag change) for a route from
-  the localised pose; an unreachable goal goes to ``recover``.
+- ``plan`` asks the planner (graphs built once per map and tag change, a slice per tick
+  by the process's loop while the robot waits) for a route from the localised pose; an
+  unreachable goal goes to ``recover``.
 - ``follow`` drives the route's navigate steps by pure pursuit at the cost map's speed
   (on the way to a push, the cost map without the object to be pushed, which the robot
   drives up to), with a laser stop zone ahead. Something in the zone for ``BLOCKED_S``
@@ -28,11 +29,15 @@ from robot_app.planning.grid import CellState, OccupancyGrid
 from robot_app.planning.haptic_graph import ManipulationParams, Obstacle
 from robot_app.planning.navgraph import GraphParams
 from robot_app.planning.planner import NavigateStep, Plan, Planner, Unreachable
+from robot_app.planning.steps import Sliced
 
 BLOCKED_S = 1.5               # something in the stop zone this long: recover
 FACING_RAD = 0.05             # a goal's heading is reached within this
 PUSH_APPROACH_M = 0.6         # near a push's contact the stop zone sees the object itself
 MAX_RECOVERIES = 4
+#: work units (robot_app.planning.steps) of a plan query per tick: the robot stands
+#: still meanwhile, so the query may take most of the tick's budget
+QUERY_UNITS = 15.0
 KEEP_SUMMARIES = 100          # the last GOTOs kept for a report; older ones are dropped
 DYNAMIC_RANGE_M = 2.0         # laser returns this near go into the dynamic layer
 RECOVERY_ACTIONS = (("back_up", -0.1, 0.0, 2.0), ("turn", 0.0, 0.8, 2.0),
@@ -95,6 +100,11 @@ def turn_towards(ctx: Context, pose: Pose2D, heading: float, tolerance_rad: floa
     return False
 
 
+def needs(mode: str) -> str:
+    """What a plan in ``mode`` needs built (see ``Planner.ready``)."""
+    return "haptic" if mode == "haptic" else "nav"
+
+
 def store_obstacles(ctx: Context) -> list[Obstacle]:
     """The store's objects with their tags, as the planner takes them."""
     store = ctx.extra.get("store")
@@ -103,26 +113,57 @@ def store_obstacles(ctx: Context) -> list[Obstacle]:
     return [Obstacle(o.id, o.footprint, o.tag) for o in store.objects()]
 
 
+def _store_revision(ctx: Context) -> int | None:
+    store = ctx.extra.get("store")
+    return store.revision if store is not None else None
+
+
 def planner_for(ctx: Context) -> Planner:
     """The planner of the current map and the store's objects, built once and kept until
-    the map changes (tags reach it through ``update_tags``)."""
+    the map changes or the store's set of objects (or a footprint) does; new tags reach
+    it through ``update_tags``, so the graphs they do not touch are kept."""
     p = ctx.extra.get("planner")
-    if p is None or ctx.extra.get("planner_map") is not ctx.current_map:
-        grid = ctx.current_map
-        # objects stored on another map's ground are not this map's
-        here = [o for o in store_obstacles(ctx) if grid.contains(*(
-            int(v) for v in grid.world_to_cell(*np.asarray(o.polygon, float).mean(axis=0))))]
-        p = Planner(grid, here,
-                    GraphParams.from_config(ctx.config),
-                    ManipulationParams(push_capability_n=ctx.config.robot.push_capability_n))
-        ctx.extra["planner"], ctx.extra["planner_map"] = p, ctx.current_map
+    grid = ctx.current_map
+    if p is not None and ctx.extra.get("planner_map") is grid:
+        if ctx.extra.get("planner_store") == _store_revision(ctx):
+            return p
+        here = _on_map(grid, store_obstacles(ctx))
+        try:
+            if {o.id for o in here} != {o.id for o in p.obstacles}:
+                raise ValueError("the set of objects changed")
+            p.update_tags(here)
+            ctx.extra["planner_store"] = _store_revision(ctx)
+            return p
+        except ValueError:
+            pass                               # a new or moved object: a new planner
+    p = Planner(grid, _on_map(grid, store_obstacles(ctx)),
+                GraphParams.from_config(ctx.config),
+                ManipulationParams(push_capability_n=ctx.config.robot.push_capability_n))
+    # one cache for the process's planners: it is keyed by all a push plan depends on
+    p.push_cache = ctx.extra.setdefault("push_cache", p.push_cache)
+    ctx.extra["planner"], ctx.extra["planner_map"] = p, grid
+    ctx.extra["planner_store"] = _store_revision(ctx)
     return p
+
+
+def _on_map(grid: OccupancyGrid, obstacles: list[Obstacle]) -> list[Obstacle]:
+    """The objects whose centre lies on ``grid``: those stored on another map's ground
+    are not this map's."""
+    return [o for o in obstacles if grid.contains(*(
+        int(v) for v in grid.world_to_cell(*np.asarray(o.polygon, float).mean(axis=0))))]
+
+
+#: a laser return within this many cells of an occupied cell of the map is the map's own
+#: obstacle, seen with the laser's noise, not a new one
+EXPLAINED_CELLS = 1
 
 
 def with_scan(grid: OccupancyGrid, pose: Pose2D, ranges: np.ndarray, angles: np.ndarray,
               mount_x_m: float) -> OccupancyGrid:
-    """``grid`` with the scan's near returns (within :data:`DYNAMIC_RANGE_M`) occupied:
-    the dynamic layer of obstacles the map does not have."""
+    """``grid`` with the scan's near returns (within :data:`DYNAMIC_RANGE_M`) occupied,
+    those the map does not explain (no occupied cell within :data:`EXPLAINED_CELLS`):
+    the dynamic layer of obstacles the map does not have. ``grid`` itself when every
+    return is explained."""
     r = np.asarray(ranges, float)
     a = np.asarray(angles, float)
     ok = np.isfinite(r) & (r < DYNAMIC_RANGE_M)
@@ -132,21 +173,33 @@ def with_scan(grid: OccupancyGrid, pose: Pose2D, ranges: np.ndarray, angles: np.
     ys = oy + r[ok] * np.sin(pose.theta + a[ok])
     rows, cols = grid.world_to_cell(xs, ys)
     inside = grid.contains(rows, cols)
+    rows, cols = rows[inside], cols[inside]
+    k = EXPLAINED_CELLS
+    occupied = np.pad(grid.state == CellState.OCCUPIED, k, constant_values=False)
+    explained = np.zeros(len(rows), bool)
+    for dr in range(-k, k + 1):
+        for dc in range(-k, k + 1):
+            explained |= occupied[rows + k + dr, cols + k + dc]
+    if explained.all():
+        return grid
     state = grid.state.copy()
-    state[rows[inside], cols[inside]] = CellState.OCCUPIED
+    state[rows[~explained], cols[~explained]] = CellState.OCCUPIED
     return OccupancyGrid.from_state(state, grid.resolution, grid.origin,
                                     source=f"{grid.source} + laser")
 
 
 def scan_into_map(ctx: Context, planner: Planner, pose: Pose2D) -> None:
-    """The laser's near returns into the planner's map, the dynamic layer (kept until
-    the navigation ends): on the planner's own grid, where objects pushed since the map
-    was made stand at their new places. Nothing without a scan."""
+    """The laser's near returns the map does not explain into the planner's map, the
+    dynamic layer (kept until the navigation ends): on the planner's own grid, where
+    objects pushed since the map was made stand at their new places. Nothing without a
+    scan, and nothing (the graphs kept) when the map explains every return."""
     scan = ctx.laser.latest()
     if scan is None:
         return
     dyn = with_scan(planner.grid, pose, scan.ranges_m, scan.angles_rad,
                     ctx.config.laser.mount_x_m)
+    if dyn is planner.grid:
+        return
     ctx.extra["dynamic_map"] = dyn
     planner.update_map(dyn)
 
@@ -174,6 +227,12 @@ class Navigate(Behavior):
 
 
 class PlanRoute(Behavior):
+    def enter(self, now: float) -> None:
+        self.query: Sliced[Plan] | None = None
+
+    def exit(self, now: float) -> None:
+        self.query = None
+
     def tick(self, now: float, inputs: Inputs) -> str | None:
         nav: Navigation = self.ctx.extra["navigation"]
         pose = robot_pose(self.ctx, inputs)
@@ -181,13 +240,25 @@ class PlanRoute(Behavior):
             return None
         if nav.plan is not None and nav.step < len(nav.plan.steps):
             return self._dispatch(nav)     # the next step of a plan already made
+        self.ctx.motors.stop()             # still while planning
         try:
-            planner = planner_for(self.ctx)
-            nav.plan = planner.plan((pose.x, pose.y), (nav.goal.x, nav.goal.y),
-                                    nav.goal.mode, nav.goal.objective)
+            if self.query is None:
+                planner = planner_for(self.ctx)
+                if not planner.ready(needs(nav.goal.mode)):
+                    return None            # the loop builds the graphs a slice per tick
+                self.query = Sliced(planner.plan_steps(
+                    (pose.x, pose.y), (nav.goal.x, nav.goal.y), nav.goal.mode,
+                    nav.goal.objective))
+            if not self.query.step(QUERY_UNITS):
+                return None                # the query goes on next tick
+            nav.plan = self.query.result
         except Unreachable as exc:
+            self.query = None
             nav.why = str(exc)
             return "plan_failed"
+        finally:
+            if self.query is not None and self.query.done:
+                self.query = None
         nav.step = 0
         p = nav.plan
         if nav.first_plan is None:
@@ -222,13 +293,15 @@ class Follow(Behavior):
         """The cost map's speed (m/s) at ``pose``; on the way to a push, the object to be
         pushed does not slow the robot (it drives up to it to touch it, as the plan's
         time for this leg assumes)."""
-        if self._to_push(nav):
+        if self._to_push(nav) and planner.ready("haptic"):
             mn = planner.haptic_graph.manipulation.get(nav.plan.steps[nav.step + 1].object_id)
             reach = mn.reach if mn is not None else None
             if reach is not None and reach.mc is not None and reach.window is not None:
                 limit = speed_limit(reach.mc, reach.window, pose)
                 if limit is not None:
                     return limit
+        if not planner.ready("nav"):           # a map changed under way: crawl
+            return self.ctx.config.robot.v_min_m_s
         return speed_limit(planner.nav.mc, planner.grid, pose)
 
     def tick(self, now: float, inputs: Inputs) -> str | None:

@@ -11,8 +11,9 @@ carrying out a plan's push step (SPEC section 10).
   the robot has driven the planned push length past where the rod met the object, its
   centre is at the target.
 - ``clear``: backing off. A push that succeeded moves the object in the map and the store
-  (its footprint at the target) and the graphs follow; a failed one sets its edges to
-  infinity. After a success the way on is planned at once, and when it leads back along
+  (its footprint at the target) and the graphs follow, rebuilt a slice per tick while
+  the robot backs; a failed one sets its edges to infinity. After a success the way on
+  is planned once the graphs are built, and when it leads back along
   the push line the robot backs along it (a stretch it has just swept) instead of
   turning round; ``navigate.plan`` then follows that plan, or plans again from where the
   robot stands.
@@ -28,7 +29,9 @@ from behaviors.base import Behavior
 from behaviors.context import Inputs
 from behaviors.navigate import (
     KEEP_SUMMARIES,
+    QUERY_UNITS,
     Navigation,
+    needs,
     planner_for,
     robot_pose,
     scan_into_map,
@@ -39,7 +42,8 @@ from drivers.interfaces import wrap_angle
 from robot_app.control.pursuit import PurePursuit, PursuitParams
 from robot_app.perception.probe import ProbeSession
 from robot_app.perception.tag_acquisition import ProbeParams
-from robot_app.planning.planner import NavigateStep, PushStep, Unreachable
+from robot_app.planning.planner import WARM_UNITS, NavigateStep, Plan, PushStep, Unreachable
+from robot_app.planning.steps import Sliced
 
 STANDOFF_M = 0.06             # goto_contact stops this far short of the contact
 SLOW_START_M = 0.03           # slowly until the object has moved this far with the rod
@@ -91,6 +95,12 @@ def back_along(route_xy: np.ndarray, at: tuple[float, float], behind: tuple[floa
     return float(np.clip(along[:upto].max(), 0.0, limit_m))
 
 
+def pushed_footprint(polygon: np.ndarray, target_xy) -> np.ndarray:
+    """The footprint ``polygon`` (world m) moved so its centre is at ``target_xy``."""
+    poly = np.asarray(polygon, float)
+    return poly - poly.mean(axis=0) + np.asarray(target_xy, float)
+
+
 class PushRun:
     """One push step's state across the phases."""
 
@@ -121,6 +131,13 @@ class Push(Behavior):
         run = PushRun(step, ProbeSession(cam, foam, params))
         run.meet_along = self._meet_along(run, foam.width_m)
         self.ctx.extra["push"] = run
+        # the world after the push, its graphs built by the loop while the push goes on,
+        # so the way on is planned without a wait once it is done
+        planner = planner_for(self.ctx)
+        ob = next((o for o in planner.obstacles if o.id == step.object_id), None)
+        if ob is not None:
+            self.ctx.extra["next_planner"] = planner.after_moving(
+                step.object_id, pushed_footprint(ob.polygon, step.target_xy))
         # the object moves with the robot and the laser sees it where the map has it not:
         # localise on odometry alone until the push is over
         self.ctx.extra["odometry_only"] = True
@@ -149,6 +166,7 @@ class Push(Behavior):
         run: PushRun = self.ctx.extra.pop("push", None)
         self.ctx.extra.pop("push_reading", None)
         self.ctx.extra.pop("odometry_only", None)
+        self.ctx.extra.pop("next_planner", None)
         if run is not None:
             done = self.ctx.extra.setdefault("pushes", [])
             del done[:-KEEP_SUMMARIES]
@@ -274,22 +292,34 @@ class Clear(Behavior):
     def enter(self, now: float) -> None:
         self.start = None
         self.back_m: float | None = None     # set once the way on is planned
+        self.query: Sliced[Plan] | None = None
+        self.no_way_on = False
+
+    def exit(self, now: float) -> None:
+        self.query = None
 
     def tick(self, now: float, inputs: Inputs) -> str | None:
         pose = robot_pose(self.ctx, inputs)
         if pose is None:
             return None
+        run: PushRun = self.ctx.extra["push"]
         if self.start is None:
             self.start = (pose.x, pose.y)
-        run: PushRun = self.ctx.extra["push"]
+            # at once, so the graphs are rebuilt (a slice per tick) while the robot backs
+            self._update_map(pose)
         # after a failed push the object is where it was: room to turn away from it
         back = self.back_m if self.back_m is not None else \
             CLEAR_M if run.failed is None else CLEAR_FAILED_M
         backed = math.dist(self.start, (pose.x, pose.y))
         if backed >= back and self.back_m is None:
-            self._update_map(pose)
-            self.back_m = back + self._way_back(pose, run)
+            more = self._way_back(pose, run)
+            if more is None:
+                self.ctx.motors.stop()        # the way on is still being planned
+                return None
+            self.back_m = back + more
             back = self.back_m
+        elif self.back_m is None:
+            self._plan_way_on(run, WARM_UNITS)    # while the rod comes free
         if backed < back:
             # the rod comes free slowly; further back, along the corridor the push has just
             # swept (the laser saw it clear, and every step leaves the object further
@@ -300,21 +330,43 @@ class Clear(Behavior):
         self.ctx.motors.stop()
         return "cleared"
 
-    def _way_back(self, pose, run: PushRun) -> float:
+    def _plan_way_on(self, run: PushRun, units: float) -> None:
+        """Start, or go on with, the query of the way on after a push that succeeded:
+        from where the robot stands once the rod is free (:data:`CLEAR_M` back along
+        the push line), ``units`` work units of it, once the graphs are built."""
+        if run.failed is not None or self.no_way_on or self.start is None:
+            return
+        if self.query is None:
+            nav: Navigation = self.ctx.extra["navigation"]
+            planner = planner_for(self.ctx)
+            if not planner.ready(needs(nav.goal.mode)):
+                return
+            frm = (self.start[0] - CLEAR_M * run.direction[0],
+                   self.start[1] - CLEAR_M * run.direction[1])
+            self.query = Sliced(planner.plan_steps(frm, (nav.goal.x, nav.goal.y),
+                                                   nav.goal.mode, nav.goal.objective))
+        if not self.query.done:
+            try:
+                self.query.step(units)
+            except Unreachable:
+                self.no_way_on = True      # navigate.plan finds it so and says why
+
+    def _way_back(self, pose, run: PushRun) -> float | None:
         """How much further (m) to back off: as far as the way on leads straight back
         along the push line (the robot swept it, so backing along it is safe where the
         laser, looking ahead, sees nothing), at most to where the push began and
         :data:`CLEAR_MAX_M` in all. Backing there beats turning round to drive it.
-        Plans the way on (kept for ``navigate.plan``); 0 when it does not lead back."""
+        Plans the way on (kept for ``navigate.plan``); 0 when it does not lead back or
+        there is none; None while it is still being planned."""
         nav: Navigation = self.ctx.extra["navigation"]
         if run.failed is not None:
             return 0.0
-        try:
-            nav.plan = planner_for(self.ctx).plan(
-                (pose.x, pose.y), (nav.goal.x, nav.goal.y), nav.goal.mode,
-                nav.goal.objective)
-        except Unreachable:
-            return 0.0                 # navigate.plan finds it so and says why
+        self._plan_way_on(run, QUERY_UNITS)
+        if self.no_way_on:
+            return 0.0
+        if self.query is None or not self.query.done:
+            return None
+        nav.plan = self.query.result
         nav.step = 0
         first = nav.plan.steps[0]
         if not isinstance(first, NavigateStep):
@@ -332,15 +384,18 @@ class Clear(Behavior):
         run: PushRun = ctx.extra["push"]
         planner = planner_for(ctx)
         oid = run.step.object_id
+        after = ctx.extra.pop("next_planner", None)
         if run.failed is not None:
             planner.failed_push(oid)
             ctx.emit(f"push {oid} failed: {run.failed}; planning without it")
         else:
             ob = next(o for o in planner.obstacles if o.id == oid)
-            poly = np.asarray(ob.polygon, float)
-            moved = poly - poly.mean(axis=0) + np.asarray(run.step.target_xy, float)
-            planner.moved(oid, moved)
-            planner.hold(oid)               # out of the way now: this trip goes round it
+            moved = pushed_footprint(ob.polygon, run.step.target_xy)
+            if after is not None:           # built while pushing: the same world
+                ctx.extra["planner"] = planner = after
+            else:
+                planner.moved(oid, moved)
+                planner.hold(oid)           # out of the way now: this trip goes round it
             # a pushed object seldom ends exactly at its planned target: the next plan
             # passes where the laser sees it
             scan_into_map(ctx, planner, pose)

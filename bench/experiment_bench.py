@@ -3,8 +3,10 @@ make bench.
 
 1. Wall time and real-time factor (simulated s per wall s) of the whole experiment;
    against the simulator alone stepping the same simulated time with the robot still.
-2. The longest synchronous planner calls inside a tick (G build, G_H build, a plan
-   query), from the planner's own build times and a wrapper around ``Planner.plan``.
+2. The planner's work inside the loop's ticks: the graph-building slices
+   (``Planner.warm_step``), the plan-query slices (``Sliced.step``), the queries made
+   in one call, and the builds a query had to finish at once (none, when every graph
+   was built ahead a slice per tick), against the 20 ms tick budget.
 3. The loop's p99 over the run (the reactor's own statistics).
 Prints figures and ratios only.
 """
@@ -20,6 +22,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 import robot_app.planning.planner as planner_mod  # noqa: E402
+import robot_app.planning.steps as steps_mod  # noqa: E402
 from robot_app.config import DEFAULT_FOAM, load_config  # noqa: E402
 from robot_app.experiment import run_experiment  # noqa: E402
 from robot_app.perception.foam import load_foam  # noqa: E402
@@ -30,18 +33,9 @@ OFFICE = REPO / "config" / "scenes" / "office.toml"
 
 
 def main() -> None:
-    calls: list[float] = []
-    original = planner_mod.Planner.plan
-
-    def timed(self, *a, **k):
-        t0 = time.perf_counter()
-        try:
-            return original(self, *a, **k)
-        finally:
-            calls.append(time.perf_counter() - t0)
-
-    planner_mod.Planner.plan = timed
-    builds: dict[str, list[float]] = {"G": [], "G_H": []}
+    # the planner's work inside the loop's ticks: graph-building slices, query slices,
+    # whole queries made at once (visual plans), and builds a query had to finish at once
+    slices: dict[str, list[float]] = {"build": [], "query": [], "plan": []}
 
     def timing(name, fn):
         def wrapper(*a, **k):
@@ -49,11 +43,22 @@ def main() -> None:
             try:
                 return fn(*a, **k)
             finally:
-                builds[name].append(time.perf_counter() - t0)
+                slices[name].append(time.perf_counter() - t0)
         return wrapper
 
-    planner_mod.build_nav_graph = timing("G", planner_mod.build_nav_graph)
-    planner_mod.build_haptic_graph = timing("G_H", planner_mod.build_haptic_graph)
+    planner_mod.Planner.warm_step = timing("build", planner_mod.Planner.warm_step)
+    steps_mod.Sliced.step = timing("query", steps_mod.Sliced.step)
+    planner_mod.Planner.plan = timing("plan", planner_mod.Planner.plan)
+    sync = []
+    finish = planner_mod.Planner._finish
+
+    def counted(self, need):
+        before = self.sync_builds
+        finish(self, need)
+        if self.sync_builds > before:
+            sync.append(need)
+
+    planner_mod.Planner._finish = counted
     loops: list[dict] = []
     import robot_app.process.run as run_mod
     close = run_mod.Process.close
@@ -80,11 +85,19 @@ def main() -> None:
           f"{sim_s / wall:.2f}")
     print(f"  baseline, the physics alone for the same simulated time: {physics:.1f} s "
           f"(the firmware, sensors and rendering cost {wall / physics:.1f}x it)")
-    def longest(xs: list[float]) -> str:
-        return f"{max(xs) * 1e3:.0f} ms (of {len(xs)})" if xs else "none"
+    def spread(xs: list[float]) -> str:
+        if not xs:
+            return "none"
+        xs = sorted(xs)
+        return (f"{len(xs)}, median {xs[len(xs) // 2] * 1e3:.1f} ms, p99 "
+                f"{xs[min(len(xs) - 1, int(0.99 * len(xs)))] * 1e3:.1f} ms, longest "
+                f"{xs[-1] * 1e3:.1f} ms")
 
-    print(f"  longest synchronous planner calls in a tick: G build {longest(builds['G'])}, "
-          f"G_H build {longest(builds['G_H'])}, plan query {longest(calls)}")
+    print(f"  planner work inside a tick: graph-building slices {spread(slices['build'])}")
+    print(f"    plan-query slices {spread(slices['query'])}")
+    print(f"    queries made at once (visual plans, and the experiment's own) "
+          f"{spread(slices['plan'])}")
+    print(f"    builds a query had to finish at once: {len(sync)} ({', '.join(sync) or '-'})")
     if loops:
         st = loops[-1]
         print(f"  loop p50 {st.get('p50_ms')} ms, p99 {st.get('p99_ms')} ms "

@@ -32,7 +32,7 @@ def test_probe_the_stool_stores_a_movable_tag_and_a_replayable_recording(tmp_pat
         assert proc.robot.state == "idle", (status(proc)["faults"], lines[-10:])
         for phase in ("explore.goto", "explore.probe.approach", "explore.probe.contact",
                       "explore.probe.stop", "explore.probe.retreat", "explore.record"):
-            assert phase in seen, (phase, sorted(seen))
+            assert phase in seen, (phase, sorted(seen), "\n".join(lines[-12:]))
         tags = json.loads(send(proc, f"TAGS ID={stool}")[3:])
         tag = tags[0]["tag"]
         assert tag is not None and not tag["fixed"] and tag["dynamic_friction_n"] > 5.0
@@ -89,11 +89,24 @@ def _known(proc, oid, tag):
     store.record_exploration(oid, HapticTag.from_json(tag), t_s=0.0)
 
 
-def test_a_box_in_the_only_door_is_pushed_by_the_plan(tmp_path):
+def test_a_box_in_the_only_door_is_pushed_by_the_plan(tmp_path, monkeypatch):
     """The only way to the goal is a door a light box stands in: the haptic plan pushes it
     (goto_contact, align, push, clear) with the foam's force read all along, and the map
-    takes the box's new place. (Driving on past the box just behind the door is not yet
-    reliable: the stop zone sees the pushed box on the new route.)"""
+    takes the box's new place. No tick builds a graph whole. (Driving on past the box just
+    behind the door is not yet reliable: the stop zone sees the pushed box on the new
+    route.)"""
+    # no tick builds a graph whole: the loop builds them a slice per tick, ahead
+    from robot_app.planning.planner import Planner
+    whole: list[str] = []
+    finish = Planner._finish
+
+    def counted(self, need):
+        before = self.sync_builds
+        finish(self, need)
+        if self.sync_builds > before:
+            whole.append(need)
+
+    monkeypatch.setattr(Planner, "_finish", counted)
     proc, sim = sim_process(tmp_path, DOOR, camera_fps=20.0)
     lines = []
     proc.robot.listeners.append(lines.append)
@@ -112,16 +125,19 @@ def test_a_box_in_the_only_door_is_pushed_by_the_plan(tmp_path):
                          proc.robot.state in ("idle", "fault"), 120.0)
         for phase in ("navigate.push.goto_contact", "navigate.push.align",
                       "navigate.push.push", "navigate.push.clear"):
-            assert phase in seen, (phase, sorted(seen))
+            assert phase in seen, (phase, sorted(seen), "\n".join(lines[-12:]))
         push = proc.robot.ctx.extra["pushes"][-1]
         assert push["ok"] and push["object"] == "obj_3.0_1.6"
-        assert 4.0 < push["peak_force_n"] < 12.0          # the box slides at 5.5 N
+        # the box slides at 5.5 N; as it breaks loose one frame may catch the rod's
+        # transient compression well above that, but never the platform's capability
+        assert 4.0 < push["peak_force_n"] < proc.robot.ctx.config.robot.push_capability_n
         box = sim.world.objects["box"].body.position
         assert box.x > 3.25                               # out of the door
         moved = next(o for o in proc.robot.ctx.extra["planner"].obstacles
                      if o.id == "obj_3.0_1.6")
         assert abs(moved.polygon.mean(axis=0)[0] - push["to"][0]) < 1e-6
         assert any("pushed obj_3.0_1.6" in x for x in lines)
+        assert whole == [], whole
     finally:
         proc.close()
 

@@ -93,3 +93,66 @@ def test_an_unknown_obstacle_blocks_the_route_and_the_robot_replans(tmp_path):
         assert sim.world.objects["crate"].body.position.x == 2.0
     finally:
         proc.close()
+
+
+def test_the_dynamic_layer_takes_only_returns_the_map_does_not_explain():
+    """A return on a mapped wall (within a cell, the laser's noise) leaves the map as it
+    is, so the graphs are kept; one in open floor becomes an obstacle."""
+    import numpy as np
+
+    from behaviors.navigate import with_scan
+    from drivers.interfaces import Pose2D
+    from robot_app.planning.grid import CellState
+    from tests.conftest import grid_of, room_grid
+
+    grid = grid_of(room_grid(3.0, 3.0))          # walls 0.1 m thick all round
+    pose = Pose2D(1.5, 1.5, 0.0)
+    # straight ahead to the right-hand wall's face at x = 2.9 m, 3 cm short of it: noise
+    wall = with_scan(grid, pose, np.array([1.37]), np.array([0.0]), 0.0)
+    assert wall is grid
+    # a box 0.5 m ahead in open floor
+    box = with_scan(grid, pose, np.array([1.37, 0.5]), np.array([0.0, 0.0]), 0.0)
+    assert box is not grid
+    r, c = grid.world_to_cell(2.0, 1.5)
+    assert box.state[int(r), int(c)] == CellState.OCCUPIED
+    assert int((box.state != grid.state).sum()) == 1
+    # beyond the dynamic range nothing is taken
+    far = with_scan(grid, Pose2D(0.3, 1.5, 0.0), np.array([2.2]), np.array([0.0]), 0.0)
+    assert far is grid
+
+
+def test_the_planner_follows_the_store_keeping_its_graphs_for_a_new_tag(tmp_path):
+    """A tag the store learns reaches the planner in use (G kept, G_H rebuilt); an object
+    the store learns of, or an object stored on another map's ground, makes a planner of
+    the objects on this map, which keeps the process's push plans."""
+    from types import SimpleNamespace
+
+    from behaviors.navigate import planner_for
+    from robot_app.haptic_tag import HapticTag
+    from robot_app.store import TagStore
+    from tests.conftest import grid_of, room_grid
+
+    grid = grid_of(room_grid(4.0, 3.0))
+    store = TagStore(tmp_path / "tags.sqlite")
+    ctx = SimpleNamespace(extra={"store": store}, current_map=grid, config=fake_config())
+    box = [(1.8, 1.3), (2.2, 1.3), (2.2, 1.7), (1.8, 1.7)]
+    store.add_object("box", box)
+    store.add_object("far", [(40.0, 40.0), (40.4, 40.0), (40.4, 40.4), (40.0, 40.4)])
+    first = planner_for(ctx)
+    assert [o.id for o in first.obstacles] == ["box"] and first.obstacles[0].tag is None
+    assert planner_for(ctx) is first
+    first.warm()
+    builds = dict(first.builds)
+    store.record_exploration("box", HapticTag(static_friction_n=6.0, dynamic_friction_n=5.0),
+                             t_s=0.0)
+    assert planner_for(ctx) is first
+    assert first.obstacles[0].tag.static_friction_n == 6.0
+    first.warm()
+    assert first.builds["nav"] == builds["nav"]
+    assert first.builds["haptic"] == builds["haptic"] + 1
+    store.add_object("bin", [(3.0, 0.5), (3.3, 0.5), (3.3, 0.8), (3.0, 0.8)])
+    second = planner_for(ctx)
+    assert second is not first
+    assert sorted(o.id for o in second.obstacles) == ["bin", "box"]
+    assert second.push_cache is first.push_cache
+    assert planner_for(ctx) is second

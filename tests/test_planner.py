@@ -42,7 +42,7 @@ def make(tag=MOVABLE, detour=True, extra=()):
 def counts(monkeypatch):
     """Count the graph builds the planner makes."""
     n = {"nav": 0, "haptic": 0}
-    nav_build, gh_build = planner_mod.build_nav_graph, planner_mod.build_haptic_graph
+    nav_build, gh_build = planner_mod.nav_graph_steps, planner_mod.haptic_graph_steps
 
     def nav(*a, **k):
         n["nav"] += 1
@@ -52,8 +52,8 @@ def counts(monkeypatch):
         n["haptic"] += 1
         return gh_build(*a, **k)
 
-    monkeypatch.setattr(planner_mod, "build_nav_graph", nav)
-    monkeypatch.setattr(planner_mod, "build_haptic_graph", gh)
+    monkeypatch.setattr(planner_mod, "nav_graph_steps", nav)
+    monkeypatch.setattr(planner_mod, "haptic_graph_steps", gh)
     return n
 
 
@@ -291,6 +291,7 @@ def test_the_push_chosen_is_the_quickest_of_all_lengths_and_sides():
     with further targets on offer it is never worse than the first-per-side ones."""
     from robot_app.planning.haptic_graph import t_mani
     from robot_app.planning.planner import _push_from, route
+    from robot_app.planning.steps import run_steps
     p = make()
     gh = p.haptic_graph
     mn = gh.manipulation["stool"]
@@ -309,7 +310,7 @@ def test_the_push_chosen_is_the_quickest_of_all_lengths_and_sides():
                                           gp.radius_m, gp.v_min_m_s, gp.v_max_m_s)
         return t + t_mani(mn.obstacle.tag, q.push_length_m, gp.v_max_m_s, mp) + on
 
-    chosen = _push_from(gh.nav, mn, START, GOAL, gp.v_max_m_s, mp)
+    chosen = run_steps(_push_from(gh.nav, mn, START, GOAL, gp.v_max_m_s, mp))
     best = min(total(q) for q in mn.pushes)
     assert total(chosen) == pytest.approx(best)
     firsts = {}

@@ -185,6 +185,9 @@ def test_clear_frees_the_rod_slowly_then_backs_along_the_way_on_without_a_stop(w
         def _way_back(self, pose, run):
             return way_back_m
 
+        def _plan_way_on(self, run, units):
+            pass
+
     run = PushRun(STEP, FakeSession())
     ctx = SimpleNamespace(config=fake_config(), motors=Motors(), extra={"push": run},
                           pose_offset=Pose2D())
@@ -203,8 +206,52 @@ def test_clear_frees_the_rod_slowly_then_backs_along_the_way_on_without_a_stop(w
     assert event == "cleared"
     v = [c[0] for c in ctx.motors.cmds]
     assert v[-1] == 0.0 and all(s < 0 for s in v[:-1])  # one stop: at the end
-    assert beh.updated_at == pytest.approx(0.5 - CLEAR_M, abs=0.01)
+    assert beh.updated_at == pytest.approx(0.5)        # at once: rebuilt while backing
     assert x == pytest.approx(0.5 - CLEAR_M - way_back_m, abs=0.01)
     assert max(v[:-1]) == pytest.approx(-CLEAR_M_S)       # slowly off the rod
     if way_back_m:
         assert min(v) == pytest.approx(-BACK_MAX_M_S)     # then as fast as backing goes
+
+
+def test_clear_waits_still_for_the_rebuilt_graphs_before_the_way_on():
+    """The map update comes first, so the graphs are rebuilt and the way on planned while
+    the robot backs; if that is not done when the rod is free, the robot stops and
+    waits for it, then backs along the way on."""
+    from behaviors.push import CLEAR_M, Clear
+
+    class Rebuilding(Clear):
+        waits = 3
+
+        def _update_map(self, pose):
+            self.updated_at = pose.x
+
+        def _way_back(self, pose, run):
+            if self.waits:
+                self.waits -= 1
+                return None
+            return 0.2
+
+        def _plan_way_on(self, run, units):
+            pass
+
+    run = PushRun(STEP, FakeSession())
+    ctx = SimpleNamespace(config=fake_config(), motors=Motors(), extra={"push": run},
+                          pose_offset=Pose2D())
+    beh = Rebuilding(ctx)
+    beh.enter(0.0)
+    x, event, k = 0.5, None, 0
+    while event is None and k < 500:
+        fb = BaseFeedback(t_s=0.02 * k, stamp_s=0.02 * k, odometry=Pose2D(x, 0.0, 0.0),
+                          wheel_speed_m_s=(0.0, 0.0), gyro_heading_rad=0.0,
+                          gyro_rate_rad_s=0.0)
+        event = beh.tick(0.02 * k, Inputs(now=0.02 * k, state="navigate.push.clear",
+                                          feedback=fb))
+        if event is None:
+            x += 0.02 * ctx.motors.cmds[-1][0]
+        k += 1
+    v = [c[0] for c in ctx.motors.cmds]
+    assert event == "cleared" and beh.waits == 0
+    stops = [i for i, s in enumerate(v[:-1]) if s == 0.0]
+    assert len(stops) == 3 and stops == list(range(stops[0], stops[0] + 3))
+    assert all(s < 0 for s in v[stops[-1] + 1:-1])         # then on, backing
+    assert x == pytest.approx(0.5 - CLEAR_M - 0.2, abs=0.01)

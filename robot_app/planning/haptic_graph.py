@@ -11,7 +11,9 @@ neighbours by at least ``significant`` are dropped. G itself is never changed.
 
 from __future__ import annotations
 
+import hashlib
 import math
+from collections import OrderedDict
 from dataclasses import dataclass, field
 
 import networkx as nx
@@ -23,8 +25,9 @@ from robot_app.haptic_tag import HapticTag
 from robot_app.planning.costmap import cost_map, distance_map
 from robot_app.planning.grid import CellState, OccupancyGrid
 from robot_app.planning.navgraph import NavGraph
-from robot_app.planning.push import PushPlan, footprint_mask, plan_pushes, prepare
+from robot_app.planning.push import PushPlan, footprint_mask, prepare, push_steps
 from robot_app.planning.regions import grid_graph
+from robot_app.planning.steps import Steps, run_steps
 
 MANIPULATION = "manipulation"
 
@@ -189,9 +192,72 @@ def _node_costs(nav: NavGraph, sources: list[int]) -> np.ndarray:
     return csgraph.dijkstra(nav.cost_matrix(), directed=True, indices=sources)
 
 
+class PushCache:
+    """The push plans of objects by what they depend on (the object's footprint, the map
+    and the reachable cells in its window, the robot's radius and r_mani), the
+    ``maxsize`` most recent kept. A push plan is most of what an object costs in G_H and
+    depends on nothing else (not on its tag), so a new tag or a change of the map
+    elsewhere rebuilds G_H without planning the pushes again."""
+
+    def __init__(self, maxsize: int = 128) -> None:
+        self.maxsize = maxsize
+        self._plans: OrderedDict[bytes, list[PushPlan] | str] = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def key(polygon: np.ndarray, window: OccupancyGrid, reach: np.ndarray,
+            r_rob: float, r_mani: float) -> bytes:
+        h = hashlib.blake2b(digest_size=20)
+        for a in (np.asarray(polygon, float), window.state,
+                  np.asarray(window.origin, float), np.asarray(reach, bool),
+                  np.array([window.resolution, r_rob, r_mani], float)):
+            a = np.ascontiguousarray(a)
+            h.update(repr((a.shape, a.dtype.str)).encode())
+            h.update(a.tobytes())
+        return h.digest()
+
+    def get(self, key: bytes) -> list[PushPlan] | str | None:
+        found = self._plans.get(key)
+        if found is None:
+            self.misses += 1
+        else:
+            self.hits += 1
+            self._plans.move_to_end(key)
+        return found
+
+    def put(self, key: bytes, plans: list[PushPlan] | str) -> None:
+        self._plans[key] = plans
+        self._plans.move_to_end(key)
+        while len(self._plans) > self.maxsize:
+            self._plans.popitem(last=False)
+
+    def __len__(self) -> int:
+        return len(self._plans)
+
+
+#: nominal costs (work units, see :mod:`robot_app.planning.steps`) of an object's window
+#: set-up, of its search from its node, and of one neighbour's detour search
+WINDOW_UNITS = 1.5
+SEARCH_UNITS = 3.0
+DETOUR_UNITS = 2.5
+
+
 def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
-                       p: ManipulationParams | None = None) -> HapticGraph:
-    """G_H for the objects of ``nav``'s map (their footprints must be occupied in it)."""
+                       p: ManipulationParams | None = None,
+                       push_cache: PushCache | None = None) -> HapticGraph:
+    """G_H for the objects of ``nav``'s map (their footprints must be occupied in it);
+    push plans are taken from and kept in ``push_cache`` when one is given."""
+    return run_steps(haptic_graph_steps(nav, obstacles, p, push_cache))
+
+
+def haptic_graph_steps(nav: NavGraph, obstacles: list[Obstacle],
+                       p: ManipulationParams | None = None,
+                       push_cache: PushCache | None = None) -> Steps[HapticGraph]:
+    """:func:`build_haptic_graph` a slice at a time: per object its window
+    (:data:`WINDOW_UNITS`), its push plan's slices (:func:`push_steps`; nothing when
+    cached), its search (:data:`SEARCH_UNITS`) and its neighbours' detours
+    (:data:`DETOUR_UNITS` each); returns G_H."""
     p = p or ManipulationParams()
     gh = nav.graph.copy()
     mnodes: dict[str, ManipulationNode] = {}
@@ -221,8 +287,15 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         rim[pad if r0 else 0:mc.shape[0] - (pad if r1 < grid.height else 0),
             pad if c0 else 0:mc.shape[1] - (pad if c1 < grid.width else 0)] = False
         mc[rim] = np.inf
-        pushes = plan_pushes(pp, p.r_mani_m, reachable=lambda x, y: _reachable(nav, x, y),
-                             further=True)
+        yield WINDOW_UNITS
+        reach_mask = nav.regions.region[max(r0 - 1, 0):r1 + 1, max(c0 - 1, 0):c1 + 1] >= 0
+        key = PushCache.key(ob.polygon, win, reach_mask, r, p.r_mani_m)
+        pushes = push_cache.get(key) if push_cache is not None else None
+        if pushes is None:
+            pushes = yield from push_steps(
+                pp, p.r_mani_m, reachable=lambda x, y: _reachable(nav, x, y), further=True)
+            if push_cache is not None:
+                push_cache.put(key, pushes)
         if isinstance(pushes, str):
             skipped[ob.id] = pushes
             continue
@@ -255,6 +328,7 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         dist, pred = csgraph.dijkstra(gg.matrix, directed=True,
                                       indices=int(gg.vertex[cr * w + cc]),
                                       return_predecessors=True)
+        yield SEARCH_UNITS
         cost = {}
         rr, rc = np.nonzero(ring & (region >= 0))
         vv = gg.vertex[rr * w + rc]
@@ -271,8 +345,9 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
         # through far nodes can hide a push that saves much to whoever stands there)
         ids = sorted(cost)
         base = _node_costs(nav, ids) if ids else np.zeros((0, 0))
-        local = _local_detours(nav, mc, rim, (r0, r1, c0, c1), rr, rc,
-                               np.where(ok, dist[np.maximum(vv, 0)], np.inf), ids)
+        local = yield from _local_detours(nav, mc, rim, (r0, r1, c0, c1), rr, rc,
+                                          np.where(ok, dist[np.maximum(vv, 0)], np.inf),
+                                          ids)
         keep: set[int] = set()
         best_gain = 0.0
         for a_i, a in enumerate(ids):
@@ -308,7 +383,8 @@ def build_haptic_graph(nav: NavGraph, obstacles: list[Obstacle],
 
 
 def _local_detours(nav: NavGraph, mc_free: np.ndarray, rim: np.ndarray, box, rr: np.ndarray,
-                   rc: np.ndarray, from_centre: np.ndarray, ids: list[int]) -> np.ndarray:
+                   rc: np.ndarray, from_centre: np.ndarray, ids: list[int]
+                   ) -> Steps[np.ndarray]:
     """For each pair of neighbour regions (a, b), beside the object: [0] the cheapest
     way from a's cells next to it to b's through where it stood (s, the cell-to-centre
     costs ``from_centre`` on both sides, no t_mani), [1] the cheapest way between those
@@ -339,6 +415,7 @@ def _local_detours(nav: NavGraph, mc_free: np.ndarray, rim: np.ndarray, box, rr:
             tgt = vv[sel & (vv >= 0)]
             before = float(d[tgt].min()) if d is not None and len(tgt) else math.inf
             out[i, j] = out[j, i] = (via, before)
+        yield DETOUR_UNITS
     return out
 
 

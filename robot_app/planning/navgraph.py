@@ -20,6 +20,7 @@ from robot_app.planning.grid import OccupancyGrid
 from robot_app.planning.regions import Regions, grid_graph, wavefront
 from robot_app.planning.simplify import MultiGraph, simplify
 from robot_app.planning.skeleton import skeleton_graph, skeleton_of
+from robot_app.planning.steps import Steps, run_steps
 
 NAVIGATION = "navigation"
 CONNECTION = "connection"
@@ -124,10 +125,26 @@ def _to_networkx(g: MultiGraph, grid: OccupancyGrid) -> nx.Graph:
     return out
 
 
+#: what each stage costs, in work units (see :mod:`robot_app.planning.steps`) per 10,000
+#: cells of the map, as measured on an office map on the reference machine
+STAGE_UNITS = {"distance": 1.0, "cost": 0.3, "skeleton": 1.5, "graph": 3.0,
+               "simplification": 2.5, "regions": 7.0}
+
+
 def build_nav_graph(grid: OccupancyGrid, params: GraphParams,
                     progress: Callable[[str, float], None] | None = None) -> NavGraph:
     """Build the navigation graph; ``progress(stage, seconds)`` is called after each stage."""
+    return run_steps(nav_graph_steps(grid, params, progress))
+
+
+def nav_graph_steps(grid: OccupancyGrid, params: GraphParams,
+                    progress: Callable[[str, float], None] | None = None
+                    ) -> Steps[NavGraph]:
+    """:func:`build_nav_graph` a stage at a time: yields each stage's nominal cost (work
+    units, :data:`STAGE_UNITS` scaled by the map's size), returns the graph. A stage is
+    never split, so on a large map one slice can cost more than a tick's budget."""
     timings: dict[str, float] = {}
+    per = grid.state.size / 1e4
 
     def stage(name: str, t0: float) -> float:
         t1 = time.perf_counter()
@@ -142,21 +159,30 @@ def build_nav_graph(grid: OccupancyGrid, params: GraphParams,
     t = stage("distance", t)
     mc = cost_map(md, state, params.radius_m, params.v_min_m_s, params.v_max_m_s)
     t = stage("cost", t)
+    yield per * (STAGE_UNITS["distance"] + STAGE_UNITS["cost"])
+    t = time.perf_counter()
     skel = skeleton_of(np.isfinite(mc))
     t = stage("skeleton", t)
+    yield per * STAGE_UNITS["skeleton"]
+    t = time.perf_counter()
     node_cells, edges = skeleton_graph(skel, mc, grid.resolution)
     mg = MultiGraph.build(node_cells, edges)
     counts = {"skeleton_pixels": int(skel.sum()), "raw_nodes": len(node_cells),
               "raw_edges": len(edges)}
     t = stage("graph", t)
+    yield per * STAGE_UNITS["graph"]
+    t = time.perf_counter()
     counts.update(simplify(mg, params.stub_length_m, params.connection_spacing_m, mc,
                            grid.resolution))
     graph = _to_networkx(mg, grid)
     t = stage("simplification", t)
+    yield per * STAGE_UNITS["simplification"]
+    t = time.perf_counter()
     cells = np.array([graph.nodes[n]["cell"] for n in graph.nodes], dtype=np.int64)
     regions = wavefront(grid_graph(mc, grid.resolution), cells.reshape(-1, 2),
                         np.arange(len(cells)))
     stage("regions", t)
     timings["total"] = sum(timings[s] for s in STAGES)
+    yield per * STAGE_UNITS["regions"]
     return NavGraph(grid=grid, params=params, md=md, mc=mc, skeleton=skel, graph=graph,
                     regions=regions, timings=timings, counts=counts)

@@ -14,6 +14,7 @@ raises :class:`~robot_app.planning.route.Unreachable`.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from collections.abc import Iterable
@@ -31,24 +32,31 @@ from robot_app.planning.haptic_graph import (
     ManipulationNode,
     ManipulationParams,
     Obstacle,
+    PushCache,
     after_failed_push,
     after_push,
-    build_haptic_graph,
     exploration_order,
+    haptic_graph_steps,
     node_path,
     objective_extra_s,
     push_speed,
     t_mani,
     weighted,
 )
-from robot_app.planning.navgraph import GraphParams, NavGraph, build_nav_graph
+from robot_app.planning.navgraph import GraphParams, NavGraph, nav_graph_steps
 from robot_app.planning.push import PushPlan, footprint_mask
 from robot_app.planning.route import Route, Unreachable, check_point, no_path_message, route
+from robot_app.planning.steps import Steps, run_steps
 
 __all__ = ["MODES", "OBJECTIVES", "PRIOR", "NavigateStep", "Plan", "Planner", "PushStep",
            "Step", "Unreachable", "with_objects"]
 
 MODES = ("haptic", "visual")
+#: what :meth:`Planner.ready` can be asked about, in the order the graphs are built
+NEEDS = ("nav", "haptic", "prior")
+#: work units (see :mod:`robot_app.planning.steps`) :meth:`Planner.warm_step` does by
+#: default: under half of a 20 ms control tick on the reference machine
+WARM_UNITS = 8.0
 
 #: what an unexplored object is assumed to be when ranking it for exploration: a light,
 #: movable object probed once (Eqn. 6 then says what pushing it could gain)
@@ -284,8 +292,14 @@ def _leg(nav: NavGraph, g: nx.Graph, by_node: dict[int, ManipulationNode], start
 IN_THE_WAY_S = 10.0
 
 
+#: nominal costs of a query's parts (work units, see :mod:`robot_app.planning.steps`):
+#: a route on G, and a search of the drive on round an object left at a push's target
+ROUTE_UNITS = 4.0
+DRIVE_ON_UNITS = 6.0
+
+
 def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
-               mp: ManipulationParams) -> PushPlan | None:
+               mp: ManipulationParams) -> Steps[PushPlan | None]:
     """Of the object's valid pushes, the one quickest from ``start`` to ``goal``: the
     drive to its contact (G's route, the object in place), its manipulation time, and the
     drive on round the object where it leaves it (searched in the object's window; when
@@ -308,6 +322,7 @@ def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
                 to_contact[push.contact] = route(nav, start, push.contact).time_s
             except Unreachable:
                 to_contact[push.contact] = math.inf
+            yield ROUTE_UNITS
         t = to_contact[push.contact]
         if not math.isfinite(t):
             continue
@@ -323,6 +338,7 @@ def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
         on = mn.reach.cost_with_object_at(poly - centre + push.target, tuple(end), goal,
                                           gp.radius_m, gp.v_min_m_s, gp.v_max_m_s) \
             if mn.reach is not None else math.inf
+        yield DRIVE_ON_UNITS
         if math.isfinite(on):
             t += on
         else:
@@ -336,7 +352,7 @@ def _push_from(nav: NavGraph, mn: ManipulationNode, start, goal, v_max: float,
 
 
 def _haptic_plan(gh: HapticGraph, g: nx.Graph, start, goal, ends, path: list,
-                 objective: str, mp: ManipulationParams) -> Plan:
+                 objective: str, mp: ManipulationParams) -> Steps[Plan]:
     """Steps along a G_H path from START to GOAL (``g``: G_H with the ends, unweighted):
     drive to a contact, push, carry on from the object's old place."""
     by_node = {mn.id: mn for mn in gh.manipulation.values()}
@@ -346,9 +362,10 @@ def _haptic_plan(gh: HapticGraph, g: nx.Graph, start, goal, ends, path: list,
     for v in path[1:]:
         leg.append(v)
         if v in by_node or v == GOAL:
-            push = _push_from(gh.nav, by_node[v], start, goal, v_max, mp) \
+            push = (yield from _push_from(gh.nav, by_node[v], start, goal, v_max, mp)) \
                 if v in by_node and leg[0] == START else None
             steps.append(_leg(gh.nav, g, by_node, start, goal, ends, leg, push))
+            yield ROUTE_UNITS
             if v in by_node:
                 steps.append(_push_step(by_node[v], push or by_node[v].push, v_max, mp))
             leg = [v]
@@ -383,10 +400,16 @@ class Planner:
     graph, simplification, regions -- the expensive part, seconds on a building's map;
     G_H = :func:`build_haptic_graph`: per movable object a push plan and local searches
     in a window around it, tens of ms each). Graphs are built lazily, on the first call
-    that needs them, and ``builds`` counts the builds:
+    that needs them, and ``builds`` counts the builds. A running robot builds them a
+    slice at a time instead: :meth:`warm_step` each tick, until :meth:`ready` says a
+    query will not build (``sync_builds`` counts the builds a query had to finish at
+    once). A push plan, most of an object's cost in G_H, is kept by what it depends on
+    (:class:`~robot_app.planning.haptic_graph.PushCache`), so G_H is rebuilt without
+    planning again the pushes of objects whose surroundings did not change:
 
     - ``Planner(...)``: draws the footprints into a copy of the map; builds nothing.
-    - :meth:`warm`: builds whatever is missing (G, then G_H), so a tick never has to.
+    - :meth:`warm`: builds whatever is missing (G, G_H, the prior graph) at once;
+      :meth:`warm_step`: a budget of work units of that build.
     - :meth:`plan` ``mode="visual"``: G only: two point checks, one Dijkstra over G's
       cost matrix, line-of-sight shortcutting. Never rebuilds.
     - :meth:`plan` ``mode="haptic"``: the visual query plus one Dijkstra over G_H; the
@@ -425,8 +448,13 @@ class Planner:
         self._held: set[str] = set()          # pushed once already: left where they are
         #: how many times each graph was built (G, G_H, the prior G_H for benefits)
         self.builds = {"nav": 0, "haptic": 0, "prior": 0}
-        #: seconds the last build of each took
+        #: seconds of computing the last build of each took (its slices summed)
         self.build_s = {"nav": 0.0, "haptic": 0.0, "prior": 0.0}
+        #: how many times a query had to finish a build at once (none once warm)
+        self.sync_builds = 0
+        self.push_cache = PushCache()
+        self._work: Steps[None] | None = None
+        self._error: Exception | None = None
 
     @staticmethod
     def _by_id(obstacles: Iterable[Obstacle]) -> dict[str, Obstacle]:
@@ -459,22 +487,97 @@ class Planner:
     @property
     def nav(self) -> NavGraph:
         """G, the navigation graph of :attr:`grid` (built on first use)."""
-        if self._nav is None:
-            t0 = time.perf_counter()
-            self._nav = build_nav_graph(self._grid, self.params)
-            self.build_s["nav"] = time.perf_counter() - t0
-            self.builds["nav"] += 1
+        self._finish("nav")
         return self._nav
 
     @property
     def haptic_graph(self) -> HapticGraph:
         """G_H with the pushes and failed pushes so far applied (built on first use)."""
-        if self._gh is None:
-            nav = self.nav
+        self._finish("haptic")
+        return self._gh
+
+    def _prior_graph(self) -> dict[str, ManipulationNode]:
+        self._finish("prior")
+        return self._prior
+
+    # --- building, at once or a slice at a time ------------------------------------------
+
+    def ready(self, need: str = "prior") -> bool:
+        """Whether ``need`` ("nav": G; "haptic": G and G_H; "prior": those and the prior
+        graph of the unexplored objects) is built, so a query needing it builds nothing;
+        also True when building it failed (the query raises that error)."""
+        if need not in NEEDS:
+            raise ValueError(f"need {need!r}: one of {', '.join(NEEDS)}")
+        built = (self._nav, self._gh, self._prior)[:NEEDS.index(need) + 1]
+        return self._error is not None or all(g is not None for g in built)
+
+    def warm_step(self, units: float = WARM_UNITS) -> bool:
+        """Build the missing graphs for about ``units`` work units (see
+        :mod:`robot_app.planning.steps`; the slice that crosses the budget is finished,
+        so a little more), then return; True once everything is built. Raises what the
+        build raised, once (then :meth:`ready` is True and the queries raise it)."""
+        done = 0.0
+        while done < units and not self.ready("prior"):
+            done += self._step()
+        return self.ready("prior")
+
+    def warm(self) -> Planner:
+        """Build G, G_H and the prior graph now if they are missing (say while the robot
+        rests)."""
+        while not self.ready("prior"):
+            self._step()
+        self._raise_error()
+        return self
+
+    def _finish(self, need: str) -> None:
+        if not self.ready(need):
+            self.sync_builds += 1
+            while not self.ready(need):
+                self._step()
+        self._raise_error()
+
+    def _raise_error(self) -> None:
+        if self._error is not None:
+            raise self._error
+
+    def _step(self) -> float:
+        """One slice of the build; its nominal cost (work units)."""
+        if self._work is None:
+            self._work = self._build()
+        try:
+            return next(self._work)
+        except StopIteration:
+            self._work = None
+            return 0.0
+        except Exception as exc:     # kept, so the build is not tried again every tick
+            self._work = None
+            self._error = exc
+            raise
+
+    def _timed(self, name: str, steps: Steps):
+        """``steps`` with the computing time of its slices summed into ``build_s``."""
+        spent = 0.0
+        while True:
             t0 = time.perf_counter()
-            gh = build_haptic_graph(nav, list(self._obstacles.values()), self.mp)
-            self.build_s["haptic"] = time.perf_counter() - t0
-            self.builds["haptic"] += 1
+            try:
+                units = next(steps)
+            except StopIteration as stop:
+                self.build_s[name] = spent + time.perf_counter() - t0
+                self.builds[name] += 1
+                return stop.value
+            spent += time.perf_counter() - t0
+            yield units
+
+    def _build(self) -> Steps[None]:
+        """What is missing, in order: G, G_H (the pushes and failed pushes so far applied
+        to it when it is done), the prior graph. Dropped by :meth:`_invalidate`: a new
+        build starts from the changed state (the push plans found so far are cached)."""
+        if self._nav is None:
+            self._nav = yield from self._timed("nav", nav_graph_steps(self._grid,
+                                                                      self.params))
+        if self._gh is None:
+            gh = yield from self._timed("haptic", haptic_graph_steps(
+                self._nav, list(self._obstacles.values()), self.mp, self.push_cache))
             for oid in self._pushed:
                 if oid in gh.manipulation:
                     gh = after_push(gh, oid)
@@ -483,17 +586,19 @@ class Planner:
                     gh = after_failed_push(gh, oid)
             self._gh = gh
             self._weighted.clear()
-        return self._gh
+        if self._prior is None:
+            unknown = [Obstacle(o.id, o.polygon, PRIOR) for o in self._obstacles.values()
+                       if o.tag is None]
+            prior: dict[str, ManipulationNode] = {}
+            if unknown:
+                prior = (yield from self._timed("prior", haptic_graph_steps(
+                    self._nav, unknown, self.mp, self.push_cache))).manipulation
+            self._prior = prior
 
     @property
     def failed(self) -> frozenset[str]:
         """Objects whose push failed (never pushed again until :meth:`forget_failures`)."""
         return frozenset(self._failed)
-
-    def warm(self) -> Planner:
-        """Build G and G_H now if they are missing (say while the robot rests)."""
-        _ = self.haptic_graph
-        return self
 
     def _invalidate(self, nav: bool) -> None:
         if nav:
@@ -501,11 +606,19 @@ class Planner:
             self._prior = None
         self._gh = None
         self._weighted.clear()
+        self._work = None
+        self._error = None
 
     # --- queries -------------------------------------------------------------------------
 
     def plan(self, start: tuple[float, float], goal: tuple[float, float],
              mode: str = "haptic", objective: str = "time") -> Plan:
+        """Plan from ``start`` to ``goal`` (world m); see :meth:`plan_steps`, which this
+        runs to the end."""
+        return run_steps(self.plan_steps(start, goal, mode, objective))
+
+    def plan_steps(self, start: tuple[float, float], goal: tuple[float, float],
+                   mode: str = "haptic", objective: str = "time") -> Steps[Plan]:
         """Plan from ``start`` to ``goal`` (world m).
 
         ``visual``: on G, every object fixed. ``haptic``: on G_H, cheapest by
@@ -517,6 +630,12 @@ class Planner:
         reachable area; None: no path joins them, in haptic mode not even by pushing)
         and :class:`~robot_app.errors.PlanningError` for non-finite coordinates;
         ``ValueError`` for an unknown mode or objective.
+
+        A steps generator (:mod:`robot_app.planning.steps`): yields the nominal cost of
+        each route and search (:data:`ROUTE_UNITS`, :data:`DRIVE_ON_UNITS`) and returns
+        the plan, so a robot can spread one query over its ticks. The graphs it uses are
+        those of when it started; it builds them at once if they are missing (ask
+        :meth:`ready` first).
         """
         if mode not in MODES:
             raise ValueError(f"mode {mode!r}: one of {', '.join(MODES)}")
@@ -532,6 +651,7 @@ class Planner:
             if exc.point is not None:
                 raise
             visual = None
+        yield ROUTE_UNITS
         if mode == "visual":
             if visual is None:
                 raise Unreachable(no_path_message(start, goal, " (every object fixed)"))
@@ -559,11 +679,9 @@ class Planner:
         # beats every drive on the same graph
         if visual is not None and all(n in nav.graph or n in (START, GOAL) for n in path):
             return _visual_plan(visual, mode, objective)     # no push pays off
-        g = _with_ends(gh, gh.graph, ends, "time")
-        try:
-            plan = _haptic_plan(gh, g, start, goal, ends, path, objective, self.mp)
-        finally:
-            g.remove_nodes_from((START, GOAL))
+        # a copy: the query may be spread over ticks, and G_H is shared meanwhile
+        g = _with_ends(gh, gh.graph.copy(), ends, "time")
+        plan = yield from _haptic_plan(gh, g, start, goal, ends, path, objective, self.mp)
         # the graph's detours are over-estimates; the smoothed visual route is not, so a
         # push that saves time on the graph may still lose against it
         if visual is not None and objective == "time" and plan.time_s >= visual.time_s:
@@ -584,18 +702,10 @@ class Planner:
         (fixed, falling, pushed, failed, or pushing them shortens nothing). ``inf`` is an
         unbounded gain: a blockade only a push opens."""
         gh = self.haptic_graph
-        if self._prior is None:
-            unknown = [Obstacle(o.id, o.polygon, PRIOR) for o in self._obstacles.values()
-                       if o.tag is None]
-            self._prior = {}
-            if unknown:
-                t0 = time.perf_counter()
-                self._prior = build_haptic_graph(self.nav, unknown, self.mp).manipulation
-                self.build_s["prior"] = time.perf_counter() - t0
-                self.builds["prior"] += 1
+        prior = self._prior_graph()
         out: dict[str, float] = {}
         for o in self._obstacles.values():
-            m = gh.manipulation.get(o.id) or self._prior.get(o.id)
+            m = gh.manipulation.get(o.id) or prior.get(o.id)
             out[o.id] = float(m.benefit_s) if m is not None else 0.0
         return out
 
@@ -703,6 +813,24 @@ class Planner:
         self._pushed = [o for o in self._pushed if o != object_id]
         self._failed.discard(object_id)
         self._invalidate(nav=True)
+
+    def after_moving(self, object_id: str, new_footprint: np.ndarray) -> Planner:
+        """A new planner for the world after ``object_id`` is pushed to
+        ``new_footprint`` (as :meth:`moved`, then :meth:`hold`), with this one's marks and
+        push plans; this one is unchanged. Built ahead (its :meth:`warm_step`s) while the
+        push is under way, it has its graphs ready once the push is done."""
+        other = copy.copy(self)
+        other._obstacles = dict(self._obstacles)
+        other._pushed = list(self._pushed)
+        other._failed = set(self._failed)
+        other._held = set(self._held)
+        other._weighted = {}
+        other.builds = dict.fromkeys(self.builds, 0)
+        other.build_s = dict.fromkeys(self.build_s, 0.0)
+        other.sync_builds = 0
+        other.moved(object_id, new_footprint)
+        other.hold(object_id)
+        return other
 
     def update_map(self, grid: OccupancyGrid,
                    obstacles: Iterable[Obstacle] | None = None) -> None:

@@ -25,6 +25,7 @@ from scipy import ndimage
 
 from robot_app.planning.costmap import distance_map
 from robot_app.planning.grid import CellState, OccupancyGrid
+from robot_app.planning.steps import Steps, run_steps
 
 
 @dataclass(frozen=True)
@@ -215,6 +216,12 @@ def plan_push(pp: PushProblem, r_mani: float, reachable=None, directions: int = 
 FURTHER_STEP_M = 0.2
 
 
+#: the nominal costs (work units, see :mod:`robot_app.planning.steps`) of a direction's
+#: clearance checks and of one target's Eqn.-7 and opening checks
+DIRECTION_UNITS = 0.3
+TARGET_UNITS = 1.5
+
+
 def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int = 36,
                 step_m: float | None = None, further: bool = False
                 ) -> list[PushPlan] | str:
@@ -226,6 +233,14 @@ def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int 
 
     ``reachable(x, y) -> bool`` says whether the robot can drive to a contact point
     (default: any free point counts)."""
+    return run_steps(push_steps(pp, r_mani, reachable, directions, step_m, further))
+
+
+def push_steps(pp: PushProblem, r_mani: float, reachable=None, directions: int = 36,
+               step_m: float | None = None, further: bool = False
+               ) -> Steps[list[PushPlan] | str]:
+    """:func:`plan_pushes` a slice at a time: yields :data:`DIRECTION_UNITS` per
+    direction and :data:`TARGET_UNITS` per target checked."""
     c = np.array(pp.centre)
     # clearance is checked every half cell, so no cell on the way is skipped
     step = step_m or 0.5 * pp.grid.resolution
@@ -240,6 +255,7 @@ def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int 
         if _md_at(pp, contact[None])[0] <= pp.r_rob:
             reasons["contact"] += 1
             continue
+        yield DIRECTION_UNITS
         if reachable is not None and not reachable(*contact):
             reasons["reach"] += 1
             continue
@@ -253,6 +269,7 @@ def plan_pushes(pp: PushProblem, r_mani: float, reachable=None, directions: int 
             if lengths[k] < min_len or (found is not None and lengths[k] < found):
                 continue
             ok = m_goal(pp, obj_path[k]) and opens(pp, obj_path[k])
+            yield TARGET_UNITS
             if ok:
                 (beyond if found is not None else valid).append((
                     lengths[k] + OBLIQUE_M * obliquity(pp, u), PushPlan(

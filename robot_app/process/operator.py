@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 from behaviors.context import DriveRequest
 from behaviors.mapping import live_grid
-from behaviors.navigate import NavGoal, Navigation, planner_for
+from behaviors.navigate import NavGoal, Navigation
 from behaviors.probe import ProbeTarget
 from drivers.interfaces import Pose2D
 from robot_app.errors import RobotAppError
@@ -161,10 +161,10 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
         return out
 
     def exploration_queue(targets: dict[str, ProbeTarget]) -> list[ProbeTarget]:
-        """The targets by Eqn. 6's benefit against the drive there (the planner's
-        exploration order, unexplored objects taken as light and movable), from the
-        robot's pose. The store learns the map's candidates it did not know, untagged,
-        so the planner has them all."""
+        """The targets, for ``explore.select`` to order by Eqn. 6's benefit against the
+        drive there once the planner's graphs are built (unexplored objects taken as
+        light and movable). The store learns the map's candidates it did not know,
+        untagged, so the planner has them all."""
         store = ctx.extra["store"]
         known = {o.id for o in store.objects()}
         new = [t for t in targets.values() if t.object_id not in known]
@@ -172,14 +172,7 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
             store.add_object(t.object_id, t.footprint)
         if new:
             ctx.extra.pop("planner", None)
-        pose = robot.pose() or Pose2D()
-        try:
-            order = planner_for(ctx).exploration_order((pose.x, pose.y), list(targets))
-        except (RobotAppError, ValueError) as exc:   # a map the planner cannot use
-            ctx.emit(f"explore: nearest first ({exc})")
-            order = sorted(targets, key=lambda i: math.dist(targets[i].centre,
-                                                            (pose.x, pose.y)))
-        return [targets[i] for i in order]
+        return list(targets.values())
 
     def start_exploring(cmd: Command, ids: list[str] | None, again: bool) -> str:
         if "explore" not in robot.machine.get_triggers(robot.state):
@@ -204,8 +197,10 @@ def build_dispatcher(robot: Robot) -> Dispatcher:
             queue = exploration_queue(targets)
         ctx.extra["explore_queue"] = queue
         ctx.extra["explore_again"] = again
+        ctx.extra["explore_unordered"] = ids is None
         robot.fire("explore")
-        return f"exploring {len(queue)}: {', '.join(t.object_id for t in queue)}"
+        order = ", by benefit" if ids is None else ""
+        return f"exploring {len(queue)}{order}: {', '.join(t.object_id for t in queue)}"
 
     def explore(cmd: Command):
         cmd.no_words()

@@ -216,9 +216,26 @@ class Robot:
             if event is not None:
                 self.fire(event)
                 break
+        self._plan_ahead()
         self._show("tick", self, now, inputs)
         self._watch_writers()
         return self._next("tick", now, BASE_PERIOD_S)
+
+    def _plan_ahead(self) -> None:
+        """A slice of the planner's missing graphs (its default budget of work units,
+        about half a tick; then those of the planner for the world after a push under
+        way), so a behaviour that plans finds them built and no tick builds a whole
+        graph. A build that fails is kept by the planner and raised to the behaviour that
+        plans next, which says so."""
+        for key in ("planner", "next_planner"):      # the one in use first
+            planner = self.ctx.extra.get(key)
+            if planner is None or planner.ready():
+                continue
+            try:
+                planner.warm_step()
+            except Exception as exc:
+                log.warning("planner build failed", planner=key, error=repr(exc))
+            return
 
     def _watch_writers(self) -> None:
         """Probe recordings finish on their own thread after the probe: a finished one is
