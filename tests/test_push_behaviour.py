@@ -171,6 +171,27 @@ def test_before_the_meeting_zone_the_robot_approaches_at_the_push_speed():
     assert speeds[0.31] == pytest.approx(SLOW_START_M_S)
 
 
+def _clear_from(cls, x: float):
+    """Ticks ``cls`` (a Clear) from odometry x (m), 20 ms apart, on a base that does what
+    it is told, until it ends or 10 s pass: (behaviour, ctx, its event, the final x)."""
+    run = PushRun(STEP, FakeSession())
+    ctx = SimpleNamespace(config=fake_config(), motors=Motors(), extra={"push": run},
+                          pose_offset=Pose2D())
+    beh = cls(ctx)
+    beh.enter(0.0)
+    event, k = None, 0
+    while event is None and k < 500:
+        fb = BaseFeedback(t_s=0.02 * k, stamp_s=0.02 * k, odometry=Pose2D(x, 0.0, 0.0),
+                          wheel_speed_m_s=(0.0, 0.0), gyro_heading_rad=0.0,
+                          gyro_rate_rad_s=0.0)
+        event = beh.tick(0.02 * k, Inputs(now=0.02 * k, state="navigate.push.clear",
+                                          feedback=fb))
+        if event is None:
+            x += 0.02 * ctx.motors.cmds[-1][0]
+        k += 1
+    return beh, ctx, event, x
+
+
 @pytest.mark.parametrize("way_back_m", [0.0, 0.25])
 def test_clear_frees_the_rod_slowly_then_backs_along_the_way_on_without_a_stop(way_back_m):
     """Clear backs ``CLEAR_M`` slowly (the rod comes off the object); when the way on
@@ -188,21 +209,7 @@ def test_clear_frees_the_rod_slowly_then_backs_along_the_way_on_without_a_stop(w
         def _plan_way_on(self, run, units):
             pass
 
-    run = PushRun(STEP, FakeSession())
-    ctx = SimpleNamespace(config=fake_config(), motors=Motors(), extra={"push": run},
-                          pose_offset=Pose2D())
-    beh = Planned(ctx)
-    beh.enter(0.0)
-    x, event, k = 0.5, None, 0
-    while event is None and k < 500:
-        fb = BaseFeedback(t_s=0.02 * k, stamp_s=0.02 * k, odometry=Pose2D(x, 0.0, 0.0),
-                          wheel_speed_m_s=(0.0, 0.0), gyro_heading_rad=0.0,
-                          gyro_rate_rad_s=0.0)
-        event = beh.tick(0.02 * k, Inputs(now=0.02 * k, state="navigate.push.clear",
-                                          feedback=fb))
-        if event is None:
-            x += 0.02 * ctx.motors.cmds[-1][0]           # the base does what it is told
-        k += 1
+    beh, ctx, event, x = _clear_from(Planned, 0.5)
     assert event == "cleared"
     v = [c[0] for c in ctx.motors.cmds]
     assert v[-1] == 0.0 and all(s < 0 for s in v[:-1])  # one stop: at the end
@@ -234,21 +241,7 @@ def test_clear_waits_still_for_the_rebuilt_graphs_before_the_way_on():
         def _plan_way_on(self, run, units):
             pass
 
-    run = PushRun(STEP, FakeSession())
-    ctx = SimpleNamespace(config=fake_config(), motors=Motors(), extra={"push": run},
-                          pose_offset=Pose2D())
-    beh = Rebuilding(ctx)
-    beh.enter(0.0)
-    x, event, k = 0.5, None, 0
-    while event is None and k < 500:
-        fb = BaseFeedback(t_s=0.02 * k, stamp_s=0.02 * k, odometry=Pose2D(x, 0.0, 0.0),
-                          wheel_speed_m_s=(0.0, 0.0), gyro_heading_rad=0.0,
-                          gyro_rate_rad_s=0.0)
-        event = beh.tick(0.02 * k, Inputs(now=0.02 * k, state="navigate.push.clear",
-                                          feedback=fb))
-        if event is None:
-            x += 0.02 * ctx.motors.cmds[-1][0]
-        k += 1
+    beh, ctx, event, x = _clear_from(Rebuilding, 0.5)
     v = [c[0] for c in ctx.motors.cmds]
     assert event == "cleared" and beh.waits == 0
     stops = [i for i, s in enumerate(v[:-1]) if s == 0.0]
