@@ -130,3 +130,31 @@ def test_textureless_is_told_from_textured_at_any_camera_noise(sigma):
                                                     noise_sigma=sigma))[0]) for k in range(3)]
     assert all(s.textureless for s in step("none"))
     assert not any(s.textureless for s in step("noise"))
+
+
+def test_plane_masks_from_kept_rays_match_masks_made_afresh_for_every_camera():
+    """A mask from the rays kept for a camera is the mask its own pixels give; another
+    camera (here binned to half the resolution) gets rays of its own, not the first's."""
+    import cv2
+
+    from robot_app.perception.scene_tracking import MASK_STEP, mask_rays, plane_mask
+
+    def afresh(cam, z_m, inside):
+        vv, uu = np.mgrid[0:cam.height:MASK_STEP, 0:cam.width:MASK_STEP]
+        xy = cam.pixel_to_plane(np.stack([uu.ravel(), vv.ravel()], axis=1).astype(float),
+                                z_m)
+        small = inside(xy[:, 0], xy[:, 1]).reshape(uu.shape).astype(np.uint8)
+        return cv2.resize(small, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST)
+
+    def inside(x, y):
+        return (x > 0.05) & (x < 0.2) & (np.abs(y) < 0.08)
+
+    full = camera()
+    half = full.scaled(0.5)
+    for cam in (full, half, full):
+        for z in (0.0, -0.03):
+            got = plane_mask(cam, z, inside)
+            assert got.shape == (cam.height, cam.width) and got.any()
+            assert np.array_equal(got, afresh(cam, z, inside))
+    assert mask_rays(full)[0] is mask_rays(full)[0]
+    assert len(mask_rays(half)[0]) < len(mask_rays(full)[0])

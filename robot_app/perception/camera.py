@@ -62,7 +62,11 @@ class Camera:
         ``P = (P0' . n / p' . n) p'`` with ``P0' = P0 + z_m n``, then
         ``P_F = R^T (P - P0)``; returns the x, y of P_F (m).
         """
-        p = self.rays(uv)
+        return self.rays_to_plane(self.rays(uv), z_m)
+
+    def rays_to_plane(self, p: np.ndarray, z_m: float = 0.0) -> np.ndarray:
+        """:meth:`pixel_to_plane` from rays already undistorted (:meth:`rays`, (n, 3)):
+        their points (n, 2) on the plane z = ``z_m`` (m)."""
         n = self.normal
         origin = self.P0 + z_m * n
         t = (origin @ n) / (p @ n)

@@ -37,7 +37,7 @@ from robot_app.haptic_tag import HapticTag
 from robot_app.perception.camera import Camera, load_camera, save_camera
 from robot_app.perception.foam import Contact, Foam, load_foam, save_foam
 from robot_app.perception.primitives import best_primitive
-from robot_app.perception.scene_tracking import ObjectMotion, SceneParams
+from robot_app.perception.scene_tracking import ObjectMotion, SceneParams, mask_rays
 from robot_app.perception.snake import FoamTracker, Measurement
 from robot_app.perception.tag_acquisition import Event, ProbeParams, TagSegmenter
 
@@ -337,6 +337,7 @@ class ProbeSession:
         self.foam = foam
         self.tracker = FoamTracker(cam, foam)
         self.objects = ObjectMotion(cam, scene)
+        mask_rays(cam)          # now, not at the contact, where the object's mask is made
         self.segmenter = TagSegmenter(self.params)
         self.timeline = Timeline()
         self._start: tuple[float, float] | None = None

@@ -301,13 +301,33 @@ def _gray(frame: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY) if frame.ndim == 3 else frame
 
 
+#: plane masks are decided on every MASK_STEP-th pixel in each direction
+MASK_STEP = 4
+#: the undistorted rays of the mask grid, per camera (the camera kept with them, so its
+#: id is not reused): undistorting them is most of a mask's cost, and a probe makes its
+#: object's mask at the moment of contact
+MASK_RAYS_CACHE: dict[int, tuple[Camera, np.ndarray, tuple[int, int]]] = {}
+
+
+def mask_rays(cam: Camera) -> tuple[np.ndarray, tuple[int, int]]:
+    """The mask grid's undistorted rays (n, 3) for ``cam`` and the grid's shape (rows,
+    columns); made once per camera. Call it ahead of a time-critical first mask."""
+    got = MASK_RAYS_CACHE.get(id(cam))
+    if got is None or got[0] is not cam:
+        vv, uu = np.mgrid[0:cam.height:MASK_STEP, 0:cam.width:MASK_STEP]
+        uv = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(float)
+        if len(MASK_RAYS_CACHE) >= 8:
+            MASK_RAYS_CACHE.clear()
+        got = MASK_RAYS_CACHE[id(cam)] = (cam, cam.rays(uv), uu.shape)
+    return got[1], got[2]
+
+
 def plane_mask(cam: Camera, z_m: float, inside) -> np.ndarray:
     """uint8 mask (H, W) of the pixels whose ray meets the plane z = ``z_m`` at a point
     (x, y) for which ``inside(x, y)`` holds (arrays in, bool array out)."""
-    vv, uu = np.mgrid[0:cam.height:4, 0:cam.width:4]
-    uv = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(float)
-    xy = cam.pixel_to_plane(uv, z_m)
-    small = inside(xy[:, 0], xy[:, 1]).reshape(uu.shape).astype(np.uint8)
+    rays, shape = mask_rays(cam)
+    xy = cam.rays_to_plane(rays, z_m)
+    small = inside(xy[:, 0], xy[:, 1]).reshape(shape).astype(np.uint8)
     return cv2.resize(small, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST)
 
 
