@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import pymunk
+from pymunk._chipmunk import ffi as _ffi
+from pymunk._chipmunk import lib as _lib
 
 from drivers.fakes import URG_ANGLES, SignalRecorder
 from drivers.interfaces import BaseFeedback, LaserScan, Pose2D, advance, wrap_angle
@@ -229,6 +231,7 @@ class SimLaser:
         self.rng = np.random.default_rng(seed)
         self.fault: str | None = "not open"
         self._filter = pymunk.ShapeFilter(group=1)
+        self._info = _ffi.new("cpSegmentQueryInfo *")
         self._latest: LaserScan | None = None
         self._clock: _Periodic | None = None
         self._closed = False
@@ -261,11 +264,15 @@ class SimLaser:
         oy = pose.y + self.mount_x_m * math.sin(pose.theta)
         reach = self.max_range_m
         out = np.full(len(URG_ANGLES), np.inf)
-        for k, a in enumerate(pose.theta + URG_ANGLES):
-            end = (ox + reach * math.cos(a), oy + reach * math.sin(a))
-            hit = self.world.space.segment_query_first((ox, oy), end, 0.0, self._filter)
-            if hit is not None:
-                out[k] = hit.alpha * reach
+        # the C query itself: pymunk's segment_query_first builds three Python objects
+        # per call, which was most of a scan's cost (682 rays, ten scans a second)
+        space, info, start, null = self.world.space._space, self._info, (ox, oy), _ffi.NULL
+        a = pose.theta + URG_ANGLES
+        ex, ey = (ox + reach * np.cos(a)).tolist(), (oy + reach * np.sin(a)).tolist()
+        for k in range(len(a)):
+            if _lib.cpSpaceSegmentQueryFirst(space, start, (ex[k], ey[k]), 0.0,
+                                             self._filter, info) != null:
+                out[k] = info.alpha * reach
         return out
 
     def _measure(self) -> LaserScan:

@@ -25,6 +25,7 @@ Units: m, kg, s, N, rad; the world frame's x, y on the floor.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -101,10 +102,12 @@ class SimObject:
     foam_force_n: float = 0.0
     face_m: float = 0.0             # how far its sprung face gives way (m)
     fell_towards: tuple[float, float] = (1.0, 0.0)
+    resting: bool = False           # its friction limits were last set for rest
 
-    @property
+    @functools.cached_property
     def reach_m(self) -> float:
-        """The radius of a circle about the body's centre that holds the shape (m)."""
+        """The radius of a circle about the body's centre that holds the shape (m); the
+        shape is fixed to its body, so this never changes."""
         if isinstance(self.shape, pymunk.Circle):
             return self.shape.radius
         return max(math.hypot(v.x, v.y) for v in self.shape.get_vertices())
@@ -133,6 +136,7 @@ class World:
                  drops: list = ()) -> None:
         self.foam = foam
         self.drops = [np.asarray(d, float).reshape(-1, 2) for d in drops]
+        self._drop_boxes = [(d.min(axis=0), d.max(axis=0)) for d in self.drops]
         self.stuck = False              # a wheel fell into a drop
         # how far each wheel (left, right) has rolled (m): what its encoder counts; it
         # turns at the commanded speed even when the body cannot follow (wheel slip)
@@ -223,6 +227,9 @@ class World:
 
     def _set_friction(self, obj: SimObject, moving: bool) -> None:
         o = obj.spec
+        if not moving and obj.resting and o.hinge is None:
+            return                  # a resting object's limits depend on nothing that changed
+        obj.resting = not moving
         mu = o.mu_dynamic if moving else o.mu_static
         pivot, gear = obj.friction
         if o.hinge is not None:
@@ -261,8 +268,10 @@ class World:
     # -- the floor under the base
     def _over_drop(self, pts: np.ndarray) -> np.ndarray:
         on = np.zeros(len(pts), bool)
-        for d in self.drops:
-            on |= inside_polygon(pts, d)
+        for d, (lo, hi) in zip(self.drops, self._drop_boxes, strict=True):
+            near = np.all((pts >= lo) & (pts <= hi), axis=1)
+            if near.any():              # most steps no point is near any drop
+                on[near] |= inside_polygon(pts[near], d)
         return on
 
     def _wheel_points(self) -> np.ndarray:

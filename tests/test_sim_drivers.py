@@ -50,6 +50,38 @@ def test_laser_sees_a_maps_walls():
     assert r[beam(0)] == pytest.approx(2.5 - 0.5, abs=0.03)
 
 
+def test_laser_ranges_are_those_of_pymunks_own_segment_query():
+    """The scan's C-level query gives what pymunk's public query gives, beam by beam, on
+    walls, circles, polygons turned any way and a map's boxes, from poses all over."""
+    rng = np.random.default_rng(3)
+    objs = [ObjectSpec(f"c{i}", Pose2D(*rng.uniform(0.5, 3.5, 2), 0.0),
+                       radius_m=float(rng.uniform(0.05, 0.3))) for i in range(4)]
+    objs += [ObjectSpec(f"p{i}", Pose2D(*rng.uniform(0.5, 3.5, 2), float(rng.uniform(-3, 3))),
+                        vertices=[(-0.2, -0.1), (0.25, -0.15), (0.2, 0.2), (-0.1, 0.15)],
+                        mass_kg=2.0) for i in range(4)]
+    state = np.full((80, 80), CellState.FREE, np.uint8)
+    state[10:14, 30:70] = CellState.OCCUPIED
+    grid = OccupancyGrid.from_state(state, 0.05, (0.0, 0.0, 0.0))
+    w = World(foam(), objs, walls=[(0, 0, 4, 0), (4, 0, 4, 4), (4, 4, 0, 4), (0, 4, 0, 0)],
+              start=Pose2D(2.0, 2.0, 0.3))
+    w.add_map_walls(grid)
+    laser = SimLaser(w, mount_x_m=0.1, noise_m=0.0)
+    hits = 0
+    for _ in range(12):
+        pose = Pose2D(*rng.uniform(0.3, 3.7, 2), float(rng.uniform(-math.pi, math.pi)))
+        got = laser.ranges_at(pose)
+        ox, oy = pose.x + 0.1 * math.cos(pose.theta), pose.y + 0.1 * math.sin(pose.theta)
+        want = np.full(len(URG_ANGLES), np.inf)
+        for k, a in enumerate(pose.theta + URG_ANGLES):
+            end = (ox + laser.max_range_m * math.cos(a), oy + laser.max_range_m * math.sin(a))
+            hit = w.space.segment_query_first((ox, oy), end, 0.0, laser._filter)
+            if hit is not None:
+                want[k] = hit.alpha * laser.max_range_m
+        assert np.array_equal(got, want)
+        hits += int(np.isfinite(got).sum())
+    assert hits > 12 * 600                     # a closed room: nearly every beam returns
+
+
 def test_odometry_follows_the_wheels_with_its_errors():
     w = World(foam(), [])
     base = SimBase(w, BaseNoise(scale=0.02, per_m=0.0, per_rad=0.0), seed=1)
