@@ -36,6 +36,8 @@ class Inputs:
     frame: CameraFrame | None = None
     scan_age_s: float = float("inf")
     feedback_age_s: float = float("inf")
+    #: the laser driver's fault (its port lost, its stream stalled), None while it scans
+    laser_fault: str | None = None
 
 
 @dataclass

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from behaviors.base import Behavior
-from behaviors.context import Inputs
+from behaviors.context import Context, Inputs
 from behaviors.navigate import planner_for, robot_pose, turn_towards
 from behaviors.probe import ProbeRun, ProbeTarget, probe_settings, probe_start, sensor_models
 from robot_app.control.pursuit import PurePursuit, PursuitParams
@@ -38,6 +38,12 @@ SQUARE_M = 0.002
 class Explore(Behavior):
     def exit(self, now: float) -> None:
         self.ctx.motors.stop()
+        if "probe" in self.ctx.extra:
+            # a probe cut short on its way out (a fault, STOP): a failure, never a tag
+            try:
+                record_probe(self.ctx, now)
+            except RobotAppError as exc:          # the store refused it: say so, go on
+                self.ctx.emit(f"the cut-short probe was not stored: {exc}")
         self.ctx.extra.pop("probe_target", None)
 
 
@@ -149,18 +155,24 @@ class Goto(Behavior):
 
 class Record(Behavior):
     def tick(self, now: float, inputs: Inputs) -> str | None:
-        ctx = self.ctx
-        run: ProbeRun | None = ctx.extra.pop("probe", None)
-        target: ProbeTarget = ctx.extra["probe_target"]
-        store = ctx.extra.get("store")
-        failed = run is None or run.result is None
-        why = ctx.extra.pop("probe_failed", None) or (run.failed if run is not None else None)
-        tag = HapticTag() if failed else run.result.tag
-        if store is not None:
-            store.add_object(target.object_id, target.footprint)
-            refined = store.record_exploration(target.object_id, tag, failed=failed, t_s=now)
-            planner_for(ctx)       # takes the new tag now, so the loop rebuilds G_H ahead
-            ctx.extra.setdefault("explored", []).append(target.object_id)
-            ctx.emit(f"recorded {target.object_id}: "
-                     + (f"failed ({why})" if failed else f"tag {refined.to_json()}"))
+        record_probe(self.ctx, now)
         return "recorded"
+
+
+def record_probe(ctx: Context, now: float) -> None:
+    """Store the probe under way (``ctx.extra["probe"]``, taken out): its tag, or a
+    failure when it gave none (failed, aborted, or never ran), and say so."""
+    run: ProbeRun | None = ctx.extra.pop("probe", None)
+    target: ProbeTarget = ctx.extra["probe_target"]
+    store = ctx.extra.get("store")
+    failed = run is None or run.result is None
+    why = ctx.extra.pop("probe_failed", None) or (run.failed if run is not None else None)
+    tag = HapticTag() if failed else run.result.tag
+    if store is None:
+        return
+    store.add_object(target.object_id, target.footprint)
+    refined = store.record_exploration(target.object_id, tag, failed=failed, t_s=now)
+    planner_for(ctx)           # takes the new tag now, so the loop rebuilds G_H ahead
+    ctx.extra.setdefault("explored", []).append(target.object_id)
+    ctx.emit(f"recorded {target.object_id}: "
+             + (f"failed ({why})" if failed else f"tag {refined.to_json()}"))

@@ -74,11 +74,13 @@ def status(proc: Process) -> dict:
 
 
 def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps: float | None
-                = None, **sections: dict) -> tuple[Process, object]:
+                = None, wired: bool = False, **sections: dict) -> tuple[Process, object]:
     """The process in-process on a scene's simulator (``scene`` a file, or TOML text),
     its map the scene's walls and ``map_objects(objects)`` (default: all) rasterised and
     loaded, the pose set to the scene's start; ``sections`` change config keys as in
-    :func:`fake_config`; returns (process, SimSetup)."""
+    :func:`fake_config`; returns (process, SimSetup). ``wired``: the real Kobuki and
+    URG-04LX drivers over the emulators' ptys (``SimSetup.emulators``: base, laser), in
+    real time."""
     from robot_app.mapping.localise import grid_from_segments
     from robot_app.process.sim_setup import SimSetup
     from robot_app.statedir import StateDir
@@ -86,7 +88,8 @@ def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps:
         path = tmp_path / "scene.toml"
         path.write_text(str(scene))
         scene = path
-    drivers = {"base": {"driver": "sim"}, "laser": {"driver": "sim"}}
+    drivers = {"base": {"driver": "kobuki" if wired else "sim"},
+               "laser": {"driver": "hokuyo" if wired else "sim"}}
     if camera_fps is not None:
         drivers["camera"] = {"driver": "sim", "fps": camera_fps}
     cfg = fake_config(**drivers, **sections)

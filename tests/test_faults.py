@@ -1,9 +1,11 @@
 """Faults injected into the running robot: a full disk while a probe is recorded or a map
-is saved. The run goes on, the port and the log say what failed, and nothing already
-stored is damaged."""
+is saved (the run goes on, the port and the log say what failed, and nothing already
+stored is damaged), a frozen camera mid-probe, and sensors unplugged or tripped with the
+real drivers over the emulators' ptys."""
 
 import errno
 import json
+import math
 import pathlib
 from pathlib import Path
 
@@ -97,4 +99,134 @@ def test_a_camera_frozen_mid_probe_aborts_it_and_stores_no_tag(tmp_path):
         assert tag == {"explorations": 1, "failures": 1}
     finally:
         cam.latest = real
+        proc.close()
+
+
+def _moving(sim) -> bool:
+    v, w = sim.world.vel
+    return abs(v) > 0.05 or abs(w) > 0.05
+
+
+def test_a_laser_unplugged_mid_navigation_stops_the_robot_then_replug_reset_and_arrive(
+        tmp_path):
+    """The real URG-04LX and Kobuki drivers over the emulators' ptys, in real time: the
+    laser's pty goes away while the robot drives to a goal. Its driver reports the lost
+    port, so the robot stops at once and faults naming the laser; RESET is
+    refused while it is gone; once it is plugged in again and scanning, RESET clears the
+    fault and the goal, asked again, is reached."""
+    proc, sim = sim_process(tmp_path, TWO_ROOMS, wired=True)
+    base_emu, laser_emu = sim.emulators
+    lines = []
+    proc.robot.listeners.append(lines.append)
+    try:
+        assert send(proc, "GOTO X=3.2 Y=1.2 MODE=visual").startswith("ok navigating")
+        assert run_until(proc, lambda: _moving(sim) and proc.robot.state == "navigate.follow",
+                         20.0), (proc.robot.state, lines[-6:])
+        laser_emu.inject("unplug")
+        assert run_until(proc, lambda: proc.robot.state == "fault", 5.0)
+        assert run_until(proc, lambda: sim.world.cmd == (0.0, 0.0), 1.0)   # on the wire
+        # stopped on the driver's word, not after [process] laser_silent_s of silence
+        # (how soon, in seconds, the reliability campaign measures)
+        f = status(proc)["faults"][0]
+        assert f["kind"] == "laser" and f["message"].startswith("laser lost while moving: "), f
+        assert send(proc, "RESET").startswith("!! RESET: laser")
+        laser_emu.inject("replug")
+        assert run_until(proc, lambda: proc.laser.fault is None and
+                         proc.robot.last_inputs.scan_age_s < 0.3, 10.0), proc.laser.fault
+        assert send(proc, "RESET") == "ok reset"
+        assert send(proc, "GOTO X=3.2 Y=1.2 MODE=visual").startswith("ok navigating")
+        assert run_until(proc, lambda: proc.robot.state in ("idle", "fault"), 60.0)
+        assert proc.robot.state == "idle", (status(proc)["faults"], lines[-6:])
+        t = sim.world.robot_pose
+        assert math.hypot(t.x - 3.2, t.y - 1.2) < 0.15
+        assert proc.laser.counters["reconnects"] >= 2          # the first connect, and again
+    finally:
+        proc.close()
+
+
+def _trip(emu, bits_attr: str, bits: int):
+    """Make the emulated Kobuki report ``bits`` in its ``bits_attr`` flag byte while
+    ``trip["on"]``; ``trip["trace"]`` records per 20 ms period the speed it moved by
+    (mm/s, the last Base Control received) and whether that period's frame carried them."""
+    trip = {"on": False, "trace": []}
+    real = emu._integrate
+
+    def integrate(dt):
+        speed = emu.state.speed_mm_s
+        real(dt)
+        if trip["on"]:
+            setattr(emu.state, bits_attr, getattr(emu.state, bits_attr) | bits)
+        trip["trace"].append((speed, trip["on"]))
+
+    emu._integrate = integrate
+    return trip
+
+
+def _after_trip(trace) -> list[int]:
+    """The speeds (mm/s) the base moved by from the first period whose frame carried the
+    trip: that period's own, then the following ones."""
+    k = next(i for i, (_, on) in enumerate(trace) if on)
+    return [s for s, _ in trace[k:]]
+
+
+def test_a_bumper_mid_push_zeroes_the_wheels_and_the_probe_is_no_tag(tmp_path):
+    """Over the real drivers: the bumper closes while the probe pushes the bin. The
+    driver answers that very feedback frame with zero speed (in the same period, on an
+    unloaded host), the robot faults naming the bumper and never moves again on its own,
+    and the probe counts as a failure, not as a tag."""
+    from drivers.kobuki.protocol import BUMPER_BITS, bits_of
+
+    proc, sim = sim_process(tmp_path, TWO_ROOMS, camera_fps=20.0, wired=True)
+    base_emu, _ = sim.emulators
+    trip = _trip(base_emu, "bumper", bits_of({"centre"}, BUMPER_BITS))
+    lines = []
+    proc.robot.listeners.append(lines.append)
+    try:
+        assert send(proc, "PROBE ID=obj_4.0_2.0").startswith("ok exploring 1")
+        assert run_until(proc, lambda: proc.robot.state in (
+            "explore.probe.contact", "explore.probe.motion", "idle", "fault"), 90.0)
+        assert proc.robot.state.startswith("explore.probe"), (proc.robot.state, lines[-6:])
+        assert run_until(proc, lambda: base_emu.state.speed_mm_s > 0, 2.0)   # pushing
+        trip["on"] = True
+        assert run_until(proc, lambda: proc.robot.state == "fault", 2.0), lines[-6:]
+        run_until(proc, lambda: False, 0.5)
+        speeds = _after_trip(trip["trace"])
+        assert speeds[0] > 0                       # it was pushing when the bumper closed
+        zero = speeds.index(0)                     # the answer to the frame, a period on
+        assert all(s == 0 for s in speeds[zero:]), str(speeds)
+        faults = status(proc)["faults"]
+        assert faults[0]["kind"] == "bumper" and "centre" in faults[0]["message"]
+        tag = json.loads(send(proc, "TAGS ID=obj_4.0_2.0")[3:])[0]["tag"]
+        assert tag == {"explorations": 1, "failures": 1}, tag
+    finally:
+        proc.close()
+
+
+def test_a_cliff_ahead_while_exploring_zeroes_the_wheels_and_faults(tmp_path):
+    """Over the real drivers: the front cliff sensor sees no floor while the robot drives
+    to the object it is to explore. Zero speed from the answer to that frame on, a fault
+    naming the cliff, and no tag stored."""
+    from drivers.kobuki.protocol import CLIFF_BITS, bits_of
+
+    proc, sim = sim_process(tmp_path, TWO_ROOMS, camera_fps=20.0, wired=True)
+    base_emu, _ = sim.emulators
+    trip = _trip(base_emu, "cliff", bits_of({"centre"}, CLIFF_BITS))
+    lines = []
+    proc.robot.listeners.append(lines.append)
+    try:
+        assert send(proc, "EXPLORE IDS=obj_4.0_2.0").startswith("ok exploring 1")
+        assert run_until(proc, lambda: proc.robot.state == "explore.goto" and
+                         base_emu.state.speed_mm_s > 0, 30.0), (proc.robot.state, lines[-6:])
+        trip["on"] = True
+        assert run_until(proc, lambda: proc.robot.state == "fault", 2.0), lines[-6:]
+        run_until(proc, lambda: False, 0.5)
+        speeds = _after_trip(trip["trace"])
+        assert speeds[0] > 0
+        zero = speeds.index(0)
+        assert all(s == 0 for s in speeds[zero:]), str(speeds)
+        faults = status(proc)["faults"]
+        assert faults[0]["kind"] == "cliff" and "centre" in faults[0]["message"]
+        # never probed: the store does not even know the object
+        assert send(proc, "TAGS ID=obj_4.0_2.0").startswith("!! TAGS: no object")
+    finally:
         proc.close()

@@ -1,5 +1,6 @@
 """The Kobuki driver against the emulator over a real pseudo-terminal."""
 
+import struct
 import threading
 import time
 
@@ -70,6 +71,15 @@ def test_bumper_stops_the_base_until_a_new_command(rig):
     emu.state.bumper = 0x02
     assert wait_for(lambda: base.latest().safety_stop and emu.state.speed_mm_s == 0)
     assert base.latest().bumpers == {"centre"}
+    # a command while it is still pressed (from a behaviour that has not seen it) stays
+    # a stop
+    mark = len(emu.state.commands)
+    base.drive(0.1, 0.0)
+    frames = base.counters["frames"]
+    assert wait_for(lambda: base.counters["frames"] >= frames + 3)
+    speeds = [struct.unpack("<hh", c[2:6])[0] for c in emu.state.commands[mark:]
+              if c[0] == 0x01]
+    assert speeds and set(speeds) == {0}, speeds
     emu.state.bumper = 0
     # the driver must have seen the bumper clear before the new command (a loaded machine
     # may deliver that feedback late)

@@ -120,9 +120,29 @@ def test_a_silent_laser_stops_a_moving_robot(proc):
     send(proc, "DRIVE V=0.2 W=0 T=10")
     run_for(proc, 0.2)
     proc.laser.fault = "unplugged"
-    assert run_until(proc, lambda: proc.robot.state == "fault", max_s=1.0)
+    # the driver says it lost the laser: stopped in the next tick, not after the silence
+    assert run_until(proc, lambda: proc.robot.state == "fault", max_s=0.05)
     assert proc.base.cmd == (0.0, 0.0)
-    assert status(proc)["faults"][0]["kind"] == "laser"
+    f = status(proc)["faults"][0]
+    assert f["kind"] == "laser" and f["message"] == "laser lost while moving: unplugged"
+    proc.laser.fault = None
+    run_for(proc, 0.2)
+    assert send(proc, "RESET") == "ok reset"
+
+
+def test_a_laser_that_goes_quiet_without_a_fault_stops_the_robot_after_the_silence(proc):
+    run_until(proc, lambda: proc.robot.state == "idle")
+    send(proc, "DRIVE V=0.2 W=0 T=10")
+    run_for(proc, 0.2)
+    last = proc.laser.latest()
+    proc.laser.latest = lambda: last          # the same old scan, and no fault said
+    silent = proc.robot.ctx.config.process.laser_silent_s
+    run_for(proc, silent - 0.15)
+    assert proc.robot.state != "fault"
+    assert run_until(proc, lambda: proc.robot.state == "fault", max_s=0.3)
+    assert proc.base.cmd == (0.0, 0.0)
+    f = status(proc)["faults"][0]
+    assert f["kind"] == "laser" and f["message"].startswith("laser silent for ")
 
 
 def test_a_lost_base_is_a_fault_that_clears_when_it_talks_again(proc):

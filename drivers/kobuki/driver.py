@@ -70,7 +70,11 @@ class KobukiBase:
         with self._lock:
             self._cmd = (float(v_m_s), float(omega_rad_s))
             self._cmd_t = self.clock()
-            self._safety_latched = False
+            # a command releases the stop only once the bumper, cliff or drop has cleared:
+            # one sent while it is still pressed (a behaviour that has not seen it yet)
+            # must not drive on into it
+            if self._feedback is None or not self._feedback.safety_stop:
+                self._safety_latched = False
         self._send_command()
 
     def stop(self) -> None:

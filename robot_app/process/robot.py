@@ -193,7 +193,8 @@ class Robot:
         frame, self._new_frame = self._new_frame, None
         return Inputs(now=now, state=self.state, feedback=fb, scan=new_scan, frame=frame,
                       scan_age_s=now - scan.t_s if scan is not None else float("inf"),
-                      feedback_age_s=now - fb.t_s if fb is not None else float("inf"))
+                      feedback_age_s=now - fb.t_s if fb is not None else float("inf"),
+                      laser_fault=getattr(self.ctx.laser, "fault", None))
 
     def tick(self, now: float) -> float:
         """One base period; returns the next wake time."""

@@ -4,8 +4,9 @@ feedback before any behaviour.
 - A bumper, a cliff or a wheel drop shuts the gate and zeroes the motors in the same
   feedback period, then raises a fault for the machine.
 - An operator's STOP shuts the gate from whatever thread it arrives on.
-- Base feedback older than ``[base] feedback_timeout_s``, and a laser silent for over
-  ``[process] laser_silent_s`` while the robot moves, stop it too.
+- Base feedback older than ``[base] feedback_timeout_s``, and, while the robot moves, a
+  laser whose driver reports it lost (at once: the port went, the stream stalled) or
+  that was silent for over ``[process] laser_silent_s``, stop it too.
 While the gate is shut every drive is turned into a stop; RESET opens it again.
 """
 
@@ -94,9 +95,15 @@ class Safety:
                 age = ("never" if fb is None else f"for {inputs.feedback_age_s:.2f} s")
                 causes.append(("base", f"no base feedback {age}", lambda i: (
                     i.feedback is not None and i.feedback_age_s <= self.feedback_timeout_s)))
-            if inputs.scan_age_s > self.laser_silent_s and self.moving(inputs):
+            def laser_ok(i: Inputs) -> bool:
+                return i.laser_fault is None and i.scan_age_s <= self.laser_silent_s
+
+            if inputs.laser_fault is not None and self.moving(inputs):
+                causes.append(("laser", f"laser lost while moving: {inputs.laser_fault}",
+                               laser_ok))
+            elif inputs.scan_age_s > self.laser_silent_s and self.moving(inputs):
                 causes.append(("laser", f"laser silent for {inputs.scan_age_s:.2f} s while "
-                                        f"moving", lambda i: i.scan_age_s <= self.laser_silent_s))
+                                        f"moving", laser_ok))
         if not causes:
             return False
         self.gate.close_gate(causes[0][1])
