@@ -31,8 +31,9 @@ demo: $(STAMP)
 graph-demo: $(STAMP)
 	$(BIN)/robot-app demo --out $(DEMO_OUT)
 
+# two workers (CI's two cores); the longest tests go first so neither waits at the end
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2
 
 # the reliability campaign: fuzzing, kills during exploration, a 2 h simulated soak (long:
 # about an hour); SHORT=1 for the quick form

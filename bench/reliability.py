@@ -8,7 +8,10 @@ the quick form). Run: python bench/reliability.py [--short] [--soak-min N] [--ki
    kind of input file mutated (a clear error or success, never a traceback or a hang)
    and the store (refused or its row reported, bytes unchanged).
 2. Kills: SIGKILL at random moments during exploration, a restart each time: the tags
-   acknowledged before each kill are there after it.
+   acknowledged before each kill are there after it. Faults over the real drivers on
+   the emulators' ptys: how soon the wheels stop after the laser is unplugged while
+   navigating (s, limit 0.5), and how many 20 ms periods the base still moves after the
+   frame that carries a closed bumper (limit 1: the driver's answer to that frame).
 3. Soak: explore and navigate cycles in the office on the simulator's clock: RSS, open
    file descriptors and loop p99, the first 10 minutes against the last.
 Prints figures only; exit 1 if any defect was found.
@@ -21,6 +24,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
@@ -35,6 +40,56 @@ from robot_app.reliability.soak import soak  # noqa: E402
 
 def say(text: str) -> None:
     print(text, file=sys.stderr, flush=True)
+
+
+TWO_ROOMS = REPO / "config" / "scenes" / "two_rooms.toml"
+
+
+def _laser_stop_s(folder: Path) -> float | None:
+    """From the laser's pty going away mid-navigation to a zero Base Control on the
+    wire (s); None if no stop came within 5 s."""
+    from tests.process_helpers import run_until, send, sim_process
+    proc, sim = sim_process(folder, TWO_ROOMS, wired=True)
+    try:
+        send(proc, "GOTO X=3.2 Y=1.2 MODE=visual")
+        run_until(proc, lambda: abs(sim.world.vel[0]) > 0.05, 20.0)
+        t0 = time.monotonic()
+        sim.emulators[1].inject("unplug")
+        if run_until(proc, lambda: sim.world.cmd == (0.0, 0.0), 5.0):
+            return time.monotonic() - t0
+        return None
+    finally:
+        proc.close()
+
+
+def _bumper_periods(folder: Path) -> float | None:
+    """20 ms feedback periods the base still moved after the first frame with the bumper
+    closed, while the operator's DRIVE held it going; None if it never stopped."""
+    from drivers.kobuki.protocol import BUMPER_BITS, bits_of
+    from tests.process_helpers import after_trip, run_until, send, sim_process, trip_base
+    proc, sim = sim_process(folder, TWO_ROOMS, wired=True)
+    try:
+        base = sim.emulators[0]
+        trip = trip_base(base, "bumper", bits_of({"centre"}, BUMPER_BITS))
+        send(proc, "DRIVE V=0.2 W=0 T=5")
+        run_until(proc, lambda: base.state.speed_mm_s > 0, 5.0)
+        run_until(proc, lambda: False, 0.3)
+        trip["on"] = True
+        run_until(proc, lambda: False, 0.5)
+        speeds = after_trip(trip["trace"])
+        return float(speeds.index(0)) if 0 in speeds else None
+    finally:
+        proc.close()
+
+
+def fault_stops(work: Path, repeats: int) -> dict[str, list[float]]:
+    """The real drivers over the emulators' ptys, in real time, ``repeats`` times each:
+    :func:`_laser_stop_s` as ``laser_s``, :func:`_bumper_periods` as ``bumper_periods``
+    (the runs that never stopped left out)."""
+    laser = [_laser_stop_s(work / f"laser{i}") for i in range(repeats)]
+    bumper = [_bumper_periods(work / f"bumper{i}") for i in range(repeats)]
+    return {"laser_s": [v for v in laser if v is not None],
+            "bumper_periods": [v for v in bumper if v is not None]}
 
 
 def main() -> int:
@@ -101,6 +156,17 @@ def main() -> int:
                   f"before a kill {kr.tags_acknowledged}, kept {kr.tags_kept}, lost "
                   f"{len(kr.lost)}")
             defects += len(kr.lost) + (kr.restarts_ok != kr.kills + 1)
+        # 2b. sensors unplugged and tripped, over the real drivers
+        runs = 2 if short else 10
+        fs = fault_stops(work / "faults", runs)
+        for key, what, limit in (("laser_s", "laser unplugged mid-navigation: stopped in",
+                                  0.5),
+                                 ("bumper_periods", "bumper closed while driving: periods "
+                                  "moving after its frame", 1.0)):
+            v = fs[key]
+            print(f"  {what} median {np.median(v):.3f}, max {max(v):.3f} over {len(v)} "
+                  f"runs (limit {limit:g})" if v else f"  {what}: NO STOP SEEN")
+            defects += (runs - len(v)) + sum(x > limit for x in v)   # no stop: a defect
         # 3. soak
         if soak_min > 0:
             rep = soak(soak_min * 60.0, progress=say).summary()

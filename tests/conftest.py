@@ -73,3 +73,14 @@ def cached_nav(path: str, radius: float = 0.18):
     from robot_app.planning.navgraph import GraphParams, build_nav_graph
 
     return build_nav_graph(load_any(path), GraphParams(radius_m=radius))
+
+
+#: test files whose tests take a minute or more of one core: run first, so that on two
+#: workers (``make test``) neither is left with a long one at the end
+LONG_FIRST = ("test_experiment.py", "test_explore_resume.py", "test_process_sim.py",
+              "test_slam.py", "test_candidates.py")
+
+
+def pytest_collection_modifyitems(session, config, items) -> None:
+    rank = {name: i for i, name in enumerate(LONG_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))

@@ -103,3 +103,28 @@ def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps:
     s = sim.scene.start
     assert send(proc, f"POSE X={s.x} Y={s.y} A={s.theta}").startswith("ok")
     return proc, sim
+
+
+def trip_base(emu, bits_attr: str, bits: int):
+    """Make the emulated Kobuki report ``bits`` in its ``bits_attr`` flag byte while
+    ``trip["on"]``; ``trip["trace"]`` records per 20 ms period the speed it moved by
+    (mm/s, the last Base Control received) and whether that period's frame carried them."""
+    trip = {"on": False, "trace": []}
+    real = emu._integrate
+
+    def integrate(dt):
+        speed = emu.state.speed_mm_s
+        real(dt)
+        if trip["on"]:
+            setattr(emu.state, bits_attr, getattr(emu.state, bits_attr) | bits)
+        trip["trace"].append((speed, trip["on"]))
+
+    emu._integrate = integrate
+    return trip
+
+
+def after_trip(trace) -> list[int]:
+    """The speeds (mm/s) the base moved by from the first period whose frame carried the
+    trip: that period's own, then the following ones."""
+    k = next(i for i, (_, on) in enumerate(trace) if on)
+    return [s for s, _ in trace[k:]]

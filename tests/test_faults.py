@@ -9,7 +9,15 @@ import math
 import pathlib
 from pathlib import Path
 
-from tests.process_helpers import fake_process, run_until, send, sim_process, status
+from tests.process_helpers import (
+    after_trip,
+    fake_process,
+    run_until,
+    send,
+    sim_process,
+    status,
+    trip_base,
+)
 
 TWO_ROOMS = Path(__file__).resolve().parent.parent / "config" / "scenes" / "two_rooms.toml"
 
@@ -144,31 +152,6 @@ def test_a_laser_unplugged_mid_navigation_stops_the_robot_then_replug_reset_and_
         proc.close()
 
 
-def _trip(emu, bits_attr: str, bits: int):
-    """Make the emulated Kobuki report ``bits`` in its ``bits_attr`` flag byte while
-    ``trip["on"]``; ``trip["trace"]`` records per 20 ms period the speed it moved by
-    (mm/s, the last Base Control received) and whether that period's frame carried them."""
-    trip = {"on": False, "trace": []}
-    real = emu._integrate
-
-    def integrate(dt):
-        speed = emu.state.speed_mm_s
-        real(dt)
-        if trip["on"]:
-            setattr(emu.state, bits_attr, getattr(emu.state, bits_attr) | bits)
-        trip["trace"].append((speed, trip["on"]))
-
-    emu._integrate = integrate
-    return trip
-
-
-def _after_trip(trace) -> list[int]:
-    """The speeds (mm/s) the base moved by from the first period whose frame carried the
-    trip: that period's own, then the following ones."""
-    k = next(i for i, (_, on) in enumerate(trace) if on)
-    return [s for s, _ in trace[k:]]
-
-
 def test_a_bumper_mid_push_zeroes_the_wheels_and_the_probe_is_no_tag(tmp_path):
     """Over the real drivers: the bumper closes while the probe pushes the bin. The
     driver answers that very feedback frame with zero speed (in the same period, on an
@@ -178,7 +161,7 @@ def test_a_bumper_mid_push_zeroes_the_wheels_and_the_probe_is_no_tag(tmp_path):
 
     proc, sim = sim_process(tmp_path, TWO_ROOMS, camera_fps=20.0, wired=True)
     base_emu, _ = sim.emulators
-    trip = _trip(base_emu, "bumper", bits_of({"centre"}, BUMPER_BITS))
+    trip = trip_base(base_emu, "bumper", bits_of({"centre"}, BUMPER_BITS))
     lines = []
     proc.robot.listeners.append(lines.append)
     try:
@@ -190,7 +173,7 @@ def test_a_bumper_mid_push_zeroes_the_wheels_and_the_probe_is_no_tag(tmp_path):
         trip["on"] = True
         assert run_until(proc, lambda: proc.robot.state == "fault", 2.0), lines[-6:]
         run_until(proc, lambda: False, 0.5)
-        speeds = _after_trip(trip["trace"])
+        speeds = after_trip(trip["trace"])
         assert speeds[0] > 0                       # it was pushing when the bumper closed
         zero = speeds.index(0)                     # the answer to the frame, a period on
         assert all(s == 0 for s in speeds[zero:]), str(speeds)
@@ -210,7 +193,7 @@ def test_a_cliff_ahead_while_exploring_zeroes_the_wheels_and_faults(tmp_path):
 
     proc, sim = sim_process(tmp_path, TWO_ROOMS, camera_fps=20.0, wired=True)
     base_emu, _ = sim.emulators
-    trip = _trip(base_emu, "cliff", bits_of({"centre"}, CLIFF_BITS))
+    trip = trip_base(base_emu, "cliff", bits_of({"centre"}, CLIFF_BITS))
     lines = []
     proc.robot.listeners.append(lines.append)
     try:
@@ -220,7 +203,7 @@ def test_a_cliff_ahead_while_exploring_zeroes_the_wheels_and_faults(tmp_path):
         trip["on"] = True
         assert run_until(proc, lambda: proc.robot.state == "fault", 2.0), lines[-6:]
         run_until(proc, lambda: False, 0.5)
-        speeds = _after_trip(trip["trace"])
+        speeds = after_trip(trip["trace"])
         assert speeds[0] > 0
         zero = speeds.index(0)
         assert all(s == 0 for s in speeds[zero:]), str(speeds)

@@ -52,6 +52,8 @@ def test_real_drivers_drive_the_simulated_robot_to_a_wall(tmp_path):
 
 
 def test_the_real_driver_reads_the_simulated_cliffs_and_wheel_drops(tmp_path):
+    """Driving at a drop: the front cliff sensor stops the base at its edge and holds it
+    there; over the edge, both wheels drop."""
     world = World(foam(), [], drops=[[(0.35, -1.0), (1.5, -1.0), (1.5, 1.0), (0.35, 1.0)]])
     lock = threading.Lock()
     kob = SimKobukiEmulator(str(tmp_path / "kobuki"), world, lock).start()
@@ -62,9 +64,23 @@ def test_the_real_driver_reads_the_simulated_cliffs_and_wheel_drops(tmp_path):
         assert wait_for(lambda: (base.drive(0.2, 0.0), "centre" in base.latest().cliffs)[1],
                         timeout=8.0)
         assert world.robot_pose.x == pytest.approx(0.35 - 0.85 * 0.18, abs=0.03)
-        assert wait_for(lambda: (base.drive(0.2, 0.0), base.latest().wheel_drops)[1],
-                        timeout=8.0)
-        assert base.latest().wheel_drops == {"left", "right"} and world.stuck
+        # while the cliff sensor sees no floor the driver holds the stop: driving on is
+        # refused on the wire (the base only coasts to a halt)
+        for _ in range(60):
+            base.drive(0.2, 0.0)
+            time.sleep(0.02)
+        at_edge = world.robot_pose.x
+        for _ in range(15):
+            base.drive(0.2, 0.0)
+            time.sleep(0.02)
+        assert kob.state.speed_mm_s == 0
+        assert world.robot_pose.x == pytest.approx(at_edge, abs=0.002)
+        assert at_edge < 0.35 - 0.18 / 2            # the wheels are still on the floor
+        # pushed over the edge by hand, the wheels drop in and the base reports it
+        with lock:
+            world.robot.position = world.control.position = (0.7, 0.0)
+        assert wait_for(lambda: base.latest().wheel_drops == {"left", "right"}, timeout=8.0)
+        assert world.stuck
     finally:
         base.close()
         kob.stop()
