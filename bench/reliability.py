@@ -161,8 +161,9 @@ def main() -> int:
         fs = fault_stops(work / "faults", runs)
         for key, what, limit in (("laser_s", "laser unplugged mid-navigation: stopped in",
                                   0.5),
-                                 ("bumper_periods", "bumper closed while driving: periods "
-                                  "moving after its frame", 1.0)):
+                                 ("bumper_periods", "bumper closed while driving: 20 ms "
+                                  "periods moved from its frame on (1: stopped by the "
+                                  "answer to that frame)", 1.0)):
             v = fs[key]
             print(f"  {what} median {np.median(v):.3f}, max {max(v):.3f} over {len(v)} "
                   f"runs (limit {limit:g})" if v else f"  {what}: NO STOP SEEN")

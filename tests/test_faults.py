@@ -152,33 +152,48 @@ def test_a_laser_unplugged_mid_navigation_stops_the_robot_then_replug_reset_and_
         proc.close()
 
 
+def _wired_with_a_trip(tmp_path, sensor: str):
+    """The process over the real drivers in two_rooms, the camera at 20 fps, the base's
+    centre ``sensor`` ("bumper" or "cliff") ready to trip: (process, Kobuki emulator,
+    trip, the lines it said)."""
+    from drivers.kobuki.protocol import BUMPER_BITS, CLIFF_BITS, bits_of
+    proc, sim = sim_process(tmp_path, TWO_ROOMS, camera_fps=20.0, wired=True)
+    base_emu, _ = sim.emulators
+    table = {"bumper": BUMPER_BITS, "cliff": CLIFF_BITS}[sensor]
+    trip = trip_base(base_emu, sensor, bits_of({"centre"}, table))
+    lines: list[str] = []
+    proc.robot.listeners.append(lines.append)
+    return proc, base_emu, trip, lines
+
+
+def _trips_to_a_stop(proc, trip, kind: str) -> None:
+    """Trip the base's ``kind`` sensor (see ``trip_base``) while it moves: the machine
+    faults naming it, and from the driver's answer to the first frame that carried it
+    the base never moves again."""
+    trip["on"] = True
+    assert run_until(proc, lambda: proc.robot.state == "fault", 2.0)
+    run_until(proc, lambda: False, 0.5)
+    speeds = after_trip(trip["trace"])
+    assert speeds[0] > 0                       # it was moving when the sensor tripped
+    zero = speeds.index(0)                     # the answer to the frame, a period on
+    assert all(s == 0 for s in speeds[zero:]), str(speeds)
+    faults = status(proc)["faults"]
+    assert faults[0]["kind"] == kind and "centre" in faults[0]["message"], faults
+
+
 def test_a_bumper_mid_push_zeroes_the_wheels_and_the_probe_is_no_tag(tmp_path):
     """Over the real drivers: the bumper closes while the probe pushes the bin. The
     driver answers that very feedback frame with zero speed (in the same period, on an
     unloaded host), the robot faults naming the bumper and never moves again on its own,
     and the probe counts as a failure, not as a tag."""
-    from drivers.kobuki.protocol import BUMPER_BITS, bits_of
-
-    proc, sim = sim_process(tmp_path, TWO_ROOMS, camera_fps=20.0, wired=True)
-    base_emu, _ = sim.emulators
-    trip = trip_base(base_emu, "bumper", bits_of({"centre"}, BUMPER_BITS))
-    lines = []
-    proc.robot.listeners.append(lines.append)
+    proc, base_emu, trip, lines = _wired_with_a_trip(tmp_path, "bumper")
     try:
         assert send(proc, "PROBE ID=obj_4.0_2.0").startswith("ok exploring 1")
         assert run_until(proc, lambda: proc.robot.state in (
             "explore.probe.contact", "explore.probe.motion", "idle", "fault"), 90.0)
         assert proc.robot.state.startswith("explore.probe"), (proc.robot.state, lines[-6:])
         assert run_until(proc, lambda: base_emu.state.speed_mm_s > 0, 2.0)   # pushing
-        trip["on"] = True
-        assert run_until(proc, lambda: proc.robot.state == "fault", 2.0), lines[-6:]
-        run_until(proc, lambda: False, 0.5)
-        speeds = after_trip(trip["trace"])
-        assert speeds[0] > 0                       # it was pushing when the bumper closed
-        zero = speeds.index(0)                     # the answer to the frame, a period on
-        assert all(s == 0 for s in speeds[zero:]), str(speeds)
-        faults = status(proc)["faults"]
-        assert faults[0]["kind"] == "bumper" and "centre" in faults[0]["message"]
+        _trips_to_a_stop(proc, trip, "bumper")
         tag = json.loads(send(proc, "TAGS ID=obj_4.0_2.0")[3:])[0]["tag"]
         assert tag == {"explorations": 1, "failures": 1}, tag
     finally:
@@ -189,26 +204,12 @@ def test_a_cliff_ahead_while_exploring_zeroes_the_wheels_and_faults(tmp_path):
     """Over the real drivers: the front cliff sensor sees no floor while the robot drives
     to the object it is to explore. Zero speed from the answer to that frame on, a fault
     naming the cliff, and no tag stored."""
-    from drivers.kobuki.protocol import CLIFF_BITS, bits_of
-
-    proc, sim = sim_process(tmp_path, TWO_ROOMS, camera_fps=20.0, wired=True)
-    base_emu, _ = sim.emulators
-    trip = trip_base(base_emu, "cliff", bits_of({"centre"}, CLIFF_BITS))
-    lines = []
-    proc.robot.listeners.append(lines.append)
+    proc, base_emu, trip, lines = _wired_with_a_trip(tmp_path, "cliff")
     try:
         assert send(proc, "EXPLORE IDS=obj_4.0_2.0").startswith("ok exploring 1")
         assert run_until(proc, lambda: proc.robot.state == "explore.goto" and
                          base_emu.state.speed_mm_s > 0, 30.0), (proc.robot.state, lines[-6:])
-        trip["on"] = True
-        assert run_until(proc, lambda: proc.robot.state == "fault", 2.0), lines[-6:]
-        run_until(proc, lambda: False, 0.5)
-        speeds = after_trip(trip["trace"])
-        assert speeds[0] > 0
-        zero = speeds.index(0)
-        assert all(s == 0 for s in speeds[zero:]), str(speeds)
-        faults = status(proc)["faults"]
-        assert faults[0]["kind"] == "cliff" and "centre" in faults[0]["message"]
+        _trips_to_a_stop(proc, trip, "cliff")
         # never probed: the store does not even know the object
         assert send(proc, "TAGS ID=obj_4.0_2.0").startswith("!! TAGS: no object")
     finally:
