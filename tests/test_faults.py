@@ -214,3 +214,34 @@ def test_a_cliff_ahead_while_exploring_zeroes_the_wheels_and_faults(tmp_path):
         assert send(proc, "TAGS ID=obj_4.0_2.0").startswith("!! TAGS: no object")
     finally:
         proc.close()
+
+
+def test_the_kobuki_unplugged_mid_push_is_a_failed_probe_and_the_driver_reconnects(tmp_path):
+    """Over the real drivers: the Kobuki's pty goes away while the probe pushes the bin.
+    The robot faults on the silent base, the probe counts as a failure (never a tag); once
+    the base is plugged in again its driver reconnects by itself, the first command on
+    the new port is a stop, and RESET clears the fault. (Whether the base's own firmware
+    stops on command silence meanwhile no source documents; the emulator keeps the last
+    command, the worst case.)"""
+    proc, base_emu, _trip, lines = _wired_with_a_trip(tmp_path, "bumper")
+    try:
+        assert send(proc, "PROBE ID=obj_4.0_2.0").startswith("ok exploring 1")
+        assert run_until(proc, lambda: proc.robot.state in (
+            "explore.probe.contact", "explore.probe.motion", "idle", "fault"), 90.0)
+        assert proc.robot.state.startswith("explore.probe"), (proc.robot.state, lines[-6:])
+        reconnects = proc.base.counters["reconnects"]
+        base_emu.inject("unplug")
+        assert run_until(proc, lambda: proc.robot.state == "fault", 5.0), lines[-6:]
+        assert status(proc)["faults"][0]["kind"] == "base"
+        tag = json.loads(send(proc, "TAGS ID=obj_4.0_2.0")[3:])[0]["tag"]
+        assert tag == {"explorations": 1, "failures": 1}, tag
+        mark = len(base_emu.state.commands)
+        base_emu.inject("replug")
+        assert run_until(proc, lambda: proc.base.counters["reconnects"] > reconnects
+                         and proc.base.fault is None, 10.0), proc.base.fault
+        assert run_until(proc, lambda: len(base_emu.state.commands) > mark, 2.0)
+        assert base_emu.state.speed_mm_s == 0
+        assert run_until(proc, lambda: send(proc, "RESET") == "ok reset", 3.0)
+        assert proc.robot.state == "idle"
+    finally:
+        proc.close()
