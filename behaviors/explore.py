@@ -63,8 +63,8 @@ class Select(Behavior):
                 return None
         while queue:
             target = queue.pop(0)
-            known = store is not None and store.tag_for(target.object_id) is not None
-            if known and not again:
+            tag = store.tag_for(target.object_id) if store is not None else None
+            if tag is not None and tag.measured and not again:
                 self.ctx.emit(f"explore: {target.object_id} has a tag already, skipped")
                 continue
             self.ctx.extra["probe_target"] = target

@@ -106,11 +106,13 @@ def needs(mode: str) -> str:
 
 
 def store_obstacles(ctx: Context) -> list[Obstacle]:
-    """The store's objects with their tags, as the planner takes them."""
+    """The store's objects with their tags, as the planner takes them: an object whose
+    explorations all failed is as unknown as one never explored."""
     store = ctx.extra.get("store")
     if store is None:
         return []
-    return [Obstacle(o.id, o.footprint, o.tag) for o in store.objects()]
+    return [Obstacle(o.id, o.footprint, o.tag if o.tag is not None and o.tag.measured
+                     else None) for o in store.objects()]
 
 
 def _store_revision(ctx: Context) -> int | None:

@@ -47,6 +47,11 @@ class HapticTag:
     samples: dict[str, int] = field(default_factory=dict, compare=False)
 
     @property
+    def measured(self) -> bool:
+        """Some exploration of it measured something (not every one failed)."""
+        return self.explorations > self.failures
+
+    @property
     def movable(self) -> bool:
         """Known to move when pushed: explored, not fixed, does not fall."""
         return self.explorations > 0 and self.fixed is False and self.fall is not True

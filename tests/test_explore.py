@@ -166,3 +166,33 @@ def test_a_push_that_fails_at_the_capability_is_given_up_for_the_detour(tmp_path
         assert box.x < 3.25 and math.dist(box, push["to"]) > 0.3
     finally:
         proc.close()
+
+
+def test_select_skips_a_measured_object_but_probes_again_one_whose_probes_all_failed(
+        tmp_path):
+    """A failed probe is counted, never a tag: EXPLORE probes that object again; one with
+    a measured tag is skipped unless AGAIN=1. The planner takes the failed one as
+    unknown."""
+    from types import SimpleNamespace
+
+    from behaviors.explore import Select
+    from behaviors.navigate import store_obstacles
+    from behaviors.probe import ProbeTarget
+    from robot_app.haptic_tag import HapticTag
+    from robot_app.store import TagStore
+
+    store = TagStore(tmp_path / "tags.sqlite")
+    square = [(1.0, 1.0), (1.3, 1.0), (1.3, 1.3), (1.0, 1.3)]
+    for oid in ("measured", "failed"):
+        store.add_object(oid, square)
+    store.record_exploration("measured", HapticTag(static_friction_n=4.0,
+                                                   dynamic_friction_n=3.5), t_s=0.0)
+    store.record_exploration("failed", HapticTag(), failed=True, t_s=0.0)
+    said: list[str] = []
+    ctx = SimpleNamespace(extra={"store": store, "explore_queue": [
+        ProbeTarget("measured", square), ProbeTarget("failed", square)]}, emit=said.append)
+    assert Select(ctx).tick(0.0, None) == "selected"
+    assert ctx.extra["probe_target"].object_id == "failed"
+    assert "explore: measured has a tag already, skipped" in said
+    tags = {o.id: o.tag for o in store_obstacles(ctx)}
+    assert tags["failed"] is None and tags["measured"].static_friction_n == 4.0

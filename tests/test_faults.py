@@ -168,8 +168,9 @@ def _wired_with_a_trip(tmp_path, sensor: str):
 
 def _trips_to_a_stop(proc, trip, kind: str) -> None:
     """Trip the base's ``kind`` sensor (see ``trip_base``) while it moves: the machine
-    faults naming it, and from the driver's answer to the first frame that carried it
-    the base never moves again."""
+    faults naming it, and once stopped the base never moves again. (That the stop is the
+    driver's answer to that very frame is the driver test's and the campaign's to show:
+    here the machine's own gate would stop it a tick later anyway.)"""
     trip["on"] = True
     assert run_until(proc, lambda: proc.robot.state == "fault", 2.0)
     run_until(proc, lambda: False, 0.5)
@@ -183,8 +184,7 @@ def _trips_to_a_stop(proc, trip, kind: str) -> None:
 
 def test_a_bumper_mid_push_zeroes_the_wheels_and_the_probe_is_no_tag(tmp_path):
     """Over the real drivers: the bumper closes while the probe pushes the bin. The
-    driver answers that very feedback frame with zero speed (in the same period, on an
-    unloaded host), the robot faults naming the bumper and never moves again on its own,
+    wheels stop, the robot faults naming the bumper and never moves again on its own,
     and the probe counts as a failure, not as a tag."""
     proc, base_emu, trip, lines = _wired_with_a_trip(tmp_path, "bumper")
     try:
@@ -202,8 +202,8 @@ def test_a_bumper_mid_push_zeroes_the_wheels_and_the_probe_is_no_tag(tmp_path):
 
 def test_a_cliff_ahead_while_exploring_zeroes_the_wheels_and_faults(tmp_path):
     """Over the real drivers: the front cliff sensor sees no floor while the robot drives
-    to the object it is to explore. Zero speed from the answer to that frame on, a fault
-    naming the cliff, and no tag stored."""
+    to the object it is to explore. The wheels stop for good, a fault names the cliff,
+    and no tag is stored."""
     proc, base_emu, trip, lines = _wired_with_a_trip(tmp_path, "cliff")
     try:
         assert send(proc, "EXPLORE IDS=obj_4.0_2.0").startswith("ok exploring 1")

@@ -88,13 +88,14 @@ def test_a_query_in_slices_gives_the_plan_a_query_at_once_gives():
 
 def test_push_plans_are_kept_across_tag_changes_and_changes_elsewhere():
     p = make().warm()
-    misses = p.push_cache.misses
-    assert misses >= 2 and p.push_cache.hits >= 0
+    misses, hits = p.push_cache.misses, p.push_cache.hits
+    assert misses >= 2
     p.update_tags([Obstacle("stool", STOOL, HapticTag(static_friction_n=3.0,
                                                       dynamic_friction_n=2.5,
                                                       fixed=False, explorations=2))])
     p.warm()
     assert p.push_cache.misses == misses   # a new tag: the same push plans
+    assert p.push_cache.hits > hits          # looked up, and found
     assert p.builds["haptic"] == 2
 
 
@@ -148,3 +149,23 @@ def test_run_steps_returns_the_generators_result():
     s = Sliced(gen())
     assert not s.step(0.5) and s.units == 1.0
     assert s.step(10.0) and s.result == "done" and s.units == 3.0
+
+
+def test_a_failed_haptic_build_leaves_the_navigation_graph_usable(monkeypatch):
+    """G_H failing to build raises for haptic queries, while visual plans and G, built
+    before it, go on working."""
+    import robot_app.planning.planner as planner_mod
+
+    def broken(*a, **k):
+        raise ValueError("broken object")
+        yield 0.0
+
+    monkeypatch.setattr(planner_mod, "haptic_graph_steps", broken)
+    p = make()
+    with pytest.raises(ValueError, match="broken object"):
+        while not p.warm_step():
+            pass
+    assert p.nav is not None and p.ready("nav")
+    assert p.plan(START, GOAL, "visual").time_s > 0
+    with pytest.raises(ValueError, match="broken object"):
+        p.plan(START, GOAL, "haptic")

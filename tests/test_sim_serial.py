@@ -66,9 +66,13 @@ def test_the_real_driver_reads_the_simulated_cliffs_and_wheel_drops(tmp_path):
         assert world.robot_pose.x == pytest.approx(0.35 - 0.85 * 0.18, abs=0.03)
         # while the cliff sensor sees no floor the driver holds the stop: driving on is
         # refused on the wire (the base only coasts to a halt)
-        for _ in range(60):
+        still, last, end = 0, None, time.monotonic() + 10.0
+        while still < 10 and time.monotonic() < end:      # until it has coasted to rest
             base.drive(0.2, 0.0)
             time.sleep(0.02)
+            x = world.robot_pose.x
+            still = still + 1 if last is not None and abs(x - last) < 1e-4 else 0
+            last = x
         at_edge = world.robot_pose.x
         for _ in range(15):
             base.drive(0.2, 0.0)

@@ -506,10 +506,13 @@ class Planner:
         """Whether ``need`` ("nav": G; "haptic": G and G_H; "prior": those and the prior
         graph of the unexplored objects) is built, so a query needing it builds nothing;
         also True when building it failed (the query raises that error)."""
+        return self._error is not None or self._built(need)
+
+    def _built(self, need: str) -> bool:
         if need not in NEEDS:
             raise ValueError(f"need {need!r}: one of {', '.join(NEEDS)}")
-        built = (self._nav, self._gh, self._prior)[:NEEDS.index(need) + 1]
-        return self._error is not None or all(g is not None for g in built)
+        return all(g is not None for g in (self._nav, self._gh, self._prior)
+                   [:NEEDS.index(need) + 1])
 
     def warm_step(self, units: float = WARM_UNITS) -> bool:
         """Build the missing graphs for about ``units`` work units (see
@@ -534,7 +537,8 @@ class Planner:
             self.sync_builds += 1
             while not self.ready(need):
                 self._step()
-        self._raise_error()
+        if not self._built(need):     # a later stage's failure leaves what was built usable
+            self._raise_error()
 
     def _raise_error(self) -> None:
         if self._error is not None:
