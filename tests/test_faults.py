@@ -182,16 +182,21 @@ def _trips_to_a_stop(proc, trip, kind: str) -> None:
     assert faults[0]["kind"] == kind and "centre" in faults[0]["message"], faults
 
 
+def _probe_until_touching(proc, lines) -> None:
+    """PROBE the bin in two_rooms and run until the rod touches it."""
+    assert send(proc, "PROBE ID=obj_4.0_2.0").startswith("ok exploring 1")
+    assert run_until(proc, lambda: proc.robot.state in (
+        "explore.probe.contact", "explore.probe.motion", "idle", "fault"), 90.0)
+    assert proc.robot.state.startswith("explore.probe"), (proc.robot.state, lines[-6:])
+
+
 def test_a_bumper_mid_push_zeroes_the_wheels_and_the_probe_is_no_tag(tmp_path):
     """Over the real drivers: the bumper closes while the probe pushes the bin. The
     wheels stop, the robot faults naming the bumper and never moves again on its own,
     and the probe counts as a failure, not as a tag."""
     proc, base_emu, trip, lines = _wired_with_a_trip(tmp_path, "bumper")
     try:
-        assert send(proc, "PROBE ID=obj_4.0_2.0").startswith("ok exploring 1")
-        assert run_until(proc, lambda: proc.robot.state in (
-            "explore.probe.contact", "explore.probe.motion", "idle", "fault"), 90.0)
-        assert proc.robot.state.startswith("explore.probe"), (proc.robot.state, lines[-6:])
+        _probe_until_touching(proc, lines)
         assert run_until(proc, lambda: base_emu.state.speed_mm_s > 0, 2.0)   # pushing
         _trips_to_a_stop(proc, trip, "bumper")
         tag = json.loads(send(proc, "TAGS ID=obj_4.0_2.0")[3:])[0]["tag"]
@@ -225,10 +230,7 @@ def test_the_kobuki_unplugged_mid_push_is_a_failed_probe_and_the_driver_reconnec
     command, the worst case.)"""
     proc, base_emu, _trip, lines = _wired_with_a_trip(tmp_path, "bumper")
     try:
-        assert send(proc, "PROBE ID=obj_4.0_2.0").startswith("ok exploring 1")
-        assert run_until(proc, lambda: proc.robot.state in (
-            "explore.probe.contact", "explore.probe.motion", "idle", "fault"), 90.0)
-        assert proc.robot.state.startswith("explore.probe"), (proc.robot.state, lines[-6:])
+        _probe_until_touching(proc, lines)
         reconnects = proc.base.counters["reconnects"]
         base_emu.inject("unplug")
         assert run_until(proc, lambda: proc.robot.state == "fault", 5.0), lines[-6:]
