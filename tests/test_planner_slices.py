@@ -21,11 +21,37 @@ def make(tag=MOVABLE, crate_tag=MOVABLE):
                                     Obstacle("crate", CRATE, crate_tag)], GraphParams())
 
 
-def summary(p: Planner):
+class Summary(tuple):
+    """What G_H and the benefits came to; equal when the structure is the same and every
+    number agrees to 1e-6 relative (two builds of the same graphs may differ in the last
+    bits: numpy's sums depend on how their arrays happen to be aligned in memory)."""
+
+    @staticmethod
+    def _flat(x, numbers: list[float]) -> object:
+        if isinstance(x, (int, float, np.floating, np.integer)) and not isinstance(x, bool):
+            numbers.append(float(x))
+            return "#"
+        if isinstance(x, (tuple, list)):
+            return tuple(Summary._flat(v, numbers) for v in x)
+        if hasattr(x, "__dataclass_fields__"):
+            return (type(x).__name__, Summary._flat(
+                [getattr(x, f) for f in x.__dataclass_fields__], numbers))
+        return x
+
+    def __eq__(self, other) -> bool:
+        a, b = [], []
+        if self._flat(tuple(self), a) != self._flat(tuple(other), b):
+            return False
+        return np.allclose(a, b, rtol=1e-6, atol=1e-9, equal_nan=True)
+
+    __hash__ = tuple.__hash__
+
+
+def summary(p: Planner) -> Summary:
     gh = p.haptic_graph
-    return (sorted((k, sorted(m.neighbours.items()), m.benefit_s, m.push)
-                   for k, m in gh.manipulation.items()),
-            sorted(gh.skipped.items()), sorted(p.benefits().items()))
+    return Summary((sorted((k, sorted(m.neighbours.items()), m.benefit_s, m.push)
+                           for k, m in gh.manipulation.items()),
+                    sorted(gh.skipped.items()), sorted(p.benefits().items())))
 
 
 def test_warm_steps_build_what_warm_builds_a_budget_at_a_time():

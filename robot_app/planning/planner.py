@@ -648,6 +648,10 @@ class Planner:
         start = (float(start[0]), float(start[1]))
         goal = (float(goal[0]), float(goal[1]))
         nav = self.nav
+        # the haptic graphs are taken now, before the first yield: a change of the map
+        # between slices must not mix them with this query's G
+        gh = self.haptic_graph if mode != "visual" else None
+        g = self._weighted_graph(objective) if gh is not None else None
         ends = check_point(nav, "start", *start), check_point(nav, "goal", *goal)
         try:
             visual: Route | None = route(nav, start, goal)
@@ -660,8 +664,6 @@ class Planner:
             if visual is None:
                 raise Unreachable(no_path_message(start, goal, " (every object fixed)"))
             return _visual_plan(visual, mode, objective)
-        gh = self.haptic_graph
-        g = self._weighted_graph(objective)
         if not gh.manipulation and not gh.pushed \
                 and gh.graph.number_of_nodes() == nav.graph.number_of_nodes():
             found = None                       # G_H adds nothing to G
