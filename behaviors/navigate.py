@@ -253,14 +253,11 @@ class PlanRoute(Behavior):
                     nav.goal.objective))
             if not self.query.step(QUERY_UNITS):
                 return None                # the query goes on next tick
-            nav.plan = self.query.result
+            nav.plan, self.query = self.query.result, None
         except Unreachable as exc:
             self.query = None
             nav.why = str(exc)
             return "plan_failed"
-        finally:
-            if self.query is not None and self.query.done:
-                self.query = None
         nav.step = 0
         p = nav.plan
         if nav.first_plan is None:
