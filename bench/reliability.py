@@ -10,8 +10,10 @@ the quick form). Run: python bench/reliability.py [--short] [--soak-min N] [--ki
 2. Kills: SIGKILL at random moments during exploration, a restart each time: the tags
    acknowledged before each kill are there after it. Faults over the real drivers on
    the emulators' ptys: how soon the wheels stop after the laser is unplugged while
-   navigating (s, limit 0.5), and how many 20 ms periods the base still moves after the
-   frame that carries a closed bumper (limit 1: the driver's answer to that frame).
+   navigating (s, limit 0.5), how many 20 ms periods the base still moves after the
+   frame that carries a closed bumper (limit 1: the driver's answer to that frame), and,
+   the Kobuki unplugged while driving, how soon the emulated firmware's command timeout
+   stops the wheels, the driver reconnecting after the replug with a stop first.
 3. Soak: explore and navigate cycles in the office on the simulator's clock: RSS, open
    file descriptors and loop p99, the first 10 minutes against the last.
 Prints figures only; exit 1 if any defect was found.
@@ -82,14 +84,46 @@ def _bumper_periods(folder: Path) -> float | None:
         proc.close()
 
 
+BASE_TIMEOUT_S = 0.6             # the emulated firmware's command timeout (kobuki_node's)
+
+
+def _base_unplug_s(folder: Path) -> float | None:
+    """The Kobuki's pty goes away while an operator's DRIVE holds it going: from the last
+    Base Control the firmware received to its timeout stop (s of emulated time), if the
+    process also faulted on the base, its driver reconnected after the replug and its
+    first command there was a stop; None otherwise."""
+    from tests.process_helpers import run_until, send, sim_process
+    proc, sim = sim_process(folder, TWO_ROOMS, wired=True, base_timeout_s=BASE_TIMEOUT_S)
+    try:
+        base = sim.emulators[0]
+        send(proc, "DRIVE V=0.2 W=0 T=5")
+        run_until(proc, lambda: base.state.speed_mm_s > 0, 5.0)
+        reconnects = proc.base.counters["reconnects"]
+        base.inject("unplug")
+        if not run_until(proc, lambda: base.state.timeout_stops and proc.robot.state
+                         == "fault", 5.0):
+            return None
+        stopped_s = (base.state.timeout_stops[0] - base.state.last_command_ms) / 1000.0
+        mark = len(base.state.commands)
+        base.inject("replug")
+        if not run_until(proc, lambda: proc.base.counters["reconnects"] > reconnects and
+                         len(base.state.commands) > mark, 10.0):
+            return None
+        return stopped_s if base.state.speed_mm_s == 0 else None
+    finally:
+        proc.close()
+
+
 def fault_stops(work: Path, repeats: int) -> dict[str, list[float]]:
     """The real drivers over the emulators' ptys, in real time, ``repeats`` times each:
-    :func:`_laser_stop_s` as ``laser_s``, :func:`_bumper_periods` as ``bumper_periods``
-    (the runs that never stopped left out)."""
+    :func:`_laser_stop_s` as ``laser_s``, :func:`_bumper_periods` as ``bumper_periods``,
+    :func:`_base_unplug_s` as ``base_s`` (the runs that never stopped left out)."""
     laser = [_laser_stop_s(work / f"laser{i}") for i in range(repeats)]
     bumper = [_bumper_periods(work / f"bumper{i}") for i in range(repeats)]
+    base = [_base_unplug_s(work / f"base{i}") for i in range(repeats)]
     return {"laser_s": [v for v in laser if v is not None],
-            "bumper_periods": [v for v in bumper if v is not None]}
+            "bumper_periods": [v for v in bumper if v is not None],
+            "base_s": [v for v in base if v is not None]}
 
 
 def main() -> int:
@@ -163,7 +197,11 @@ def main() -> int:
                                   0.5),
                                  ("bumper_periods", "bumper closed while driving: 20 ms "
                                   "periods moved from its frame on (1: stopped by the "
-                                  "answer to that frame)", 1.0)):
+                                  "answer to that frame)", 1.0),
+                                 ("base_s", "Kobuki unplugged while driving: the firmware's "
+                                  f"{BASE_TIMEOUT_S:g} s command timeout stopped the wheels "
+                                  "(then reconnected, first command a stop) in",
+                                  BASE_TIMEOUT_S + 0.02)):
             v = fs[key]
             print(f"  {what} median {np.median(v):.3f}, max {max(v):.3f} over {len(v)} "
                   f"runs (limit {limit:g})" if v else f"  {what}: NO STOP SEEN")

@@ -164,7 +164,7 @@ def cmd_emulate(args: argparse.Namespace, cfg: Config) -> int:
     link = args.link or str(Path(tempfile.mkdtemp(prefix="robot-app-")) / args.device)
     if args.device == "kobuki":
         from drivers.kobuki.emulator import KobukiEmulator
-        emu = KobukiEmulator(link)
+        emu = KobukiEmulator(link, command_timeout_s=args.command_timeout)
     else:
         from drivers.hokuyo.emulator import HokuyoEmulator
         emu = HokuyoEmulator(link)
@@ -268,6 +268,10 @@ def make_parser() -> argparse.ArgumentParser:
     em.add_argument("device", choices=["kobuki", "hokuyo"])
     em.add_argument("--link", help="symlink to publish the pty at (default: a temp folder)")
     em.add_argument("--seconds", type=float, help="stop after this long (default: Ctrl-C)")
+    em.add_argument("--command-timeout", type=_positive, metavar="S",
+                    help="kobuki: stop the wheels after S s without a Base Control command "
+                    "(a firmware timeout; default: keep the last command, as no source says "
+                    "the real firmware stops)")
     em.set_defaults(func=cmd_emulate)
 
     dc = sub.add_parser("decode", help="what captured Kobuki or SCIP bytes contain (JSON)")

@@ -31,8 +31,8 @@ class SimKobukiEmulator(KobukiEmulator):
     """The Kobuki protocol on a simulated world (one shared lock with the laser)."""
 
     def __init__(self, path: str, world: World, lock: threading.Lock,
-                 real_time: bool = True) -> None:
-        super().__init__(path, real_time)
+                 real_time: bool = True, command_timeout_s: float | None = None) -> None:
+        super().__init__(path, real_time, command_timeout_s)
         self.world = world
         self.world_lock = lock
         self._wheels = world.wheel_m

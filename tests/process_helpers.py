@@ -74,13 +74,14 @@ def status(proc: Process) -> dict:
 
 
 def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps: float | None
-                = None, wired: bool = False, **sections: dict) -> tuple[Process, object]:
+                = None, wired: bool = False, base_timeout_s: float | None = None,
+                **sections: dict) -> tuple[Process, object]:
     """The process in-process on a scene's simulator (``scene`` a file, or TOML text),
     its map the scene's walls and ``map_objects(objects)`` (default: all) rasterised and
     loaded, the pose set to the scene's start; ``sections`` change config keys as in
     :func:`fake_config`; returns (process, SimSetup). ``wired``: the real Kobuki and
     URG-04LX drivers over the emulators' ptys (``SimSetup.emulators``: base, laser), in
-    real time."""
+    real time; ``base_timeout_s`` the emulated base firmware's command timeout."""
     from robot_app.mapping.localise import grid_from_segments
     from robot_app.process.sim_setup import SimSetup
     from robot_app.statedir import StateDir
@@ -94,6 +95,7 @@ def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps:
         drivers["camera"] = {"driver": "sim", "fps": camera_fps}
     cfg = fake_config(**drivers, **sections)
     sim = SimSetup(str(scene), cfg)
+    sim.base_command_timeout_s = base_timeout_s
     objs = sim.scene.objects if map_objects is None else map_objects(sim.scene.objects)
     StateDir(tmp_path / "state").save_map(grid_from_segments(sim.scene.walls, objs), "m")
     proc = Process(cfg, tmp_path / "state", sim=sim, env={})

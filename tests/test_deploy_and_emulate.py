@@ -61,3 +61,42 @@ def test_emulate_prints_the_tty_to_connect_to(tmp_path, device):
     assert (b"\xaa\x55" in data) if device == "kobuki" else data.startswith(b"VV\n00P\n")
     proc.wait(timeout=10)
     assert proc.returncode == 0
+
+
+def _encoders(port, seconds: float) -> list[int]:
+    """The left encoder of each feedback frame read from ``port`` for ``seconds``."""
+    from drivers.kobuki import protocol as kp
+    finder, seen = kp.PacketFinder(), []
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        for payload in finder.feed(port.read(400)):
+            subs, _ = kp.decode_payload(payload)
+            seen.append(subs["basic_sensor_data"]["left_encoder"])
+    return seen
+
+
+def test_emulate_kobuki_with_a_command_timeout_stops_the_wheels_on_silence(tmp_path):
+    """One Base Control, then silence: the encoders of the streamed feedback count while
+    the command is fresh and stand still once the firmware timeout has stopped the
+    wheels."""
+    from drivers.kobuki import protocol as kp
+    link = tmp_path / "kobuki"
+    proc = subprocess.Popen([sys.executable, "-m", "robot_app", "--log-level", "warning",
+                             "emulate", "kobuki", "--link", str(link), "--seconds", "4",
+                             "--command-timeout", "0.3"], stdout=subprocess.PIPE, text=True)
+    assert "linked at" in proc.stdout.readline()
+    import serial
+    port = serial.Serial(str(link), 115200, timeout=0.05)
+    port.write(kp.frame(kp.base_control_raw(300, 0)))
+    moving = _encoders(port, 0.2)
+    time.sleep(0.5)
+    port.reset_input_buffer()
+    still = _encoders(port, 0.3)
+    port.close()
+    proc.wait(timeout=10)
+    assert moving[-1] != moving[0], moving
+    assert len(still) >= 3 and len(set(still)) == 1, still
+    bad = subprocess.run([sys.executable, "-m", "robot_app", "emulate", "kobuki",
+                          "--seconds", "0.1", "--command-timeout", "0"],
+                         capture_output=True, text=True)
+    assert bad.returncode == 2 and "--command-timeout" in bad.stderr, bad.stderr

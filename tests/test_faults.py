@@ -152,12 +152,13 @@ def test_a_laser_unplugged_mid_navigation_stops_the_robot_then_replug_reset_and_
         proc.close()
 
 
-def _wired_with_a_trip(tmp_path, sensor: str):
+def _wired_with_a_trip(tmp_path, sensor: str, base_timeout_s: float | None = None):
     """The process over the real drivers in two_rooms, the camera at 20 fps, the base's
     centre ``sensor`` ("bumper" or "cliff") ready to trip: (process, Kobuki emulator,
     trip, the lines it said)."""
     from drivers.kobuki.protocol import BUMPER_BITS, CLIFF_BITS, bits_of
-    proc, sim = sim_process(tmp_path, TWO_ROOMS, camera_fps=20.0, wired=True)
+    proc, sim = sim_process(tmp_path, TWO_ROOMS, camera_fps=20.0, wired=True,
+                            base_timeout_s=base_timeout_s)
     base_emu, _ = sim.emulators
     table = {"bumper": BUMPER_BITS, "cliff": CLIFF_BITS}[sensor]
     trip = trip_base(base_emu, sensor, bits_of({"centre"}, table))
@@ -223,18 +224,25 @@ def test_a_cliff_ahead_while_exploring_zeroes_the_wheels_and_faults(tmp_path):
 
 def test_the_kobuki_unplugged_mid_push_is_a_failed_probe_and_the_driver_reconnects(tmp_path):
     """Over the real drivers: the Kobuki's pty goes away while the probe pushes the bin.
-    The robot faults on the silent base, the probe counts as a failure (never a tag); once
-    the base is plugged in again its driver reconnects by itself, the first command on
-    the new port is a stop, and RESET clears the fault. (Whether the base's own firmware
-    stops on command silence meanwhile no source documents; the emulator keeps the last
-    command, the worst case.)"""
-    proc, base_emu, _trip, lines = _wired_with_a_trip(tmp_path, "bumper")
+    The base's firmware stops the wheels by its own command timeout (0.6 s here, as
+    kobuki_node's); the robot faults on the silent base, the probe counts as a failure
+    (never a tag); once the base is plugged in again its driver reconnects by itself, the
+    first command on the new port is a stop, and RESET clears the fault."""
+    proc, base_emu, _trip, lines = _wired_with_a_trip(tmp_path, "bumper", base_timeout_s=0.6)
     try:
         _probe_until_touching(proc, lines)
         reconnects = proc.base.counters["reconnects"]
+        assert run_until(proc, lambda: base_emu.state.speed_mm_s > 0, 2.0)   # pushing
         base_emu.inject("unplug")
         assert run_until(proc, lambda: proc.robot.state == "fault", 5.0), lines[-6:]
         assert status(proc)["faults"][0]["kind"] == "base"
+        # the wheels stopped by the firmware's timeout, counted in emulated time, and stay
+        assert run_until(proc, lambda: base_emu.state.timeout_stops, 3.0)
+        st = base_emu.state
+        assert st.timeout_stops[0] - st.last_command_ms <= 600 + 20, st.timeout_stops
+        assert st.speed_mm_s == 0
+        assert run_until(proc, lambda: max(map(abs, st.wheel_speeds)) < 1e-3, 1.0), \
+            st.wheel_speeds
         tag = json.loads(send(proc, "TAGS ID=obj_4.0_2.0")[3:])[0]["tag"]
         assert tag == {"explorations": 1, "failures": 1}, tag
         mark = len(base_emu.state.commands)

@@ -175,3 +175,42 @@ def test_commands_from_several_threads_go_out_as_whole_frames(rig):
     stopper.join()
     assert wait_for(lambda: emu.state.speed_mm_s == 0)
     assert emu.state.bad_frames == 0 and base.connected
+
+
+@pytest.mark.parametrize("timeout_s", [None, 0.6])
+def test_the_emulated_firmware_timeout_stops_the_wheels_after_command_silence(tmp_path,
+                                                                              timeout_s):
+    """Stepped by hand (20 ms of emulated time a step): with a command timeout the wheels
+    stop the first period the last Base Control is ``timeout_s`` old, and a new command
+    drives again; without one the last command is kept, however long the silence."""
+    import os
+
+    from drivers.kobuki import protocol as kp
+    emu = KobukiEmulator(str(tmp_path / "k"), real_time=False, command_timeout_s=timeout_s)
+    port = os.open(emu.path, os.O_RDWR | os.O_NOCTTY)
+    try:
+        os.write(port, kp.frame(kp.base_control_raw(200, 0)))
+        emu.step()
+        assert emu.state.speed_mm_s == 200 and emu.state.last_command_ms == 0
+        for _ in range(100):                                     # 2 s of silence
+            emu.step()
+            if emu.state.speed_mm_s == 0:
+                break
+        if timeout_s is None:
+            assert emu.state.speed_mm_s == 200 and emu.state.timeout_stops == []
+        else:
+            assert emu.state.timeout_stops == [600]
+            x = emu.state.x
+            emu.step()
+            assert emu.state.x == x                              # stopped means stopped
+            os.write(port, kp.frame(kp.base_control_raw(100, 0)))
+            emu.step()
+            assert emu.state.speed_mm_s == 100 and emu.state.x > x
+    finally:
+        os.close(port)
+        emu.stop()
+
+
+def test_the_emulated_firmware_timeout_must_be_positive(tmp_path):
+    with pytest.raises(ValueError, match="command_timeout_s must be > 0"):
+        KobukiEmulator(str(tmp_path / "k"), command_timeout_s=0.0)

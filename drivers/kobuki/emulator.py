@@ -5,6 +5,11 @@ current, raw gyro, GP input), integrates the wheels kinematically from the last 
 Control, answers Request Extra and Get Controller Gain in the next frame, and validates
 every incoming frame. Faults on request: garbage bytes, a bad checksum, a truncated
 frame, a stall (no feedback), unplug (the port disappears) and replug.
+
+Whether the real firmware stops the wheels when Base Control commands stop coming, no
+source documents (kobuki_node does it on the host, after 0.6 s). So the emulator keeps the
+last command by default, the worst case, and models a firmware command timeout only when
+given one (``command_timeout_s``), counted in its own 20 ms periods.
 """
 
 from __future__ import annotations
@@ -44,6 +49,9 @@ class RobotState:
     charger: int = 0
     commands: list[bytes] = field(default_factory=list)
     bad_frames: int = 0
+    last_command_ms: int = 0          # emulated time of the last Base Control (ms, unwrapped)
+    clock_ms: int = 0                 # emulated time since start (ms, unwrapped)
+    timeout_stops: list[int] = field(default_factory=list)   # clock_ms of each timeout stop
 
 
 def wheel_speeds(speed_mm_s: int, radius_mm: int) -> tuple[float, float]:
@@ -66,10 +74,16 @@ class KobukiEmulator(PtyEmulator):
     STREAM_FAULTS = ("garbage", "bad_checksum", "truncated")
     NAME = "kobuki-emulator"
 
-    def __init__(self, path: str, real_time: bool = True) -> None:
+    def __init__(self, path: str, real_time: bool = True,
+                 command_timeout_s: float | None = None) -> None:
         super().__init__(path)
+        if command_timeout_s is not None and not command_timeout_s > 0:
+            raise ValueError(f"kobuki emulator: command_timeout_s must be > 0 s, "
+                             f"got {command_timeout_s}")
         self.state = RobotState()
         self.real_time = real_time
+        self.command_timeout_ms = None if command_timeout_s is None \
+            else int(round(command_timeout_s * 1000))
         self._finder = kp.PacketFinder(plausible=kp.plausible_command)
         self._pending: list[bytes] = []
         self._gyro_frame = 0
@@ -88,7 +102,9 @@ class KobukiEmulator(PtyEmulator):
             for payload in self._finder.feed(self.link.read()):
                 self._command(payload)
             self.state.bad_frames = self._finder.bad_checksums
+            self._command_timeout()
             self._integrate(PERIOD_S)
+            self.state.clock_ms += int(round(PERIOD_S * 1000))
             if self._stalled or self.link.master is None:
                 return
             out = kp.frame(self._feedback())
@@ -110,6 +126,7 @@ class KobukiEmulator(PtyEmulator):
             self.state.commands.append(payload[i:i + 2 + n])
             if sid == 0x01 and n == 4:
                 self.state.speed_mm_s, self.state.radius_mm = struct.unpack("<hh", data)
+                self.state.last_command_ms = self.state.clock_ms
             elif sid == 0x09 and n == 2:
                 flags = struct.unpack("<H", data)[0]
                 if flags & 0x01:
@@ -122,6 +139,14 @@ class KobukiEmulator(PtyEmulator):
             elif sid == 0x0E:
                 self._pending.append(kp.sub(0x15, struct.pack("<BIII", 0, 100000, 100, 2000)))
             i += 2 + n
+
+    def _command_timeout(self) -> None:
+        st = self.state
+        if self.command_timeout_ms is None or (st.speed_mm_s == 0 and st.radius_mm == 0):
+            return
+        if st.clock_ms - st.last_command_ms >= self.command_timeout_ms:
+            st.speed_mm_s = st.radius_mm = 0
+            st.timeout_stops.append(st.clock_ms)
 
     def _integrate(self, dt: float) -> None:
         st = self.state

@@ -76,6 +76,8 @@ class SimSetup:
 
     kobuki_emulator = SimKobukiEmulator
     hokuyo_emulator = SimHokuyoEmulator
+    # the emulated firmware's own command timeout (s); None keeps the last command
+    base_command_timeout_s: float | None = None
 
     def __init__(self, scene_path: str, cfg: Config, real_time: bool = False,
                  seed: int = 0, camera_path: str | None = None) -> None:
@@ -98,7 +100,8 @@ class SimSetup:
         from robot_app.process.run import replace_section
         if cfg.base.driver == "kobuki":
             emu = self.kobuki_emulator(str(state.root / "sim-kobuki.tty"), self.world, self.lock,
-                                    real_time=True).start()
+                                       real_time=True,
+                                       command_timeout_s=self.base_command_timeout_s).start()
             self.emulators.append(emu)
             cfg = replace_section(cfg, "base", port=emu.path)
         if cfg.laser.driver == "hokuyo":
