@@ -4,15 +4,19 @@ of the moment), and the rod is drawn deformed by the contact the physics compute
 by a separate solve.
 
 Frames follow simulated time at ``fps``: :meth:`SimCamera.latest` gives the frame of
-the newest period that began, rendered when it is first asked for (a render costs about
-12 ms at 1600x896, so nothing renders when nobody reads) and at most once a period. The
-frame's ``index`` is the period's number, so a reader sees the frames it skipped, and
-its noise is seeded by it: the same run gives the same bytes.
+the newest period that began, at most one a period. A render costs about 12-20 ms at
+1600x896, so nothing renders when nobody looks: a frame holds what the camera saw when it
+was taken (the objects in view, the floor's pose, the rod's deformation) and draws its
+pixels the first time its ``image`` is read. A reader that only checks that frames come
+(the process outside probing and pushing) costs nothing. The frame's ``index`` is the
+period's number, so a reader sees the frames it skipped, and its noise is seeded by it:
+the same run gives the same bytes, whenever they are drawn.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -103,9 +107,29 @@ class SimCamera:
     def _render(self, index: int) -> CameraFrame:
         fp = self.world.foam_pose()
         r = self.world.reading
-        truth = Truth(r.s_m, np.asarray(r.delta_m, float))
+        truth = Truth(np.array(r.s_m, float), np.array(r.delta_m, float))
         sc = replace(self.scene, objects=self.objects_in_view(),
                      floor_pose=(fp.x, fp.y, fp.theta), seed=self.seed + index)
-        img, _ = render(self.camera, self.world.foam, sc, truth)
-        self.renders += 1
-        return CameraFrame(img, self.world.t, index)
+        foam = self.world.foam
+
+        def draw() -> np.ndarray:
+            self.renders += 1
+            return render(self.camera, foam, sc, truth)[0]
+        return SimFrame(draw, self.world.t, index)
+
+
+class SimFrame(CameraFrame):
+    """A :class:`CameraFrame` whose pixels are drawn when first read (then kept)."""
+
+    def __init__(self, draw: Callable[[], np.ndarray], t_s: float, index: int) -> None:
+        object.__setattr__(self, "_draw", draw)
+        object.__setattr__(self, "_image", None)
+        object.__setattr__(self, "t_s", t_s)
+        object.__setattr__(self, "index", index)
+
+    @property
+    def image(self) -> np.ndarray:          # type: ignore[override]
+        if self._image is None:
+            object.__setattr__(self, "_image", self._draw())
+            object.__setattr__(self, "_draw", None)
+        return self._image

@@ -136,7 +136,9 @@ class World:
                  drops: list = ()) -> None:
         self.foam = foam
         self.drops = [np.asarray(d, float).reshape(-1, 2) for d in drops]
-        self._drop_boxes = [(d.min(axis=0), d.max(axis=0)) for d in self.drops]
+        # each drop's bounding box (x0, y0, x1, y1), m
+        self._drop_boxes = [(*map(float, d.min(axis=0)), *map(float, d.max(axis=0)))
+                            for d in self.drops]
         self.stuck = False              # a wheel fell into a drop
         # how far each wheel (left, right) has rolled (m): what its encoder counts; it
         # turns at the commanded speed even when the body cannot follow (wheel slip)
@@ -268,9 +270,11 @@ class World:
     # -- the floor under the base
     def _over_drop(self, pts: np.ndarray) -> np.ndarray:
         on = np.zeros(len(pts), bool)
-        for d, (lo, hi) in zip(self.drops, self._drop_boxes, strict=True):
-            near = np.all((pts >= lo) & (pts <= hi), axis=1)
-            if near.any():              # most steps no point is near any drop
+        xy = pts.tolist()               # a few points: plain floats beat numpy's overhead
+        for d, (x0, y0, x1, y1) in zip(self.drops, self._drop_boxes, strict=True):
+            near = [x0 <= x <= x1 and y0 <= y <= y1 for x, y in xy]
+            if any(near):               # most steps no point is near any drop
+                near = np.array(near)
                 on[near] |= inside_polygon(pts[near], d)
         return on
 
@@ -331,8 +335,12 @@ class World:
         c, s = math.cos(fp.theta), math.sin(fp.theta)
         # only what can reach the rod: a bounding circle within the rod's own
         reach = math.hypot(self.foam.length_m / 2, self.foam.width_m)
-        live = [o for o in self.objects.values() if not o.fallen and math.hypot(
-            o.body.position.x - fp.x, o.body.position.y - fp.y) < reach + o.reach_m]
+        live = []
+        for o in self.objects.values():
+            if not o.fallen:
+                px, py = o.body.position
+                if math.hypot(px - fp.x, py - fp.y) < reach + o.reach_m:
+                    live.append(o)
         shapes = [self.in_foam_frame(o, fp) for o in live]
         if not shapes:
             self.reading = FoamReading(self.s, np.zeros(len(self.s)))

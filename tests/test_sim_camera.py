@@ -54,7 +54,7 @@ def test_the_camera_sees_the_floor_move_with_the_robot():
     assert sc.renders == 2                                      # only the frames read
 
 
-def test_frames_follow_simulated_time_rendered_at_most_once_a_period():
+def test_frames_follow_simulated_time_drawn_only_when_looked_at():
     cam = camera().scaled(0.25)
     w = World(foam(), [])
     sc = SimCamera(w, cam, scene=Scene(noise_sigma=2.0), seed=3, fps=10.0)
@@ -62,11 +62,15 @@ def test_frames_follow_simulated_time_rendered_at_most_once_a_period():
     sc.open()
     clock = SimClock(w)
     first = sc.latest()
+    assert sc.renders == 0                                      # taken, not yet drawn
+    first.image
+    assert sc.renders == 1
     clock.advance(0.05)
     assert sc.latest() is first and sc.renders == 1             # the same period
     clock.advance(0.3)                                          # t = 0.35: period 3
     third = sc.latest()
-    assert third.index == 3 and third.t_s == w.t and sc.renders == 2
+    assert third.index == 3 and third.t_s == w.t and sc.renders == 1
+    assert third.image is third.image and sc.renders == 2       # drawn once
     assert sc.latest() is third and sc.renders == 2
     # the same world, seed and reads give the same bytes
     w2 = World(foam(), [])
@@ -75,6 +79,29 @@ def test_frames_follow_simulated_time_rendered_at_most_once_a_period():
     SimClock(w2).advance(0.35)
     assert sc2.latest().image.tobytes() == third.image.tobytes()
 
+
+def test_a_frame_drawn_late_shows_the_moment_it_was_taken():
+    """The rod pressed into a box, the frame taken, then the robot backs off and the box
+    is pushed on before anyone looks: the pixels are those of the moment of taking, byte
+    for byte what an eager render of a twin world shows at that moment."""
+    def rig():
+        box = ObjectSpec("box", Pose2D(0.3, 0.0, 0.0), mass_kg=5.0, radius_m=0.06)
+        w = World(foam(), [box])
+        sc = SimCamera(w, camera().scaled(0.25), scene=Scene(noise_sigma=2.0), seed=5)
+        sc.open()
+        clock = SimClock(w)
+        w.drive(0.1, 0.0)
+        clock.advance(1.6)
+        return w, sc, clock
+    w, sc, clock = rig()
+    late = sc.latest()
+    assert max(w.reading.delta_m) > 0.002                       # pressing now
+    w.objects["box"].body.position = (0.6, 0.1)
+    w.drive(-0.2, 0.3)
+    clock.advance(1.0)
+    w2, sc2, _ = rig()
+    assert sc2.latest().image.tobytes() == late.image.tobytes()
+    assert sc.latest().image.tobytes() != late.image.tobytes()
 
 
 def test_a_toppling_object_is_drawn_going_over_then_gone():
