@@ -13,9 +13,11 @@ DESTDIR ?=
 
 venv: $(STAMP)
 
+# --no-compile: byte-compiling every installed file up front (scipy, scikit-image, ...)
+# took about 40 % of the set-up; Python compiles the modules a run imports, once, instead
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-compile -e '.[dev]'
 	touch $(STAMP)
 
 # the paper's office experiment (Fig. 9): the stool blocks the short way from start to goal
