@@ -1,5 +1,5 @@
 """``robot-app`` commands of the visuo-haptic sensor: foam-samples, calibrate-foam,
-render-foam, foam-track."""
+calibrate-camera, render-foam, foam-track."""
 
 from __future__ import annotations
 
@@ -9,13 +9,14 @@ import sys
 from pathlib import Path
 
 import cv2
+import numpy as np
 
 from robot_app.calibfile import CalibrationError
 from robot_app.config import DEFAULT_CAMERA, DEFAULT_CONFIG_PATH, DEFAULT_FOAM
 from robot_app.errors import RobotAppError
 from robot_app.log import get_logger
 from robot_app.perception.calibration import calibration_chart, fit_foam, read_samples
-from robot_app.perception.camera import load_camera
+from robot_app.perception.camera import load_camera, save_camera
 from robot_app.perception.foam import load_foam, save_foam
 from robot_app.perception.foam_material import PURFoam, plate_press_samples, samples_csv
 from robot_app.perception.primitives import best_primitive
@@ -62,6 +63,76 @@ def cmd_calibrate_foam(args: argparse.Namespace, cfg) -> int:
                       "strain_range": [round(v, 4) for v in res.foam.strain_range],
                       "residual_rms_pa": round(res.residual_rms_pa, 2),
                       "monotone": res.monotone}))
+    return 0
+
+
+def _rod_outline(foam) -> np.ndarray:
+    """The idle rod's top outline (foam frame, m): inner edge, then outer edge back."""
+    s = np.linspace(-foam.length_m / 2, foam.length_m / 2, 41)
+    inner, normal = foam.inner_curve(s)
+    return np.vstack([inner, (inner + foam.width_m * normal)[::-1]])
+
+
+def cmd_calibrate_camera(args: argparse.Namespace, cfg) -> int:
+    from robot_app.perception import camera_calibration as cc
+    board = cc.Board.parse(args.board)
+    foam = load_foam(args.foam or DEFAULT_FOAM)
+    if args.plate is None and args.camera is None:
+        raise cc.CameraCalibrationError("calibrate-camera: without --plate, R and P0 must "
+                                        "come from an existing camera file: give --camera")
+    if args.plate is not None and args.camera is not None:
+        raise cc.CameraCalibrationError("calibrate-camera: --plate measures R and P0, "
+                                        "--camera would give them: give one of the two")
+    log = get_logger(cmd="calibrate-camera")
+    views, size = [], None
+    files = cc.image_files(args.images)
+    for k, f in enumerate(files):
+        img = cc.read_image(f)
+        if size is None:
+            size = (img.shape[1], img.shape[0])
+        elif (img.shape[1], img.shape[0]) != size:
+            raise cc.CameraCalibrationError(
+                f"{f}: {img.shape[1]}x{img.shape[0]} px, the first image ({files[0].name}) "
+                f"is {size[0]}x{size[1]}: all views must come from one camera mode")
+        v = cc.find_board(board, img, f.name)
+        views.append(v)
+        log.info("view", image=f.name, corners=len(v.ids), problem=v.problem,
+                 done=f"{k + 1}/{len(files)}")
+    intr = cc.calibrate_intrinsics(board, views, size, f"--images {args.images}")
+    outline = _rod_outline(foam)
+    report = {"views_used": len(intr.views), "views_skipped": [
+        {"image": n, "problem": p} for n, p in intr.skipped],
+        "reprojection_rms_px": round(intr.rms_px, 4),
+        "K": intr.K.round(3).tolist(), "dist": intr.dist.round(6).tolist()}
+    out = Path(args.out)
+    plate_img = plate_view = None
+    if args.plate is not None:
+        plate_img = cc.read_image(args.plate)
+        if (plate_img.shape[1], plate_img.shape[0]) != size:
+            raise cc.CameraCalibrationError(
+                f"--plate {args.plate}: {plate_img.shape[1]}x{plate_img.shape[0]} px, the "
+                f"views are {size[0]}x{size[1]}: the same camera mode is needed")
+        plate_view = cc.find_board(board, plate_img, Path(args.plate).name)
+        pose = cc.plate_pose(plate_view, intr.K, intr.dist, np.array(args.plate_offset_m),
+                             f"--plate {args.plate}")
+        R, P0 = pose.R, pose.P0
+        report |= {"plate_corners": pose.corners, "plate_rms_px": round(pose.rms_px, 4)}
+        where = f"--plate {args.plate}"
+    else:
+        old = load_camera(args.camera)
+        R, P0, where = old.R, old.P0, f"--camera {args.camera}"
+    cam = cc.camera_from(intr, R, P0, outline, where)
+    save_camera(cam, out, header=(
+        f"Camera calibration: {len(intr.views)} views of a {board.cols}x{board.rows} "
+        f"ChArUco board ({board.dictionary}) in {args.images}, RMS {intr.rms_px:.3f} px; "
+        + (f"foam frame from {args.plate}, board origin at {list(args.plate_offset_m)} m "
+           f"in the foam frame" if args.plate else f"foam frame from {args.camera}")
+        + "\nwritten by robot-app calibrate-camera"))
+    report = {"camera": str(out)} | report | {"foam_origin_m": cam.P0.round(5).tolist()}
+    if plate_img is not None:
+        report["picture"] = str(write_png(out.with_suffix(".png"),
+                                          cc.picture(plate_img, plate_view, cam, outline)))
+    print(json.dumps(report))
     return 0
 
 
@@ -166,6 +237,30 @@ def add_commands(sub) -> None:
     c.add_argument("--mounting-radius-m", type=float, default=0.0,
                    help="radius of a curved mounting plate (m); 0 = straight")
     c.set_defaults(func=cmd_calibrate_foam)
+
+    cc = sub.add_parser("calibrate-camera", help="K and dist from views of a ChArUco board; "
+                        "the foam frame (R, P0) from the board lying on the mounting plate; "
+                        "write the camera file and a picture to check it")
+    cc.add_argument("--images", required=True, metavar="DIR",
+                    help="folder of views of the board, tilted and placed differently "
+                    "(at least 5 with the board found)")
+    cc.add_argument("--board", required=True, metavar="charuco:COLSxROWS:SQUARE_M:MARKER_M"
+                    "[:DICT]", help="the board: squares (as cv2.aruco.CharucoBoard counts "
+                    "them), square and marker side (m), the ArUco dictionary (default "
+                    "DICT_5X5_100)")
+    cc.add_argument("--plate", metavar="IMAGE", help="an image of the board lying flat, face "
+                    "up, on the mounting plate, its top edge away from the robot; without "
+                    "it only K and dist are measured")
+    cc.add_argument("--plate-offset-m", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+                    metavar=("DX", "DY", "DZ"), help="where the board's top-left outer "
+                    "corner lies in the foam frame (m; z below the foam's top is negative)")
+    cc.add_argument("--camera", help="without --plate: the camera file whose R and P0 are "
+                    "kept")
+    cc.add_argument("--foam", help="the foam file, for the rod drawn on the picture and the "
+                    "geometry check (default: config/foam_pur.toml)")
+    cc.add_argument("--out", required=True, help="camera file (TOML) to write; a PNG beside "
+                    "it")
+    cc.set_defaults(func=cmd_calibrate_camera)
 
     r = sub.add_parser("render-foam", help="render camera frames of a scene with truth")
     r.add_argument("--scene", required=True, help="scene JSON (sim/scene_file.py)")
