@@ -51,3 +51,29 @@ def test_nothing_when_no_model_explains_the_points():
     s = np.arange(-0.03, 0.03, 0.003)
     pts = np.c_[0.012 + rng.uniform(-0.004, 0.004, len(s)), s]
     assert best_primitive(pts, 0.02 - pts[:, 0], np.tile([1.0, 0], (len(s), 1))) is None
+
+
+def test_the_radius_carries_its_standard_error_and_a_short_arc_is_flagged():
+    """The same 7 cm circle pressed deep (a long arc: a sure radius) and barely (an arc
+    of a few points: the radius trades against the centre): the standard error is what
+    the scatter of many noisy repeats shows, and only the short arc is flagged."""
+    from robot_app.perception.primitives import radius_standard_error
+    r, rng = 0.035, np.random.default_rng(8)
+    for half_m, uncertain in ((0.02, False), (0.006, True)):
+        s = np.arange(-half_m, half_m + 1e-9, 0.003)
+        true = np.c_[0.012 + r - np.sqrt(r * r - s * s), s]
+        fits, ses = [], []
+        for _ in range(200):
+            pts = true + rng.normal(0.0, 7e-5, true.shape) * [1, 0]
+            cx, cy, rr = pratt_circle(pts)
+            fits.append(rr)
+            ses.append(radius_standard_error(pts, cx, cy, rr))
+        assert np.median(ses) == pytest.approx(np.std(fits), rel=0.35), (half_m, np.std(fits))
+        flags = []
+        for _ in range(30):
+            p = best_primitive(true + rng.normal(0.0, 7e-5, true.shape) * [1, 0],
+                               0.02 - true[:, 0], np.tile([1.0, 0.0], (len(s), 1)))
+            if p is not None and p.kind == "circle":    # a short arc may read as a line
+                flags.append(p.params["radius_uncertain"])
+                assert p.to_json()["params"]["radius_uncertain"] is flags[-1]
+        assert flags and all(f is uncertain for f in flags), (half_m, flags)

@@ -33,6 +33,8 @@ MIN_CORNER_DEG = 15.0
 MIN_FACE_DEG = 10.0       # each face of a corner falls away from the apex this much
 POINTED = 0.65            # neighbours below this fraction of the peak: a point contact
 KINDS = ("line", "segment", "corner", "circle")
+POINT_NOISE_M = 7.0e-5    # the contour's static point noise, the floor of a fit's scatter
+RADIUS_UNCERTAIN = 0.10   # a radius whose standard error exceeds this share is flagged
 
 
 @dataclass(frozen=True)
@@ -44,9 +46,14 @@ class Primitive:
     score: float
 
     def to_json(self) -> dict:
+        def num(v):
+            if isinstance(v, bool):
+                return v
+            if isinstance(v, float):
+                return round(v, 6) if math.isfinite(v) else None
+            return [round(x, 6) for x in v]
         return {"kind": self.kind, "score": round(self.score, 4),
-                "params": {k: (round(v, 6) if isinstance(v, float) else
-                               [round(x, 6) for x in v]) for k, v in self.params.items()}}
+                "params": {k: num(v) for k, v in self.params.items()}}
 
 
 def pratt_circle(points: np.ndarray) -> tuple[float, float, float]:
@@ -251,8 +258,28 @@ def _circle(p: np.ndarray, normals: np.ndarray, sigma: float,
         return None
     d = np.abs(np.hypot(p[:, 0] - cx, p[:, 1] - cy) - r)
     covered = d[keep] if keep.sum() >= 4 else d
-    return Primitive("circle", {"centre": [cx, cy], "radius_m": r},
+    se = radius_standard_error(ex, cx, cy, r)
+    return Primitive("circle", {"centre": [cx, cy], "radius_m": r, "radius_se_m": se,
+                                "radius_uncertain": bool(se > RADIUS_UNCERTAIN * r)},
                      score(covered, len(p), sigma))
+
+
+def radius_standard_error(points: np.ndarray, cx: float, cy: float, r: float) -> float:
+    """The standard error (m) of a circle's radius fitted to ``points`` (m): the
+    geometric fit's covariance (J^T J)^-1 s^2 at (cx, cy, r), s the points' scatter about
+    the circle, not below the contour's own point noise. A short, shallow arc leaves the
+    radius free to trade against the centre, and this says how much."""
+    dx, dy = points[:, 0] - cx, points[:, 1] - cy
+    rho = np.maximum(np.hypot(dx, dy), 1e-12)
+    J = np.column_stack([-dx / rho, -dy / rho, -np.ones(len(points))])
+    resid = rho - r
+    dof = max(len(points) - 3, 1)
+    s = max(math.sqrt(float(resid @ resid) / dof), POINT_NOISE_M)
+    try:
+        cov = np.linalg.inv(J.T @ J)
+    except np.linalg.LinAlgError:
+        return math.inf
+    return float(s * math.sqrt(max(cov[2, 2], 0.0)))
 
 
 def candidates(points: np.ndarray, delta: np.ndarray, normals: np.ndarray,
