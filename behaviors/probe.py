@@ -118,6 +118,18 @@ class Probe(Behavior):
         cam, foam = sensor_models(self.ctx)
         params = ProbeParams(push_capability_n=self.ctx.config.robot.push_capability_n,
                              width_m=foam.width_m)
+        writer, folder = None, None
+        if self.ctx.config.process.record_probes:
+            writer = self._writer(target, cam, foam, params)
+            folder = writer.folder
+        self.ctx.extra["probe"] = ProbeRun(target, ProbeSession(cam, foam, params), writer,
+                                           now, folder=None if folder is None else str(folder))
+        self.ctx.emit(f"probing {target.object_id}")
+        self.ctx.extra["odometry_only"] = True     # the probed object may move
+
+    def _writer(self, target: ProbeTarget, cam: Camera, foam: Foam,
+                params: ProbeParams) -> ProbeWriter:
+        """The probe's recording in the state directory, old ones pruned to the limit."""
         removed = self.ctx.state_dir.prune_probes(
             int(self.ctx.config.process.probes_max_mb * 1e6))
         if removed:
@@ -127,15 +139,10 @@ class Probe(Behavior):
         # an id that could lead out of probes/ (one a store was given from outside) is
         # not a folder name
         name = target.object_id if is_file_name(target.object_id) else "object"
-        folder = self.ctx.state_dir.probes / f"{name}-{stamp}"
         tm = self.ctx.telemetry
-        writer = ProbeWriter(folder, cam, foam, params.push_capability_n,
-                             probe_settings(self.ctx).speed_m_s,
-                             sink=None if tm is None else tm.probe_channel(target.object_id))
-        self.ctx.extra["probe"] = ProbeRun(target, ProbeSession(cam, foam, params), writer,
-                                           now, folder=str(folder))
-        self.ctx.emit(f"probing {target.object_id}")
-        self.ctx.extra["odometry_only"] = True     # the probed object may move
+        return ProbeWriter(self.ctx.state_dir.probes / f"{name}-{stamp}", cam, foam,
+                           params.push_capability_n, probe_settings(self.ctx).speed_m_s,
+                           sink=None if tm is None else tm.probe_channel(target.object_id))
 
     def tick(self, now: float, inputs: Inputs) -> str | None:
         run: ProbeRun = self.ctx.extra["probe"]

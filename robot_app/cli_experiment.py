@@ -55,10 +55,12 @@ def cmd_experiment(args: argparse.Namespace, cfg) -> int:
 
     state = args.state_dir
     if state is None:
-        # nothing of a throw-away state dir outlives the run (its probes alone take a few
-        # GB), so it is not recorded either: --state-dir keeps both
+        # nothing of a throw-away state dir outlives the run, so neither the run nor its
+        # probes (a few GB of frames, most of a core to encode) are recorded: --state-dir
+        # keeps both
         state = tempfile.mkdtemp(prefix="robot-app-experiment-")
         cfg = replace_section(cfg, "recording", enabled=False)
+        cfg = replace_section(cfg, "process", record_probes=False)
     try:
         e = run_experiment(args.scene, tuple(args.start), tuple(args.goal), state,
                            map_path=args.map, real_time=args.real_time, cfg=cfg,

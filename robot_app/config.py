@@ -128,6 +128,9 @@ class ProcessSection:
     probes_max_mb: float = key("probe recordings (camera frames, for replaying a probe) are "
                                "kept up to this much disk (MB), the oldest deleted first; "
                                "0 keeps every one", minval=0, maxval=1e7)
+    record_probes: bool = key("record each probe's frames to the state directory (and the "
+                              "recording's probe channel), for replaying it with robot-app "
+                              "tag; false records none")
 
 
 @dataclass(frozen=True)

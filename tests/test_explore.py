@@ -49,6 +49,24 @@ def test_probe_the_stool_stores_a_movable_tag_and_a_replayable_recording(tmp_pat
         proc.close()
 
 
+def test_with_record_probes_off_the_tag_is_stored_and_no_frames_are_written(tmp_path):
+    two_rooms = OFFICE.parent / "two_rooms.toml"
+    proc, _sim = sim_process(tmp_path, two_rooms, camera_fps=20.0,
+                             process={"record_probes": False})
+    try:
+        reply = send(proc, "PROBE ID=nothing")
+        target = reply.split("(objects: ")[1].rstrip(")").split(", ")[0]
+        assert send(proc, f"PROBE ID={target}").startswith("ok exploring 1")
+        assert run_until(proc, lambda: proc.robot.state in ("idle", "fault"), 120.0)
+        assert proc.robot.state == "idle", status(proc)["faults"]
+        tag = json.loads(send(proc, f"TAGS ID={target}")[3:])[0]["tag"]
+        assert tag is not None and tag["explorations"] == 1 and not tag.get("failures")
+        assert list(proc.state.probes.iterdir()) == []
+        assert not proc.robot.ctx.extra.get("writers")
+    finally:
+        proc.close()
+
+
 def _door_scene(height_m: float, door: tuple[float, float], box_kg: float) -> str:
     """A room split by a wall at x = 3 m, its door (y from, to) with a box in it; the wall
     stops 0.6 m short of the top, a long way round, when the room is taller than 3.2 m."""
