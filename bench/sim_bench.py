@@ -45,7 +45,7 @@ def run(seconds: float, camera_scale: float | None, laser: bool = True) -> float
         cam = SimCamera(world, load_camera(DEFAULT_CAMERA).scaled(camera_scale), scene.looks,
                         Scene(noise_sigma=4.0), fps=30.0)
         cam.open()
-        cam.latest().image    # the static layers are built once per camera: not timed
+        _ = cam.latest().image    # the static layers are built once per camera: untimed
     t0 = time.perf_counter()
     while world.t < seconds:
         base.drive(0.3, 0.4 * ((int(world.t) % 4) - 1.5))
@@ -53,7 +53,7 @@ def run(seconds: float, camera_scale: float | None, laser: bool = True) -> float
         base.latest()
         las.latest()
         if cam is not None:
-            cam.latest().image  # drawn once per 1/30 s period, when first looked at
+            _ = cam.latest().image  # drawn once per 1/30 s period, when first looked at
     return world.t / (time.perf_counter() - t0)
 
 

@@ -63,7 +63,7 @@ def test_frames_follow_simulated_time_drawn_only_when_looked_at():
     clock = SimClock(w)
     first = sc.latest()
     assert sc.renders == 0                                      # taken, not yet drawn
-    first.image
+    assert first.image is not None
     assert sc.renders == 1
     clock.advance(0.05)
     assert sc.latest() is first and sc.renders == 1             # the same period
