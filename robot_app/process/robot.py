@@ -315,6 +315,10 @@ class Robot:
                     and frame.index > self._frame_index + 1:
                 self.counters["frames_dropped"] += frame.index - self._frame_index - 1
             self._frame_index = frame.index if watching else None
+            if watching:
+                # the pixels are taken here, in the camera's callback, not in the tick
+                # that reads them (a simulated frame is drawn when first looked at)
+                _ = frame.image
             self._new_frame = frame
             self.counters["frames"] += 1
         period = 1.0 / self.cfg.camera.fps
