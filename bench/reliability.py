@@ -210,8 +210,10 @@ def main() -> int:
         if soak_min > 0:
             rep = soak(soak_min * 60.0, progress=say).summary()
             print(f"  soak: {rep['simulated_s'] / 60:.0f} min simulated, {rep['cycles']} "
-                  f"cycles; RSS {rep['rss_mb_start']} -> {rep['rss_mb_end']} MB (growth "
-                  f"{rep['rss_growth_mb']} MB); fds {rep['fds_start']} -> {rep['fds_end']}; "
+                  f"cycles; RSS (medians of the first and last 10 min) {rep['rss_mb_start']}"
+                  f" -> {rep['rss_mb_end']} MB (growth {rep['rss_growth_mb']} MB, fitted "
+                  f"slope {rep['rss_slope_mb_per_h']} MB/h); fds {rep['fds_start']} -> "
+                  f"{rep['fds_end']}; "
                   f"loop p99 {rep['loop_p99_ms_first_10min']} ms first 10 min, "
                   f"{rep['loop_p99_ms_last_10min']} ms last 10 min; faults "
                   f"{len(rep['faults'])}")

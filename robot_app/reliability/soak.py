@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent.parent
+SAMPLE_S = 30.0       # RSS, fds and loop p99 are sampled this often (simulated s)
 OFFICE = REPO / "config" / "scenes" / "office.toml"
 
 
@@ -42,23 +43,37 @@ class SoakReport:
     cycles: int = 0
     samples: list[tuple[float, float, int, float]] = field(default_factory=list)
     faults: list[str] = field(default_factory=list)
+    first_cycle_s: float | None = None    # when the first cycle (the warm-up) ended
 
     def summary(self) -> dict:
+        """The figures. RSS swings by tens of MB within a cycle (frames queued for the
+        disk, planner caches rebuilt), so growth compares the median of the samples of the
+        first 10 minutes (the first cycle's warm-up left out) with the median of the last
+        10 minutes', and the fitted slope over the whole soak says whether it climbs."""
         s = np.array([(t, r, f, p) for t, r, f, p in self.samples]) if self.samples \
             else np.zeros((0, 4))
-        early = s[s[:, 0] <= 600] if len(s) else s
-        late = s[s[:, 0] >= s[-1, 0] - 600] if len(s) else s
-        first = s[min(1, len(s) - 1)] if len(s) else None     # after the first cycle's warm-up
+        # after the first cycle's warm-up (caches, graphs, the camera's static layers)
+        cut = self.first_cycle_s if self.first_cycle_s is not None else -math.inf
+        warm = s[s[:, 0] >= cut] if len(s) else s
+        early = warm[warm[:, 0] <= warm[0, 0] + 600] if len(warm) else warm
+        late = warm[warm[:, 0] >= warm[-1, 0] - 600] if len(warm) else warm
+        slope = None
+        if len(warm) >= 3 and np.ptp(warm[:, 0]) > 0:
+            slope = round(float(np.polyfit(warm[:, 0] / 3600.0, warm[:, 1], 1)[0]), 2)
+        p99_early = s[s[:, 0] <= 600] if len(s) else s
+        p99_late = s[s[:, 0] >= s[-1, 0] - 600] if len(s) else s
+
+        def med(rows, col: int) -> float | None:
+            return None if not len(rows) else round(float(np.median(rows[:, col])), 3)
         return {"simulated_s": round(self.simulated_s, 1), "cycles": self.cycles,
-                "rss_mb_start": None if first is None else round(float(first[1]), 1),
-                "rss_mb_end": None if not len(s) else round(float(s[-1, 1]), 1),
-                "rss_growth_mb": None if first is None else round(float(s[-1, 1] - first[1]), 1),
-                "fds_start": None if first is None else int(first[2]),
+                "rss_mb_start": med(early, 1), "rss_mb_end": med(late, 1),
+                "rss_growth_mb": None if not len(warm)
+                else round(med(late, 1) - med(early, 1), 1),
+                "rss_slope_mb_per_h": slope,
+                "fds_start": None if not len(warm) else int(warm[0, 2]),
                 "fds_end": None if not len(s) else int(s[-1, 2]),
-                "loop_p99_ms_first_10min": None if not len(early)
-                else round(float(np.median(early[:, 3])), 3),
-                "loop_p99_ms_last_10min": None if not len(late)
-                else round(float(np.median(late[:, 3])), 3),
+                "loop_p99_ms_first_10min": med(p99_early, 3),
+                "loop_p99_ms_last_10min": med(p99_late, 3),
                 "faults": self.faults}
 
 
@@ -81,10 +96,22 @@ def soak(simulated_s: float, progress: Callable[[str], None] | None = None) -> S
         proc = Process(cfg, Path(tmp), sim=sim, env={})
         robot, reactor = proc.robot, proc.reactor
 
+        t0 = math.inf
+        last_sample = -math.inf
+
+        def sample() -> None:
+            nonlocal last_sample
+            now = reactor.monotonic()
+            last_sample = now
+            p99 = reactor.stats.percentiles_ms()["p99_ms"] or math.nan
+            rep.samples.append((now - t0, rss_mb(), open_fds(), p99))
+
         def until_idle(limit_s: float) -> bool:
             end = reactor.monotonic() + limit_s
             while reactor.monotonic() < end:
                 reactor.run_once()
+                if reactor.monotonic() - last_sample >= SAMPLE_S and t0 < math.inf:
+                    sample()
                 if robot.state in ("idle", "fault"):
                     return robot.state == "idle"
             return False
@@ -115,13 +142,14 @@ def soak(simulated_s: float, progress: Callable[[str], None] | None = None) -> S
                         send("RESET")
                         until_idle(5.0)
                 rep.cycles += 1
-                t = reactor.monotonic() - t0
-                p99 = reactor.stats.percentiles_ms()["p99_ms"] or math.nan
-                rep.samples.append((t, rss_mb(), open_fds(), p99))
+                sample()
+                t, rss, fds, p99 = rep.samples[-1]
+                if rep.first_cycle_s is None:
+                    rep.first_cycle_s = t
                 if progress is not None:
                     progress(f"soak: {t / 60:.0f}/{simulated_s / 60:.0f} min simulated, "
-                             f"cycle {rep.cycles}, RSS {rep.samples[-1][1]:.0f} MB, "
-                             f"fds {rep.samples[-1][2]}, loop p99 {p99:.2f} ms")
+                             f"cycle {rep.cycles}, RSS {rss:.0f} MB, fds {fds}, loop p99 "
+                             f"{p99:.2f} ms")
             rep.simulated_s = reactor.monotonic() - t0
         finally:
             proc.close()
