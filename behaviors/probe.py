@@ -118,12 +118,11 @@ class Probe(Behavior):
         cam, foam = sensor_models(self.ctx)
         params = ProbeParams(push_capability_n=self.ctx.config.robot.push_capability_n,
                              width_m=foam.width_m)
-        writer, folder = None, None
-        if self.ctx.config.process.record_probes:
-            writer = self._writer(target, cam, foam, params)
-            folder = writer.folder
+        writer = self._writer(target, cam, foam, params) \
+            if self.ctx.config.process.record_probes else None
         self.ctx.extra["probe"] = ProbeRun(target, ProbeSession(cam, foam, params), writer,
-                                           now, folder=None if folder is None else str(folder))
+                                           now, folder=None if writer is None
+                                           else str(writer.folder))
         self.ctx.emit(f"probing {target.object_id}")
         self.ctx.extra["odometry_only"] = True     # the probed object may move
 
