@@ -161,11 +161,17 @@ def main() -> int:
         defects += lf.moved_without_drive + lf.status_failures
         # 1b. the parsers
         for name, fn in (("kobuki", parsers.fuzz_kobuki), ("scip", parsers.fuzz_scip)):
-            small, big = fn(nbytes // 10, seed=2), fn(nbytes, seed=3)
+            # the rates are each the best of a few runs of the same stream: one run of a
+            # shared machine's timing is mostly its neighbours'
+            smalls = [fn(nbytes // 10, seed=2) for _ in range(5)]
+            bigs = [fn(nbytes, seed=3) for _ in range(3)]
+            small, big = smalls[0], bigs[0]
+            rate_small = min(r.us_per_byte for r in smalls)
+            rate_big = min(r.us_per_byte for r in bigs)
             print(f"  {name}: {big.bytes_fed} bytes fuzzed, {big.frames_planted} intact frames "
-                  f"planted, {big.lost} lost; {big.us_per_byte:.3f} us/byte "
-                  f"({big.us_per_byte / max(small.us_per_byte, 1e-9):.2f}x the rate of a "
-                  f"stream 10x shorter)")
+                  f"planted, {big.lost} lost; {rate_big:.3f} us/byte "
+                  f"({rate_big / max(rate_small, 1e-9):.2f}x the rate of a "
+                  f"stream 10x shorter, best of 3 and of 5 runs)")
             defects += big.lost + small.lost
         n = parsers.random_bytes_never_raise(nbytes, seed=4)
         print(f"  random bytes through every parser: {n}, no exception")
