@@ -201,7 +201,8 @@ def cmd_foam_track(args: argparse.Namespace, cfg) -> int:
             log.info("initialised on the idle rod", frame=path.name)
         m = tracker.track(frame)
         prims = fit_contacts(tracker, m)
-        print(json.dumps({"frame": path.name, "contacts": contacts_json(m, prims)}),
+        print(json.dumps({"frame": path.name, "contacts": contacts_json(m, prims),
+                          "unseen": [[round(a, 4), round(b, 4)] for a, b in m.unseen]}),
               flush=True)
         if out is not None:
             write_png(out / f"overlay_{path.stem}.png", overlay(frame, cam, m, prims,

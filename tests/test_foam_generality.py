@@ -68,3 +68,32 @@ def test_rough_rod_position_may_be_off_by_a_few_mm(shift_px):
     m = tr.track(img)
     assert sum(c.force_n for c in m.contacts) == pytest.approx(truth.regions[0]["force_n"],
                                                                abs=0.2)
+
+
+@pytest.mark.parametrize("shift_px", [300, 700])
+def test_the_rod_partly_out_of_the_image_is_unseen_never_contact(shift_px):
+    """The principal point moved so the rod's left end leaves the image: idle frames read
+    no contact (without the mask these shifts read 2 and 4 spurious ones over six
+    frames), the stretch out of view is reported, and a press in view still reads
+    right."""
+    from tests.sensor_helpers import camera
+    cam = camera()
+    k = cam.K.copy()
+    k[0, 2] += shift_px
+    away = replace(cam, K=k)
+    f = foam()
+    tr = FoamTracker(away, f)
+    tr.initialise(render(away, f, Scene(seed=1, **NOISE))[0])
+    for seed in range(2, 8):
+        m = tr.track(render(away, f, Scene(seed=seed, **NOISE))[0])
+        assert m.contacts == [], (seed, m.contacts)
+    assert len(m.unseen) == 1
+    s1, s2 = m.unseen[0]
+    assert s1 == -f.length_m / 2 and -0.1 < s2 < 0.0           # the left end, out of view
+    d = depth_for_force(f, lambda x: cylinder(f, x, 0.03, 0.04), 3.0)
+    img, truth = render(away, f, Scene(objects=(SceneObject("c", cylinder(f, d, 0.03, 0.04)),),
+                                       seed=9, **NOISE))
+    m = tr.track(img)
+    assert len(m.contacts) == 1 and m.contacts[0].s1_m > s2
+    want = sum(r["force_n"] for r in truth.regions)
+    assert abs(m.contacts[0].force_n - want) <= 0.2 * want

@@ -70,6 +70,8 @@ class Measurement:
     inner_shift_px: float
     edge_strength: float
     contour_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: stretches of the rod [s1, s2] (m) the camera does not see: never read as contact
+    unseen: list[tuple[float, float]] = field(default_factory=list)
 
 
 class FoamTracker:
@@ -99,6 +101,8 @@ class FoamTracker:
         self.width_idle_m: np.ndarray | None = None
         self.e_bar = 1.0
         self.frame_size: tuple[int, int] | None = None
+        self.seen = np.ones(len(self.s), bool)      # points whose search lines are in view
+        self.unseen: list[tuple[float, float]] = []
         self._offset_cache: dict[tuple, np.ndarray] = {}
 
     # --- sampling -----------------------------------------------------------------
@@ -151,6 +155,7 @@ class FoamTracker:
 
         Later frames without contact refine that zero (``zero_frames``)."""
         self.frame_size = (idle.shape[1], idle.shape[0])
+        self._find_unseen()
         off = self._snap_inner(idle)
         self.inner_idle = self.inner_model_px + off[:, None] * self.out_dir
         # outer: pushed outwards from just beyond the inner edge to the stable outer edge
@@ -169,6 +174,27 @@ class FoamTracker:
         self._line_m = np.einsum("kjc,kc->kj", xy, self.normals)   # along the normal (m)
         self.width_idle_m = self._width_m(np.zeros(len(self.s)), self.t_idle)
         self.zero_count = 1
+
+    def _find_unseen(self) -> None:
+        """Mark the points whose search lines (the inner snake's, the outer snake's to
+        beyond the idle outer edge, with the parallel lines and the smoothing's reach)
+        leave the frame: what lies there the camera does not see."""
+        w, h = self.frame_size
+        p = self.p
+        reach = 3.0 * p.blur_px + 2.0 * p.step_px
+        lo = -max(p.inner_search_px, p.inner_track_px) - reach
+        hi = float(self.width_model_px.max()) * (1 + p.outer_margin_m / self.foam.width_m) \
+            + p.inner_search_px + reach
+        ends = [self.inner_model_px + t * self.out_dir + a * self.across
+                for t in (lo, hi) for a in (-p.blur_px, p.blur_px)]
+        inside = [(e[:, 0] >= 0) & (e[:, 0] <= w - 1) & (e[:, 1] >= 0) & (e[:, 1] <= h - 1)
+                  for e in ends]
+        self.seen = np.logical_and.reduce(inside)
+        half = 0.5 * (self.s[1] - self.s[0]) if len(self.s) > 1 else 0.0
+        edges = np.flatnonzero(np.diff(np.r_[0, (~self.seen).astype(np.int8), 0]))
+        self.unseen = [(float(max(self.s[a] - half, -self.foam.length_m / 2)),
+                        float(min(self.s[b - 1] + half, self.foam.length_m / 2)))
+                       for a, b in edges.reshape(-1, 2)]
 
     def _foam_term(self, col: np.ndarray, first: int) -> np.ndarray:
         """E_f (K, J) in [0, 1]: how unlike foam the samples between the inner edge and
@@ -286,6 +312,7 @@ class FoamTracker:
         self.e_bar = 0.8 * self.e_bar + 0.2 * e_bar
         width = self._width_m(off, t)
         delta = self.width_idle_m - width
+        delta[~self.seen] = 0.0             # what the camera does not see is no contact
         outer = inner + t[:, None] * self.out_dir
         cts = contacts(self.foam, self.s, delta, p.noise_m)
         if not cts and self.zero_count < p.zero_frames:
@@ -294,9 +321,10 @@ class FoamTracker:
             self.zero_count += 1
             self.width_idle_m += (width - self.width_idle_m) / self.zero_count
         contour = self._inner_model + (self.foam.width_m - delta)[:, None] * self.normals
+        shift = float(np.mean(off[self.seen])) if self.seen.any() else 0.0
         return Measurement(s_m=self.s, delta_m=delta, outer_px=outer, inner_px=inner,
-                           contacts=cts, inner_shift_px=float(np.mean(off)),
-                           edge_strength=e_bar, contour_m=contour)
+                           contacts=cts, inner_shift_px=shift, edge_strength=e_bar,
+                           contour_m=contour, unseen=list(self.unseen))
 
 
 def _chroma(col: np.ndarray) -> np.ndarray:
