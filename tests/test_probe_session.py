@@ -190,3 +190,29 @@ def test_a_fall_stops_and_stopped_does_not():
         still.update(0.05 * k, (x, 0.0), touch(3.0) if k else [])
     assert "stopped" in [e.name for e in still.events]
     assert still.stop_reason() is None
+
+
+def _lost_track(force_after: list[float]) -> TagSegmenter:
+    """Pushing at 3 N, the object's track is lost at once on frame 4; ``force_after``
+    is what the foam reads from that frame on."""
+    from robot_app.perception.scene_tracking import ObjectStep
+    seg = TagSegmenter(ProbeParams(push_capability_n=20.0, width_m=0.02))
+    forces = [0.0, 3.0, 3.0, 3.0] + force_after
+    for k, f in enumerate(forces):
+        step = ObjectStep(None, False, lost=(k == 4)) if k else None
+        seg.update(0.05 * k, (0.002 * k, 0.0), touch(f) if f else [], object_step=step)
+    return seg
+
+
+def test_a_lost_track_with_the_force_gone_is_a_fall_at_the_loss():
+    seg = _lost_track([3.0, 0.0, 0.0])                # the force goes a frame later
+    falls = [e.t_s for e in seg.events if e.name == "fall"]
+    assert falls == [pytest.approx(0.2)] and seg.stop_reason() == "fall"
+
+
+def test_a_lost_track_while_the_foam_still_holds_the_object_is_no_fall():
+    """Glare or blur loses the features while the rod still presses the object: the
+    force says it is there, so it did not fall."""
+    seg = _lost_track([3.0, 3.1, 3.0, 3.2, 3.0])
+    assert "fall" not in [e.name for e in seg.events] and seg.stop_reason() is None
+    assert seg.tag().fall is False

@@ -17,7 +17,8 @@ scene tracking, it cuts the probe into phases by events and measures each phase:
   (farther than the rod's width past contact: the object is movable), each an event the
   first time it holds; :meth:`TagSegmenter.stop_reason` is the rule itself, frame by
   frame, and the one place it is written.
-- ``fall`` (the object's track was lost at once, or the force vanished while pushing) and
+- ``fall`` (the object's track was lost at once and the foam no longer felt it within
+  two frames, or the force vanished while pushing and stayed gone) and
   ``textureless`` (the object shows no features: the tag rests on forces alone).
 
 A phase that never happened leaves its properties undefined (None).
@@ -88,6 +89,10 @@ class _Sample:
     turned: float | None = None   # the object's turn since its tracking began (rad)
 
 
+#: frames after a lost track within which the force must go for it to be a fall
+LOST_CONFIRM_FRAMES = 2
+
+
 @dataclass
 class TagSegmenter:
     """Feed :meth:`update` every frame; :meth:`tag` at the end."""
@@ -113,6 +118,10 @@ class TagSegmenter:
         self._prev_force = 0.0
         self._drop_at: float | None = None
         self._drop_from = 0.0
+        # a sudden loss of the object's track: when, the force before it, frames since
+        self._lost_at: float | None = None
+        self._lost_from = 0.0
+        self._lost_frames = 0
         self._speed = 0.0
         # the latest frame, for the stop rule
         self._force_now = 0.0
@@ -166,8 +175,18 @@ class TagSegmenter:
             self._textureless_frames += object_step.textureless
             if self._textureless_frames >= 3:
                 self._emit("textureless", t_s)
-            if object_step.lost and self._t_stopped is None:
-                self._emit("fall", t_s)
+            if object_step.lost and self._t_stopped is None and self._lost_at is None:
+                self._lost_at, self._lost_from, self._lost_frames = t_s, self._prev_force, 0
+        if self._lost_at is not None:
+            # a lost track is a fall only once the foam no longer holds the object: a
+            # force still there means the tracking, not the object, went (glare, blur)
+            if force < max(p.contact_force_n, p.fall_force_drop * self._lost_from):
+                self._emit("fall", self._lost_at)
+                self._lost_at = None
+            else:
+                self._lost_frames += 1
+                if self._lost_frames >= LOST_CONFIRM_FRAMES:
+                    self._lost_at = None
         moving = self._speed > p.still_speed_m_s
         # the force vanished while the platform drove on, and stays gone on the next
         # frame with the platform still driving (a platform stopping frees a door too)
