@@ -165,8 +165,10 @@ def record_probe(ctx: Context, now: float) -> None:
     run: ProbeRun | None = ctx.extra.pop("probe", None)
     target: ProbeTarget = ctx.extra["probe_target"]
     store = ctx.extra.get("store")
-    failed = run is None or run.result is None
-    why = ctx.extra.pop("probe_failed", None) or (run.failed if run is not None else None)
+    # a probe that ran to its end may still give no tag (no contact, too little evidence)
+    failed = run is None or run.result is None or not run.result.tag.measured
+    why = ctx.extra.pop("probe_failed", None) or (run.failed if run is not None else None) \
+        or (run.result.refused if run is not None and run.result is not None else None)
     tag = HapticTag() if failed else run.result.tag
     if store is None:
         return

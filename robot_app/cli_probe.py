@@ -29,6 +29,9 @@ def tag_json(acq: Acquired) -> dict:
     """The tag keys (undefined ones null) and the events, as the CLI prints them."""
     t = acq.tag
     out = {k: getattr(t, k) for k in NUMERIC + ("primitive",) + EVENTS}
+    out["frames"], out["travel_m"] = t.frames, round(t.travel_m, 5)
+    if acq.refused is not None:
+        out["refused"] = acq.refused
     out["events"] = [{"name": e.name, "t_s": e.t_s} for e in acq.events]
     return out
 

@@ -3,7 +3,10 @@
 Properties are None when undefined (the phase that measures them never happened), never
 0 by accident. The JSON form uses the keys ``static_friction_n``, ``dynamic_friction_n``,
 ``deceleration_s``, ``drift``, ``deformability``, ``rotation_rad_per_m``, ``primitive``,
-``fixed``, ``fall``, ``explorations``, ``failures``; a missing key is undefined.
+``fixed``, ``fall``, ``explorations``, ``failures``, and the evidence behind them,
+``frames`` (camera frames in contact, up to the stop) and ``travel_m`` (the platform's
+travel from the touch to the stop, m), summed over the explorations; a missing key is
+undefined (evidence: 0).
 Refining with a new exploration keeps running means of the numeric properties (over the
 explorations that measured them) and majority votes of the fixed and fall events.
 """
@@ -43,6 +46,8 @@ class HapticTag:
     fall: bool | None = None
     explorations: int = 0
     failures: int = 0
+    frames: int = 0             # camera frames in contact behind the tag
+    travel_m: float = 0.0       # platform travel in contact behind the tag (m)
     # per-property sample counts and event counts behind the running estimates
     samples: dict[str, int] = field(default_factory=dict, compare=False)
 
@@ -68,13 +73,17 @@ class HapticTag:
                                if getattr(self, k) is not None}
         out["explorations"] = self.explorations
         out["failures"] = self.failures
+        if self.frames:
+            out["frames"] = self.frames
+            out["travel_m"] = self.travel_m
         return out
 
     @classmethod
     def from_json(cls, doc: Any, where: str = "tag") -> HapticTag:
         if not isinstance(doc, dict):
             raise TagError(f"{where}: must be an object with tag keys")
-        known = set(NUMERIC) | set(EVENTS) | {"primitive", "explorations", "failures"}
+        known = set(NUMERIC) | set(EVENTS) | {"primitive", "explorations", "failures",
+                                               "frames", "travel_m"}
         extra = sorted(set(doc) - known)
         if extra:
             raise TagError(f"{where}: unknown key(s) {', '.join(extra)} (known: "
@@ -102,11 +111,17 @@ class HapticTag:
         if p is not None and p not in PRIMITIVES:
             raise TagError(f"{where}.primitive = {p!r}: must be one of {', '.join(PRIMITIVES)}")
         kw["primitive"] = p
-        for k in ("explorations", "failures"):
+        for k in ("explorations", "failures", "frames"):
             v = doc.get(k, 0)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise TagError(f"{where}.{k} = {v!r}: must be a count (0 or more)")
             kw[k] = v
+        v = doc.get("travel_m", 0.0)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
+                or v < 0:
+            raise TagError(f"{where}.travel_m = {v!r}: must be a finite distance (m, 0 or "
+                           f"more)")
+        kw["travel_m"] = float(v)
         if kw["failures"] > kw["explorations"]:
             raise TagError(f"{where}.failures = {kw['failures']}: must not exceed "
                            f"explorations = {kw['explorations']}")
@@ -144,4 +159,6 @@ class HapticTag:
         kw["primitive"] = new.primitive or self.primitive
         kw["explorations"] = self.explorations + 1
         kw["failures"] = self.failures + (1 if failed else 0)
+        kw["frames"] = self.frames + new.frames
+        kw["travel_m"] = self.travel_m + new.travel_m
         return HapticTag(**kw, samples=s)

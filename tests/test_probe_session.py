@@ -216,3 +216,21 @@ def test_a_lost_track_while_the_foam_still_holds_the_object_is_no_fall():
     seg = _lost_track([3.0, 3.1, 3.0, 3.2, 3.0])
     assert "fall" not in [e.name for e in seg.events] and seg.stop_reason() is None
     assert seg.tag().fall is False
+
+
+def test_a_tag_on_too_little_evidence_is_refused_as_a_failure():
+    """A touch of a fifth of a millimetre, then the platform stops: no
+    measurement, a failure saying why; a probe of many frames carries its evidence."""
+    seg = TagSegmenter(ProbeParams(push_capability_n=20.0, width_m=0.02))
+    for k, (x, f) in enumerate([(0.0, 0.0), (0.0003, 1.0), (0.0005, 1.2), (0.0005, 1.2),
+                                (0.0005, 1.2)]):
+        seg.update(0.05 * k, (x, 0.0), touch(f) if f else [])
+    tag = seg.tag()
+    assert tag.failures == 1 and not tag.measured and tag.static_friction_n is None
+    assert seg.refused.startswith("too little evidence: 3 frames and 0.2 mm")
+    good = TagSegmenter(ProbeParams(push_capability_n=20.0, width_m=0.02))
+    for k in range(30):                               # 2 mm a frame into 3 N
+        good.update(0.05 * k, (0.002 * k, 0.0), touch(3.0) if k >= 5 else [])
+    tag = good.tag()
+    assert tag.measured and good.refused is None
+    assert tag.frames == 25 and tag.travel_m == pytest.approx(0.048)

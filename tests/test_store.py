@@ -33,10 +33,23 @@ def test_undefined_is_not_zero_and_json_round_trips():
     ({"explorations": 1, "failures": 2}, r"failures = 2: must not exceed explorations = 1"),
     ({"primitive": "blob"}, r"primitive = 'blob'"),
     ({"weight": 3}, r"unknown key\(s\) weight"),
+    ({"frames": -2}, r"frames = -2: must be a count"),
+    ({"travel_m": float("nan")}, r"travel_m = nan: must be a finite distance"),
 ])
 def test_bad_tags_name_the_key(doc, message):
     with pytest.raises(TagError, match=message):
         HapticTag.from_json(doc, "objects[2].tag")
+
+
+def test_the_evidence_travels_with_the_tag_and_adds_up():
+    t = HapticTag(static_friction_n=8.1, fixed=False, explorations=1, frames=40,
+                  travel_m=0.031)
+    assert HapticTag.from_json(t.to_json()) == t
+    old = HapticTag.from_json({"static_friction_n": 8.1, "explorations": 1})  # before it
+    assert old.frames == 0 and old.travel_m == 0.0 and "frames" not in old.to_json()
+    both = HapticTag().refine(t).refine(HapticTag(static_friction_n=7.9, frames=25,
+                                                  travel_m=0.02))
+    assert both.frames == 65 and both.travel_m == pytest.approx(0.051)
 
 
 def test_refinement_keeps_running_means_and_votes():

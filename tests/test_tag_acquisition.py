@@ -121,7 +121,8 @@ def test_probe_folder_through_the_cli(tmp_path, capsys):
     assert main(["tag", str(d)]) == 0
     doc = json.loads(capsys.readouterr().out)
     keys = {"static_friction_n", "dynamic_friction_n", "deceleration_s", "drift",
-            "deformability", "rotation_rad_per_m", "primitive", "fixed", "fall", "events"}
+            "deformability", "rotation_rad_per_m", "primitive", "fixed", "fall", "frames",
+            "travel_m", "events"}
     assert set(doc) == keys
     assert doc["dynamic_friction_n"] == pytest.approx(acq.tag.dynamic_friction_n, rel=1e-6)
     assert [e["name"] for e in doc["events"]][:2] == ["contact", "motion"]

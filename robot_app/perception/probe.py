@@ -302,6 +302,7 @@ class Acquired:
     events: list[Event]
     timeline: Timeline
     textureless: bool
+    refused: str | None = None       # why the tag is a failure (too little evidence, ...)
 
 
 @dataclass(frozen=True)
@@ -399,10 +400,11 @@ class ProbeSession:
     def result(self) -> Acquired:
         """The probe so far: its tag, events, timeline and whether it was textureless."""
         seg, tl = self.segmenter, self.timeline
-        return Acquired(seg.tag(), list(seg.events),
+        tag = seg.tag()
+        return Acquired(tag, list(seg.events),
                         Timeline(list(tl.t_s), list(tl.force_n), list(tl.delta_m),
                                  list(tl.platform_m), list(tl.object_m)),
-                        seg.textureless)
+                        seg.textureless, seg.refused)
 
     @property
     def last(self) -> ProbeStep | None:

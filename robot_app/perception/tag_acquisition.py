@@ -91,6 +91,10 @@ class _Sample:
 
 #: frames after a lost track within which the force must go for it to be a fall
 LOST_CONFIRM_FRAMES = 2
+#: the least evidence a tag stands on: frames in contact and platform travel (m) from
+#: the touch to the stop; a probe with less is refused as a failure, not a measurement
+MIN_FRAMES = 3
+MIN_TRAVEL_M = 0.001
 
 
 @dataclass
@@ -122,6 +126,8 @@ class TagSegmenter:
         self._lost_at: float | None = None
         self._lost_from = 0.0
         self._lost_frames = 0
+        #: why :meth:`tag` refused the probe (None: it did not)
+        self.refused: str | None = None
         self._speed = 0.0
         # the latest frame, for the stop rule
         self._force_now = 0.0
@@ -303,7 +309,18 @@ class TagSegmenter:
     def tag(self, primitive: str | None = None) -> HapticTag:
         """The tag of this probe (one exploration; a probe without contact is a failure),
         measured phase by phase between the events."""
+        self.refused = None
         if self._t_contact is None:
+            self.refused = "no contact"
+            return HapticTag(explorations=1, failures=1)
+        end = self._t_stopped if self._t_stopped is not None else math.inf
+        inside = [s for s in self.samples if self._t_contact <= s.t <= end]
+        frames = len(inside)
+        travel = inside[-1].travel - inside[0].travel if inside else 0.0
+        if frames < MIN_FRAMES or travel < MIN_TRAVEL_M:
+            self.refused = (f"too little evidence: {frames} frames and {travel * 1000:.1f} mm "
+                            f"of travel in contact (at least {MIN_FRAMES} and "
+                            f"{MIN_TRAVEL_M * 1000:g} mm)")
             return HapticTag(explorations=1, failures=1)
         fell = self.has("fall")
         moved = self._t_motion is not None and not fell
@@ -364,7 +381,7 @@ class TagSegmenter:
         return HapticTag(static_friction_n=hf, dynamic_friction_n=hf2, deceleration_s=hi,
                          drift=hs, deformability=hd, rotation_rad_per_m=hr, primitive=prim,
                          fixed=not moved and not fell, fall=fell, explorations=1,
-                         failures=0)
+                         failures=0, frames=frames, travel_m=travel)
 
     @property
     def textureless(self) -> bool:
