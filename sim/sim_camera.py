@@ -50,6 +50,11 @@ class SimCamera:
         self._open = False
 
     def open(self) -> None:
+        """Start delivering. The renderer's static layers for this camera (each pixel's
+        point on the floor and the objects' plane: seconds at 1600x896) are made now, as a
+        real camera starts up, not in the middle of the first probe."""
+        if not self._open:
+            render(self.camera, self.world.foam, self.scene)
         self._open = True
         self.fault = None
 
@@ -115,15 +120,19 @@ class SimCamera:
         def draw() -> np.ndarray:
             self.renders += 1
             return render(self.camera, foam, sc, truth)[0]
-        return SimFrame(draw, self.world.t, index)
+        return SimFrame(t_s=self.world.t, index=index, draw=draw)
 
 
 class SimFrame(CameraFrame):
-    """A :class:`CameraFrame` whose pixels are drawn when first read (then kept)."""
+    """A :class:`CameraFrame` whose pixels are drawn when first read (then kept); made
+    with ``image`` (as ``dataclasses.replace`` does) it holds those pixels."""
 
-    def __init__(self, draw: Callable[[], np.ndarray], t_s: float, index: int) -> None:
+    def __init__(self, image: np.ndarray | None = None, t_s: float = 0.0, index: int = 0,
+                 *, draw: Callable[[], np.ndarray] | None = None) -> None:
+        if (image is None) == (draw is None):
+            raise ValueError("SimFrame: give either the image or how to draw it")
         object.__setattr__(self, "_draw", draw)
-        object.__setattr__(self, "_image", None)
+        object.__setattr__(self, "_image", image)
         object.__setattr__(self, "t_s", t_s)
         object.__setattr__(self, "index", index)
 
