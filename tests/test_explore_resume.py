@@ -38,16 +38,21 @@ def _start(cfg: Path, state: Path) -> subprocess.Popen:
     p = subprocess.Popen([sys.executable, "-m", "robot_app", "--config", str(cfg), "run",
                           "--state-dir", str(state), "--sim", str(OFFICE)], cwd=REPO,
                          stdout=subprocess.DEVNULL, stderr=open(state.parent / "run.log", "a"))
-    end = time.monotonic() + 30
-    while not tty.exists():
-        assert p.poll() is None and time.monotonic() < end
-        time.sleep(0.05)
-    while '"state":"idle"' not in send_line(str(tty), "STATUS"):
-        assert time.monotonic() < end
-        time.sleep(0.1)
-    s = load_sim_scene(OFFICE).start
-    assert send_line(str(tty), "MAP LOAD NAME=office").startswith("ok")
-    assert send_line(str(tty), f"POSE X={s.x} Y={s.y} A={s.theta}").startswith("ok")
+    try:
+        end = time.monotonic() + 30
+        while not tty.exists():
+            assert p.poll() is None and time.monotonic() < end
+            time.sleep(0.05)
+        while '"state":"idle"' not in send_line(str(tty), "STATUS"):
+            assert time.monotonic() < end
+            time.sleep(0.1)
+        s = load_sim_scene(OFFICE).start
+        assert send_line(str(tty), "MAP LOAD NAME=office").startswith("ok")
+        assert send_line(str(tty), f"POSE X={s.x} Y={s.y} A={s.theta}").startswith("ok")
+    except BaseException:
+        p.kill()                     # a start that failed leaves no robot running behind
+        p.wait(10)
+        raise
     return p
 
 
