@@ -109,13 +109,16 @@ def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps:
 
 def trip_base(emu, bits_attr: str, bits: int):
     """Make the emulated Kobuki report ``bits`` in its ``bits_attr`` flag byte while
-    ``trip["on"]``; ``trip["trace"]`` records per 20 ms period the speed it moved by
+    ``trip["on"]`` (set ``trip["armed"]`` to turn it on in the first period the base
+    moves, so a loaded machine cannot trip it just after a stop); ``trip["trace"]`` records per 20 ms period the speed it moved by
     (mm/s, the last Base Control received) and whether that period's frame carried them."""
-    trip = {"on": False, "trace": []}
+    trip = {"on": False, "armed": False, "trace": []}
     real = emu._integrate
 
     def integrate(dt):
         speed = emu.state.speed_mm_s
+        if trip["armed"] and speed != 0:
+            trip["on"] = True           # armed: trips in the first period it moves
         real(dt)
         if trip["on"]:
             setattr(emu.state, bits_attr, getattr(emu.state, bits_attr) | bits)

@@ -93,7 +93,7 @@ def test_kill_9_in_the_middle_of_exploring_loses_no_acknowledged_tag(tmp_path):
         assert tags[FIRST]["explorations"] == 1        # not probed again
         assert tags[SECOND] is not None
         assert send_line(tty, "SHUTDOWN").startswith("ok")
-        assert p.wait(20) == 0
+        assert p.wait(90) == 0          # it finishes writing the probe recordings first
     finally:
         if p.poll() is None:
             os.kill(p.pid, signal.SIGKILL)

@@ -172,7 +172,7 @@ def _trips_to_a_stop(proc, trip, kind: str) -> None:
     faults naming it, and once stopped the base never moves again. (That the stop is the
     driver's answer to that very frame is the driver test's and the campaign's to show:
     here the machine's own gate would stop it a tick later anyway.)"""
-    trip["on"] = True
+    trip["armed"] = True
     assert run_until(proc, lambda: proc.robot.state == "fault", 2.0)
     run_until(proc, lambda: False, 0.5)
     speeds = after_trip(trip["trace"])

@@ -134,10 +134,17 @@ def test_socket_that_goes_away_does_not_raise(tmp_path: Path) -> None:
 
 
 def test_send_failure_is_logged_once_at_debug(tmp_path: Path) -> None:
+    import logging
     n = Notifier({"NOTIFY_SOCKET": str(tmp_path / "nobody-listens")})
-    with structlog.testing.capture_logs() as logs:
-        for _ in range(5):
-            n.watchdog()
+    # debug lines pass whatever level an earlier test in this worker configured
+    saved = structlog.get_config()
+    structlog.configure(wrapper_class=structlog.make_filtering_bound_logger(logging.DEBUG))
+    try:
+        with structlog.testing.capture_logs() as logs:
+            for _ in range(5):
+                n.watchdog()
+    finally:
+        structlog.configure(**saved)
     assert len(logs) == 1
     assert logs[0]["log_level"] == "debug" and "nobody-listens" in logs[0]["notify_socket"]
 
