@@ -76,7 +76,7 @@ def _bumper_periods(folder: Path) -> float | None:
         send(proc, "DRIVE V=0.2 W=0 T=5")
         run_until(proc, lambda: base.state.speed_mm_s > 0, 5.0)
         run_until(proc, lambda: False, 0.3)
-        trip["on"] = True
+        trip["armed"] = True
         run_until(proc, lambda: False, 0.5)
         speeds = after_trip(trip["trace"])
         return float(speeds.index(0)) if 0 in speeds else None

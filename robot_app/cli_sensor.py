@@ -239,29 +239,29 @@ def add_commands(sub) -> None:
                    help="radius of a curved mounting plate (m); 0 = straight")
     c.set_defaults(func=cmd_calibrate_foam)
 
-    cc = sub.add_parser("calibrate-camera", help="K and dist from views of a ChArUco board; "
+    cal = sub.add_parser("calibrate-camera", help="K and dist from views of a ChArUco board; "
                         "the foam frame (R, P0) from the board lying on the mounting plate; "
                         "write the camera file and a picture to check it")
-    cc.add_argument("--images", required=True, metavar="DIR",
+    cal.add_argument("--images", required=True, metavar="DIR",
                     help="folder of views of the board, tilted and placed differently "
                     "(at least 5 with the board found)")
-    cc.add_argument("--board", required=True, metavar="charuco:COLSxROWS:SQUARE_M:MARKER_M"
+    cal.add_argument("--board", required=True, metavar="charuco:COLSxROWS:SQUARE_M:MARKER_M"
                     "[:DICT]", help="the board: squares (as cv2.aruco.CharucoBoard counts "
                     "them), square and marker side (m), the ArUco dictionary (default "
                     "DICT_5X5_100)")
-    cc.add_argument("--plate", metavar="IMAGE", help="an image of the board lying flat, face "
+    cal.add_argument("--plate", metavar="IMAGE", help="an image of the board lying flat, face "
                     "up, on the mounting plate, its top edge away from the robot; without "
                     "it only K and dist are measured")
-    cc.add_argument("--plate-offset-m", type=float, nargs=3, default=(0.0, 0.0, 0.0),
+    cal.add_argument("--plate-offset-m", type=float, nargs=3, default=(0.0, 0.0, 0.0),
                     metavar=("DX", "DY", "DZ"), help="where the board's top-left outer "
                     "corner lies in the foam frame (m; z below the foam's top is negative)")
-    cc.add_argument("--camera", help="without --plate: the camera file whose R and P0 are "
+    cal.add_argument("--camera", help="without --plate: the camera file whose R and P0 are "
                     "kept")
-    cc.add_argument("--foam", help="the foam file, for the rod drawn on the picture and the "
+    cal.add_argument("--foam", help="the foam file, for the rod drawn on the picture and the "
                     "geometry check (default: config/foam_pur.toml)")
-    cc.add_argument("--out", required=True, help="camera file (TOML) to write; a PNG beside "
+    cal.add_argument("--out", required=True, help="camera file (TOML) to write; a PNG beside "
                     "it")
-    cc.set_defaults(func=cmd_calibrate_camera)
+    cal.set_defaults(func=cmd_calibrate_camera)
 
     r = sub.add_parser("render-foam", help="render camera frames of a scene with truth")
     r.add_argument("--scene", required=True, help="scene JSON (sim/scene_file.py)")

@@ -110,8 +110,9 @@ def sim_process(tmp_path: Path, scene: str | Path, map_objects=None, camera_fps:
 def trip_base(emu, bits_attr: str, bits: int):
     """Make the emulated Kobuki report ``bits`` in its ``bits_attr`` flag byte while
     ``trip["on"]`` (set ``trip["armed"]`` to turn it on in the first period the base
-    moves, so a loaded machine cannot trip it just after a stop); ``trip["trace"]`` records per 20 ms period the speed it moved by
-    (mm/s, the last Base Control received) and whether that period's frame carried them."""
+    moves, so a loaded machine cannot trip it just after a stop); ``trip["trace"]``
+    records per 20 ms period the speed it moved by (mm/s, the last Base Control received)
+    and whether that period's frame carried them."""
     trip = {"on": False, "armed": False, "trace": []}
     real = emu._integrate
 

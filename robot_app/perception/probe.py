@@ -400,8 +400,7 @@ class ProbeSession:
     def result(self) -> Acquired:
         """The probe so far: its tag, events, timeline and whether it was textureless."""
         seg, tl = self.segmenter, self.timeline
-        tag = seg.tag()
-        return Acquired(tag, list(seg.events),
+        return Acquired(seg.tag(), list(seg.events),
                         Timeline(list(tl.t_s), list(tl.force_n), list(tl.delta_m),
                                  list(tl.platform_m), list(tl.object_m)),
                         seg.textureless, seg.refused)

@@ -126,8 +126,6 @@ class TagSegmenter:
         self._lost_at: float | None = None
         self._lost_from = 0.0
         self._lost_frames = 0
-        #: why :meth:`tag` refused the probe (None: it did not)
-        self.refused: str | None = None
         self._speed = 0.0
         # the latest frame, for the stop rule
         self._force_now = 0.0
@@ -306,22 +304,29 @@ class TagSegmenter:
             self._emit("motion", window[0].t)
 
     # -- the result
+    def _evidence(self) -> tuple[int, float]:
+        """Frames in contact and the platform's travel (m) from the touch to the stop."""
+        end = self._t_stopped if self._t_stopped is not None else math.inf
+        inside = [s for s in self.samples if self._t_contact <= s.t <= end]
+        return len(inside), inside[-1].travel - inside[0].travel if inside else 0.0
+
+    @property
+    def refused(self) -> str | None:
+        """Why this probe gives no tag (no contact, too little evidence), or None."""
+        if self._t_contact is None:
+            return "no contact"
+        frames, travel = self._evidence()
+        if frames < MIN_FRAMES or travel < MIN_TRAVEL_M:
+            return (f"too little evidence: {frames} frames and {travel * 1000:.1f} mm of "
+                    f"travel in contact (at least {MIN_FRAMES} and {MIN_TRAVEL_M * 1000:g} mm)")
+        return None
+
     def tag(self, primitive: str | None = None) -> HapticTag:
         """The tag of this probe (one exploration; a probe without contact is a failure),
         measured phase by phase between the events."""
-        self.refused = None
-        if self._t_contact is None:
-            self.refused = "no contact"
+        if self.refused is not None:
             return HapticTag(explorations=1, failures=1)
-        end = self._t_stopped if self._t_stopped is not None else math.inf
-        inside = [s for s in self.samples if self._t_contact <= s.t <= end]
-        frames = len(inside)
-        travel = inside[-1].travel - inside[0].travel if inside else 0.0
-        if frames < MIN_FRAMES or travel < MIN_TRAVEL_M:
-            self.refused = (f"too little evidence: {frames} frames and {travel * 1000:.1f} mm "
-                            f"of travel in contact (at least {MIN_FRAMES} and "
-                            f"{MIN_TRAVEL_M * 1000:g} mm)")
-            return HapticTag(explorations=1, failures=1)
+        frames, travel = self._evidence()
         fell = self.has("fall")
         moved = self._t_motion is not None and not fell
         end_a = self._t_motion if self._t_motion is not None else math.inf

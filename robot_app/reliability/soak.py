@@ -96,7 +96,7 @@ def soak(simulated_s: float, progress: Callable[[str], None] | None = None) -> S
         proc = Process(cfg, Path(tmp), sim=sim, env={})
         robot, reactor = proc.robot, proc.reactor
 
-        t0 = math.inf
+        t0 = reactor.monotonic()        # simulated time counts from boot
         last_sample = -math.inf
 
         def sample() -> None:
@@ -110,7 +110,7 @@ def soak(simulated_s: float, progress: Callable[[str], None] | None = None) -> S
             end = reactor.monotonic() + limit_s
             while reactor.monotonic() < end:
                 reactor.run_once()
-                if reactor.monotonic() - last_sample >= SAMPLE_S and t0 < math.inf:
+                if reactor.monotonic() - last_sample >= SAMPLE_S:
                     sample()
                 if robot.state in ("idle", "fault"):
                     return robot.state == "idle"
@@ -126,7 +126,6 @@ def soak(simulated_s: float, progress: Callable[[str], None] | None = None) -> S
             send("MAP LOAD NAME=office")
             send(f"POSE X={start.x} Y={start.y} A={start.theta}")
             legs = [(4.2, 1.6, "haptic"), (2.0, 2.4, "visual")]
-            t0 = reactor.monotonic()
             while reactor.monotonic() - t0 < simulated_s:
                 sim.world.put_back()            # the robot keeps its own pose estimate
                 for line in ["EXPLORE AGAIN=1"] + [f"GOTO X={x} Y={y} MODE={m}"
