@@ -33,6 +33,7 @@ from robot_app.names import is_file_name
 from robot_app.perception.camera import Camera, load_camera
 from robot_app.perception.foam import Foam, load_foam
 from robot_app.perception.probe import Acquired, ProbeSession, ProbeWriter
+from robot_app.perception.scene_tracking import warm_mask_grid
 from robot_app.perception.tag_acquisition import ProbeParams
 
 APPROACH_M_S = 0.08
@@ -105,6 +106,23 @@ def sensor_models(ctx: Context) -> tuple[Camera, Foam]:
         models = (load_camera(DEFAULT_CAMERA), load_foam(DEFAULT_FOAM))
         ctx.extra["sensor_models"] = models
     return models
+
+
+def warm_sensor(ctx: Context) -> bool:
+    """One slice of a probe's one-off sensor work, done ahead of the first probe a tick
+    at a time: the camera and foam files, then the rays of the object masks' grid. True
+    when nothing is left (or it cannot be done: the probe will say why)."""
+    if ctx.extra.get("sensor_warm_failed"):
+        return True
+    try:
+        if "sensor_models" not in ctx.extra:
+            sensor_models(ctx)
+            return False
+        cam, _ = ctx.extra["sensor_models"]
+        return warm_mask_grid(cam, 0.0)
+    except Exception as exc:    # a bad camera file: the first probe stops on it, and says so
+        ctx.extra["sensor_warm_failed"] = repr(exc)
+        return True
 
 
 def _xy(inputs: Inputs) -> tuple[float, float] | None:

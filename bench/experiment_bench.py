@@ -7,7 +7,10 @@ make bench.
    (``Planner.warm_step``), the plan-query slices (``Sliced.step``), the queries made
    in one call, and the builds a query had to finish at once (none, when every graph
    was built ahead a slice per tick), against the 20 ms tick budget.
-3. The loop's p99 over the run (the reactor's own statistics).
+3. The perception inside the loop's ticks: each camera frame's step of a probe or a push
+   (the foam tracker, the object's tracking, the tag segmenter), its one-offs included
+   (the rod's start on the idle frame, the object's mask and corners at the contact).
+4. The loop's p99 over the run (the reactor's own statistics).
 Prints figures and ratios only.
 """
 
@@ -21,6 +24,7 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
+import robot_app.perception.probe as probe_mod  # noqa: E402
 import robot_app.planning.planner as planner_mod  # noqa: E402
 import robot_app.planning.steps as steps_mod  # noqa: E402
 from robot_app.config import DEFAULT_FOAM, load_config  # noqa: E402
@@ -35,7 +39,7 @@ OFFICE = REPO / "config" / "scenes" / "office.toml"
 def main() -> None:
     # the planner's work inside the loop's ticks: graph-building slices, query slices,
     # whole queries made at once (visual plans), and builds a query had to finish at once
-    slices: dict[str, list[float]] = {"build": [], "query": [], "plan": []}
+    slices: dict[str, list[float]] = {"build": [], "query": [], "plan": [], "frame": []}
 
     def timing(name, fn):
         def wrapper(*a, **k):
@@ -49,6 +53,18 @@ def main() -> None:
     planner_mod.Planner.warm_step = timing("build", planner_mod.Planner.warm_step)
     steps_mod.Sliced.step = timing("query", steps_mod.Sliced.step)
     planner_mod.Planner.plan = timing("plan", planner_mod.Planner.plan)
+    # a frame's perception also by the loop thread's own CPU time: what the step costs
+    # where the robot's computer is not shared, as the wall time is on this machine
+    cpu: list[float] = []
+    session_step = timing("frame", probe_mod.ProbeSession.step)
+
+    def frame_cpu(*a, **k):
+        t0 = time.thread_time()
+        try:
+            return session_step(*a, **k)
+        finally:
+            cpu.append(time.thread_time() - t0)
+    probe_mod.ProbeSession.step = frame_cpu
     sync = []
     finish = planner_mod.Planner._finish
 
@@ -98,6 +114,11 @@ def main() -> None:
     print(f"    queries made at once (visual plans, and the experiment's own) "
           f"{spread(slices['plan'])}")
     print(f"    builds a query had to finish at once: {len(sync)} ({', '.join(sync) or '-'})")
+    print(f"  perception inside a tick, per camera frame of a probe or push: "
+          f"{spread(slices['frame'])}; over the 20 ms tick: "
+          f"{sum(x > 0.020 for x in slices['frame'])}")
+    print(f"    the same by the loop thread's CPU time: {spread(cpu)}; over the 20 ms "
+          f"tick: {sum(x > 0.020 for x in cpu)}")
     if loops:
         st = loops[-1]
         print(f"  loop p50 {st.get('p50_ms')} ms, p99 {st.get('p99_ms')} ms "

@@ -338,7 +338,7 @@ class ProbeSession:
         self.foam = foam
         self.tracker = FoamTracker(cam, foam)
         self.objects = ObjectMotion(cam, scene)
-        mask_rays(cam)          # now, not at the contact, where the object's mask is made
+        mask_rays(cam, 0.0)     # now, not at the contact, where the object's mask is made
         self.segmenter = TagSegmenter(self.params)
         self.timeline = Timeline()
         self._start: tuple[float, float] | None = None

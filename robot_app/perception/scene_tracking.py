@@ -183,13 +183,12 @@ class _FeatureTrack:
         self.stay_in_mask = stay_in_mask    # or follow a feature wherever it goes
         self.min_eig = min_eig              # weaker corners are not taken,
         self.noise_eig = noise_eig          # nor those below this x the noise variance
-        ys, xs = np.nonzero(region)
         h, w = region.shape
-        if len(ys) == 0:
-            ys, xs = np.array([0, h - 1]), np.array([0, w - 1])
+        bx, by, bw, bh = cv2.boundingRect(np.ascontiguousarray(region).view(np.uint8))
+        if bw == 0 or bh == 0:
+            bx, by, bw, bh = 0, 0, w, h
         m = self.MARGIN_PX
-        self.roi = (max(0, ys.min() - m), min(h, ys.max() + 1 + m),
-                    max(0, xs.min() - m), min(w, xs.max() + 1 + m))
+        self.roi = (max(0, by - m), min(h, by + bh + m), max(0, bx - m), min(w, bx + bw + m))
         self.off = np.float32([self.roi[2], self.roi[0]])
         self.prev: np.ndarray | None = None
         self.pts: np.ndarray | None = None       # (n, 1, 2) in the region's pixels
@@ -270,20 +269,47 @@ class _FeatureTrack:
 
     def _corners(self, gray: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """Shi-Tomasi corners (n, 1, 2) inside ``mask`` (the region's pixels), without those
-        whose smaller eigenvalue is below ``min_eig``."""
-        if not mask.any():
+        whose smaller eigenvalue is below ``min_eig``.
+
+        The search looks only at the mask's bounding box and the few pixels around it that
+        a corner's measure reaches (the region's margin is there for the optical flow),
+        and the eigenvalue test only at the corners found: a fresh set of corners is
+        taken within one tick of the loop."""
+        mask = np.ascontiguousarray(mask)
+        bx, by, bw, bh = cv2.boundingRect(mask.view(np.uint8))
+        if bw == 0 or bh == 0:
             return np.zeros((0, 1, 2), np.float32)
-        found = cv2.goodFeaturesToTrack(gray, self.p.max_features, 0.01, 7,
-                                        mask=np.ascontiguousarray(mask), blockSize=7)
+        h, w = gray.shape
+        m = _CORNER_REACH_PX + 4
+        y0, y1 = max(0, by - m), min(h, by + bh + m)
+        x0, x1 = max(0, bx - m), min(w, bx + bw + m)
+        g, k = gray[y0:y1, x0:x1], np.ascontiguousarray(mask[y0:y1, x0:x1])
+        found = cv2.goodFeaturesToTrack(g, self.p.max_features, 0.01, 7, mask=k, blockSize=7)
         if found is None:
             return np.zeros((0, 1, 2), np.float32)
-        if self.min_eig <= 0 and self.noise_eig <= 0:
-            return found.astype(np.float32)
-        floor = max(self.min_eig, self.noise_eig * noise_sigma(gray, mask) ** 2)
-        eig = cv2.cornerMinEigenVal(gray, 7)
-        r = found[:, 0, 1].astype(int).clip(0, gray.shape[0] - 1)
-        c = found[:, 0, 0].astype(int).clip(0, gray.shape[1] - 1)
-        return found[eig[r, c] >= floor].astype(np.float32)
+        if self.min_eig > 0 or self.noise_eig > 0:
+            floor = max(self.min_eig, self.noise_eig * noise_sigma(g, k) ** 2)
+            found = found[_min_eigenvalues(g, found[:, 0]) >= floor]
+        return (found + np.float32([x0, y0])).astype(np.float32)
+
+
+#: how far (px) from a pixel the smaller eigenvalue of its 7 x 7 structure tensor
+#: (over 3 x 3 Sobel derivatives) looks
+_CORNER_REACH_PX = 4
+
+
+def _min_eigenvalues(gray: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """``cv2.cornerMinEigenVal(gray, 7)`` at the pixels ``pts`` (n, 2) (x, y), from a small
+    patch around each (the whole image where a patch would cross its border)."""
+    r = pts[:, 1].astype(int).clip(0, gray.shape[0] - 1)
+    c = pts[:, 0].astype(int).clip(0, gray.shape[1] - 1)
+    a = _CORNER_REACH_PX
+    if len(r) and (r.min() < a or c.min() < a or r.max() >= gray.shape[0] - a
+                   or c.max() >= gray.shape[1] - a):
+        return cv2.cornerMinEigenVal(gray, 7)[r, c]
+    return np.array([cv2.cornerMinEigenVal(np.ascontiguousarray(
+        gray[y - a:y + a + 1, x - a:x + a + 1]), 7)[a, a] for y, x in zip(r, c)],
+        np.float32)
 
 
 #: blind to planes and ramps, its response to white noise has the norm 6 x sigma
@@ -293,8 +319,20 @@ _NOISE_KERNEL = np.float32([[1, -2, 1], [-2, 4, -2], [1, -2, 1]])
 def noise_sigma(gray: np.ndarray, mask: np.ndarray) -> float:
     """White image noise (gray levels) in ``mask`` of ``gray``, after Immerkaer (1996):
     the median absolute response to a filter that smooth surfaces do not excite."""
-    r = cv2.filter2D(gray, cv2.CV_32F, _NOISE_KERNEL)[mask > 0]
-    return 1.4826 * float(np.median(np.abs(r))) / 6.0 if len(r) else 0.0
+    if gray.dtype != np.uint8:
+        r = cv2.filter2D(gray, cv2.CV_32F, _NOISE_KERNEL)[mask > 0]
+        return 1.4826 * float(np.median(np.abs(r))) / 6.0 if len(r) else 0.0
+    # 8-bit levels through an integer kernel give integers (|r| <= 16 x 255): their
+    # median is read from a histogram, the same number as np.median, in a fraction
+    # of the time on a region of a few hundred thousand pixels
+    r = np.abs(cv2.filter2D(gray, cv2.CV_16S, _NOISE_KERNEL.astype(np.int16))[mask > 0])
+    if not len(r):
+        return 0.0
+    cum = np.cumsum(np.bincount(r))
+    n = len(r)
+    lo = int(np.searchsorted(cum, (n - 1) // 2 + 1))     # the (n-1)//2-th smallest
+    hi = int(np.searchsorted(cum, n // 2 + 1))           # the n//2-th smallest
+    return 1.4826 * (0.5 * (lo + hi)) / 6.0
 
 
 def _gray(frame: np.ndarray) -> np.ndarray:
@@ -303,30 +341,98 @@ def _gray(frame: np.ndarray) -> np.ndarray:
 
 #: plane masks are decided on every MASK_STEP-th pixel in each direction
 MASK_STEP = 4
-#: the undistorted rays of the mask grid, per camera (the camera kept with them, so its
-#: id is not reused): undistorting them is most of a mask's cost, and a probe makes its
+#: the mask grid per camera (the camera kept with it, so its id is not reused): its
+#: undistorted rays, the grid's shape, and where the rays meet each plane asked for.
+#: Undistorting and intersecting are most of a mask's cost, and a probe makes its
 #: object's mask at the moment of contact
-MASK_RAYS_CACHE: dict[int, tuple[Camera, np.ndarray, tuple[int, int]]] = {}
+MASK_RAYS_CACHE: dict[int, tuple[Camera, np.ndarray, tuple[int, int],
+                                 dict[float, np.ndarray]]] = {}
 
 
-def mask_rays(cam: Camera) -> tuple[np.ndarray, tuple[int, int]]:
-    """The mask grid's undistorted rays (n, 3) for ``cam`` and the grid's shape (rows,
-    columns); made once per camera. Call it ahead of a time-critical first mask."""
+#: a grid whose rays are being made a slice at a time (:func:`warm_mask_grid`): the
+#: camera, the grid's pixels and shape, the rays made so far and how many points they cover
+_WARMING: dict[int, tuple[Camera, np.ndarray, tuple[int, int], list[np.ndarray], int]] = {}
+#: grid points undistorted by one slice of :func:`warm_mask_grid` (a few ms)
+WARM_POINTS = 6_000
+
+
+def _grid_pixels(cam: Camera) -> tuple[np.ndarray, tuple[int, int]]:
+    vv, uu = np.mgrid[0:cam.height:MASK_STEP, 0:cam.width:MASK_STEP]
+    return np.stack([uu.ravel(), vv.ravel()], axis=1).astype(float), uu.shape
+
+
+def _keep_grid(cam: Camera, rays: np.ndarray, shape: tuple[int, int]
+               ) -> tuple[Camera, np.ndarray, tuple[int, int], dict[float, np.ndarray]]:
+    if len(MASK_RAYS_CACHE) >= 8:
+        MASK_RAYS_CACHE.clear()
+    got = MASK_RAYS_CACHE[id(cam)] = (cam, rays, shape, {})
+    return got
+
+
+def _mask_grid(cam: Camera) -> tuple[Camera, np.ndarray, tuple[int, int],
+                                     dict[float, np.ndarray]]:
     got = MASK_RAYS_CACHE.get(id(cam))
     if got is None or got[0] is not cam:
-        vv, uu = np.mgrid[0:cam.height:MASK_STEP, 0:cam.width:MASK_STEP]
-        uv = np.stack([uu.ravel(), vv.ravel()], axis=1).astype(float)
-        if len(MASK_RAYS_CACHE) >= 8:
-            MASK_RAYS_CACHE.clear()
-        got = MASK_RAYS_CACHE[id(cam)] = (cam, cam.rays(uv), uu.shape)
-    return got[1], got[2]
+        uv, shape = _grid_pixels(cam)
+        got = _keep_grid(cam, cam.rays(uv), shape)
+    return got
+
+
+def warm_mask_grid(cam: Camera, z_m: float, points: int = WARM_POINTS) -> bool:
+    """One slice of :func:`mask_rays` (``cam``, ``z_m``): the undistorted rays of up to
+    ``points`` more grid points, or, once they are all made, their points on the plane
+    z = ``z_m`` (m). True when nothing is left to make. A process calls it a slice per
+    tick ahead of its first probe, so that no tick undistorts the whole grid at once
+    (some 50 ms for a 1600 x 896 camera); the rays are the same as made in one go."""
+    got = MASK_RAYS_CACHE.get(id(cam))
+    if got is not None and got[0] is cam:
+        if z_m in got[3]:
+            return True
+        _plane_points(cam, z_m)
+        return True
+    warming = _WARMING.get(id(cam))
+    if warming is None or warming[0] is not cam:
+        _WARMING.clear()
+        warming = (cam, *_grid_pixels(cam), [], 0)
+    _, uv, shape, parts, done = warming
+    step = max(1, int(points))
+    parts.append(cam.rays(uv[done:done + step]))
+    done = min(len(uv), done + step)
+    if done < len(uv):
+        _WARMING[id(cam)] = (cam, uv, shape, parts, done)
+        return False
+    _WARMING.pop(id(cam), None)
+    _keep_grid(cam, np.concatenate(parts), shape)
+    return False
+
+
+def mask_rays(cam: Camera, z_m: float | None = None) -> tuple[np.ndarray, tuple[int, int]]:
+    """The mask grid's undistorted rays (n, 3) for ``cam`` and the grid's shape (rows,
+    columns); made once per camera. Call it ahead of a time-critical first mask, with
+    the plane's height ``z_m`` (m) to have the rays' points on it made too."""
+    _, rays, shape, planes = _mask_grid(cam)
+    if z_m is not None:
+        _plane_points(cam, z_m)
+    return rays, shape
+
+
+def _plane_points(cam: Camera, z_m: float) -> np.ndarray:
+    """Where the mask grid's rays meet the plane z = ``z_m`` (n, 2) m; once per plane."""
+    _, rays, _, planes = _mask_grid(cam)
+    xy = planes.get(z_m)
+    if xy is None:
+        if len(planes) >= 8:
+            planes.clear()
+        xy = planes[z_m] = cam.rays_to_plane(rays, z_m)
+        xy.setflags(write=False)
+    return xy
 
 
 def plane_mask(cam: Camera, z_m: float, inside) -> np.ndarray:
     """uint8 mask (H, W) of the pixels whose ray meets the plane z = ``z_m`` at a point
     (x, y) for which ``inside(x, y)`` holds (arrays in, bool array out)."""
-    rays, shape = mask_rays(cam)
-    xy = cam.rays_to_plane(rays, z_m)
+    _, _, shape, _ = _mask_grid(cam)
+    xy = _plane_points(cam, z_m)
     small = inside(xy[:, 0], xy[:, 1]).reshape(shape).astype(np.uint8)
     return cv2.resize(small, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST)
 

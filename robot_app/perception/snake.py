@@ -33,6 +33,10 @@ from robot_app.perception.camera import Camera, check_geometry
 from robot_app.perception.foam import Contact, Foam, contacts
 
 
+#: spacing (px) of the samples of each search line's foam-plane table
+LINE_TABLE_PX = 1.0
+
+
 @dataclass(frozen=True)
 class SnakeParams:
     """Tracker parameters; lengths in m unless marked px."""
@@ -167,7 +171,9 @@ class FoamTracker:
         self.e_bar = float(np.mean(g))
         # inner and outer points always lie on the same fixed line through the idle inner
         # point: tabulate that line's foam-plane coordinate once (Eqn. 3 per sample)
-        a = np.arange(-self.p.inner_track_px - 2, hi + 2 + 1e-9, 0.25)
+        # (a pixel apart: the line's foam-plane image is so nearly straight over a pixel
+        # that interpolating in it errs by under a micrometre)
+        a = np.arange(-self.p.inner_track_px - 2, hi + 2 + 1e-9, LINE_TABLE_PX)
         uv = self.inner_idle[:, None, :] + a[None, :, None] * self.out_dir[:, None, :]
         xy = self.cam.pixel_to_plane(uv.reshape(-1, 2)).reshape(len(self.s), len(a), 2)
         self._line_a = a
@@ -233,18 +239,40 @@ class FoamTracker:
     def _snap_inner(self, idle: np.ndarray) -> np.ndarray:
         """Inner snake on the idle frame, point by point (SPEC section 3): the middle
         point searches widely around the rough rod position, each next point near where
-        its neighbour snapped; returns offsets (px) along the lines from the model."""
+        its neighbour snapped; returns offsets (px) along the lines from the model.
+
+        Every line's edge profile is sampled once, over a band that holds the middle
+        point's search and a neighbour's step beyond it; the walk from point to point
+        then only reads those profiles (one image lookup instead of one per point). A
+        walk that leaves the band goes on with a search of its own."""
         k = len(self.s)
         mid = k // 2
-        r = self.p.inner_search_px
+        p = self.p
+        r, near = p.inner_search_px, p.inner_track_px
+        band = np.arange(-(r + 2 * near), r + 2 * near + 1e-9, p.step_px)
+        g = self._profiles(idle, self.inner_model_px, band)
+        inner = (np.abs(band) <= r + 1e-9)
+        inner[[0, -1]] = False
+        j = int(np.flatnonzero(inner)[np.argmax(g[mid][inner])])
         off = np.zeros(k)
-        off[mid] = self._edge_search(idle, self.inner_model_px[mid:mid + 1], -r, r)[0][0]
-        near = self.p.inner_track_px
+        off[mid] = _refine(band, g[mid:mid + 1], np.array([j]))[0]
+        # a neighbour's step: the samples within ``near`` of where it snapped, less the
+        # window's two ends (the sub-pixel step needs a sample either side)
+        half = int(round(near / p.step_px)) - 1
+        rows = g.tolist()           # the walk reads single samples: plain floats are faster
+        t0, n = float(band[0]), len(band)
         for order in (range(mid + 1, k), range(mid - 1, -1, -1)):
             prev = mid
             for i in order:
-                o = self.inner_model_px[i:i + 1] + off[prev] * self.out_dir[i:i + 1]
-                off[i] = off[prev] + self._edge_search(idle, o, -near, near)[0][0]
+                c = int(round((off[prev] - t0) / p.step_px))
+                if c - half < 1 or c + half > n - 2:
+                    o = self.inner_model_px[i:i + 1] + off[prev] * self.out_dir[i:i + 1]
+                    off[i] = off[prev] + self._edge_search(idle, o, -near, near)[0][0]
+                else:
+                    row = rows[i]
+                    jj = max(range(c - half, c + half + 1), key=row.__getitem__)
+                    off[i] = t0 + p.step_px * (jj + _parabola(row[jj - 1], row[jj],
+                                                              row[jj + 1]))
                 prev = i
         return _median_smooth(off, 5)
 
@@ -348,6 +376,12 @@ def _refine(t: np.ndarray, score: np.ndarray, j: np.ndarray) -> np.ndarray:
     den = a - 2 * b + c
     frac = np.where(np.abs(den) > 1e-12, 0.5 * (a - c) / den, 0.0)
     return t[j] + np.clip(frac, -0.5, 0.5) * (t[1] - t[0])
+
+
+def _parabola(a: float, b: float, c: float) -> float:
+    """:func:`_refine`'s sub-sample step (in samples) for one peak b between a and c."""
+    den = a - 2.0 * b + c
+    return min(max(0.5 * (a - c) / den, -0.5), 0.5) if abs(den) > 1e-12 else 0.0
 
 
 def _median_smooth(x: np.ndarray, k: int) -> np.ndarray:

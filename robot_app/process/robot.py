@@ -18,6 +18,7 @@ import structlog
 
 from behaviors import BEHAVIORS
 from behaviors.context import Context, Inputs
+from behaviors.probe import warm_sensor
 from drivers.interfaces import Base, Camera, Laser, Pose2D, between, compose
 from robot_app.config import Config
 from robot_app.faults import Faults
@@ -217,17 +218,19 @@ class Robot:
             if event is not None:
                 self.fire(event)
                 break
-        self._plan_ahead()
+        if not self._plan_ahead():
+            warm_sensor(self.ctx)
         self._show("tick", self, now, inputs)
         self._watch_writers()
         return self._next("tick", now, BASE_PERIOD_S)
 
-    def _plan_ahead(self) -> None:
+    def _plan_ahead(self) -> bool:
         """A slice of the planner's missing graphs (its default budget of work units,
         about half a tick; then those of the planner for the world after a push under
         way), so a behaviour that plans finds them built and no tick builds a whole
         graph. A build that fails is kept by the planner and raised to the behaviour that
-        plans next, which says so."""
+        plans next, which says so. True if this tick did a slice (a tick that did not
+        has room for a slice of the probe's sensor work instead)."""
         for key in ("planner", "next_planner"):      # the one in use first
             planner = self.ctx.extra.get(key)
             if planner is None or planner.ready():
@@ -236,7 +239,8 @@ class Robot:
                 planner.warm_step()
             except Exception as exc:
                 log.warning("planner build failed", planner=key, error=repr(exc))
-            return
+            return True
+        return False
 
     def _watch_writers(self) -> None:
         """Probe recordings finish on their own thread after the probe: a finished one is
