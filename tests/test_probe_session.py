@@ -234,3 +234,50 @@ def test_a_tag_on_too_little_evidence_is_refused_as_a_failure():
     tag = good.tag()
     assert tag.measured and good.refused is None
     assert tag.frames == 25 and tag.travel_m == pytest.approx(0.048)
+
+
+def test_a_recording_the_disk_cannot_keep_up_with_is_abandoned_cleanly(tmp_path, monkeypatch):
+    """Past its timeout a probe's writer stops after the frame it is on: the thread ends
+    (an interpreter exiting with it inside the encoder would abort), the folder stays
+    ``.partial`` and the error says what happened."""
+    import threading
+    import time
+
+    import numpy as np
+
+    import robot_app.perception.probe as probe_mod
+
+    encode = cv2.imencode
+    started = threading.Event()
+
+    def slow(ext, img, params):
+        started.set()
+        time.sleep(0.2)
+        return encode(ext, img, params)
+
+    monkeypatch.setattr(probe_mod.cv2, "imencode", slow)
+    w = probe_mod.ProbeWriter(tmp_path / "box-1", CAM, foam(), 5.0, 0.03)
+    for i in range(30):
+        w.frame(0.1 * i, np.zeros((8, 8, 3), np.uint8))
+    assert started.wait(5.0)
+    with pytest.raises(probe_mod.ProbeError, match="left unfinished"):
+        w.close(timeout_s=0.3)
+    assert not w._thread.is_alive()
+    assert "abandoned" in (w.error or "")
+    assert not (tmp_path / "box-1").exists() and (tmp_path / "box-1.partial").is_dir()
+    written = len(list((tmp_path / "box-1.partial" / "frames").iterdir()))
+    assert 1 <= written < 30
+
+
+def test_a_recording_written_in_time_is_complete(tmp_path):
+    import numpy as np
+
+    import robot_app.perception.probe as probe_mod
+
+    w = probe_mod.ProbeWriter(tmp_path / "box-2", CAM, foam(), 5.0, 0.03)
+    for i in range(5):
+        w.frame(0.1 * i, np.full((8, 8, 3), i, np.uint8))
+        w.add_odometry(0.1 * i, 0.001 * i, 0.0, 0.0)
+    assert w.close(timeout_s=60.0) == tmp_path / "box-2"
+    assert len(list((tmp_path / "box-2" / "frames").iterdir())) == 5
+    assert not (tmp_path / "box-2.partial").exists()

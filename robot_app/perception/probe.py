@@ -157,6 +157,10 @@ class ProbeSink(Protocol):
 SMALL_FILES = ("camera.toml", "foam.toml", "probe.toml")
 
 
+#: how long (s) an abandoned writer is given to finish the frame it is encoding
+ABANDON_WAIT_S = 10.0
+
+
 class ProbeWriter:
     """Writes a probe folder while the probe runs: frames go to a writer thread (PNG
     encoding costs more than a control period), so the caller never waits for the disk.
@@ -188,6 +192,7 @@ class ProbeWriter:
             self._to_sink("begin", self.folder.name,
                           {n: (self.tmp / n).read_text(encoding="utf-8") for n in SMALL_FILES})
         self._queue: queue.Queue = queue.Queue()
+        self._abandoned = threading.Event()
         self._thread = threading.Thread(target=self._write, name="probe-writer", daemon=True)
         self._thread.start()
 
@@ -222,6 +227,11 @@ class ProbeWriter:
                 break
             name, t_s, img = item
             path = self.tmp / "frames" / name
+            if self._abandoned.is_set():
+                left = 1 + self._queue.qsize()
+                self.error = (f"{self.tmp}: abandoned with {left} frame(s) not written "
+                              f"(the disk was too slow)")
+                break
             try:
                 ok, png = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, 1])
                 if not ok:
@@ -261,9 +271,17 @@ class ProbeWriter:
 
     def close(self, timeout_s: float | None = None) -> Path:
         """Finish the folder and wait for it; raises ProbeError when a frame or the folder
-        could not be written."""
+        could not be written. Past ``timeout_s`` the writer is abandoned: it stops after
+        the frame it is encoding and leaves the ``.partial`` folder (a thread cut off by
+        the interpreter's exit in the middle of OpenCV's encoder would abort the
+        process)."""
         self.close_async()
         self._thread.join(timeout_s)
+        if self._thread.is_alive():
+            self._abandoned.set()
+            self._thread.join(ABANDON_WAIT_S)
+            raise ProbeError(f"{self.tmp}: the recording took longer than {timeout_s:g} s "
+                             f"to write and was left unfinished")
         if self.error:
             raise ProbeError(self.error)
         if self.done is None:

@@ -31,6 +31,9 @@ from robot_app.process.sim_setup import SimSetup, on_simulator
 from robot_app.statedir import StateDir
 from sim.probe_truth import ProbeTruth
 
+#: how long (s) sim-probe waits for its recording to be written
+RECORDING_WAIT_S = 600.0
+
 
 def _footprint(spec) -> list[tuple[float, float]]:
     """An object's footprint in the world (m): its polygon, or its disc as 24 points."""
@@ -110,6 +113,14 @@ def sim_probe(scene: str | Path, object_id: str, out: str | Path, cfg: Config, *
             if not until(lambda: robot.state in ("idle", "fault"), max_s):
                 robot.handle_line(now(), b"STOP")
             faults = robot.status()["faults"]
+            # the recording is this command's output: wait for it as long as the disk
+            # needs (a loaded machine writes its frames slowly), not the service's stop
+            for writer in list(robot.ctx.extra.get("writers", [])):
+                try:
+                    writer.close(timeout_s=RECORDING_WAIT_S)
+                except RobotAppError as exc:
+                    raise RobotAppError(f"sim-probe: the probe of {object_id!r}: {exc}") \
+                        from None
         finally:
             proc.close()                     # waits for the recording's writer
             sim.close()
