@@ -53,6 +53,7 @@ bench: $(STAMP)
 	$(BIN)/python bench/process_bench.py
 	$(BIN)/python bench/experiment_bench.py
 	$(BIN)/python bench/recording_bench.py
+	$(BIN)/python bench/robustness.py
 
 lint: $(STAMP)
 	$(BIN)/ruff check robot_app drivers sim behaviors tests bench

@@ -89,6 +89,7 @@ class Scene:
 
     objects: tuple[SceneObject, ...] = ()
     floor_colour: tuple[int, int, int] = FLOOR_BGR
+    foam_colour: tuple[int, int, int] = FOAM_BGR    # the foam's top, BGR
     floor_texture: str = "noise"
     floor_texture_scale_m: float = 0.004
     brightness: float = 1.0
@@ -242,7 +243,8 @@ class _FoamLayer:
 
 
 @functools.lru_cache(maxsize=8)
-def _foam_layer(cam_key: tuple, foam: Foam) -> _FoamLayer:
+def _foam_layer(cam_key: tuple, foam: Foam, colour: tuple[int, int, int] = FOAM_BGR
+                ) -> _FoamLayer:
     cam = _CAMERAS[cam_key]
     r0, r1, c0, c1 = _foam_band(cam, foam)
     plane = _plane_maps(cam_key, 0.0)
@@ -259,7 +261,7 @@ def _foam_layer(cam_key: tuple, foam: Foam) -> _FoamLayer:
     ftex = textures.value("noise", x, y, 0.002, 7)[..., None]
     # the foam's top darkens slightly towards its free edge (rounded corner)
     edge = np.clip((foam.width_m - x[..., None]) / foam.width_m, 0, 1)
-    bgr = np.asarray(FOAM_BGR, np.float32)[None, None] * (0.92 + 0.06 * ftex + 0.08 * edge)
+    bgr = np.asarray(colour, np.float32)[None, None] * (0.92 + 0.06 * ftex + 0.08 * edge)
     idle = ((t > 0) & (t < foam.width_m) & (np.abs(s) < foam.length_m / 2)).sum(axis=0)
     top = idle.max(initial=0)
     core = np.flatnonzero(idle >= 0.9 * top) if top > 0 else np.zeros(0, int)
@@ -382,12 +384,12 @@ def _foam_hole(key: tuple, foam: Foam, cover: _FoamCover | None
     return (r0 + int(i0), r0 + int(i1), c0 + a, c0 + b)
 
 
-def _draw_foam(img: np.ndarray, key: tuple, foam: Foam, drawn: Truth, cover: _FoamCover
-               ) -> None:
+def _draw_foam(img: np.ndarray, key: tuple, foam: Foam, drawn: Truth, cover: _FoamCover,
+               colour: tuple[int, int, int] = FOAM_BGR) -> None:
     """The rod deformed to ``drawn``: ``cover``'s inside in the foam's colour, and the
     pixels within one of its outline with the coverage of a pixel of ramp across the
     signed distance to the rod's edges (anti-aliasing)."""
-    layer = _foam_layer(key, foam)
+    layer = _foam_layer(key, foam, tuple(int(c) for c in colour))
     r0, r1, c0, c1 = layer.roi
     s_m = np.asarray(drawn.s_m, float)
     ey, ex = np.nonzero(cover.ring)
@@ -423,7 +425,7 @@ def render(cam: Camera, foam: Foam, scene: Scene, truth: Truth | None = None
     if r1 > r0:
         cv2.copyTo(plate_px, plate_mask, img[r0:r1, c0:c1])
     if cover is not None:
-        _draw_foam(img, key, foam, drawn, cover)
+        _draw_foam(img, key, foam, drawn, cover, scene.foam_colour)
     if scene.brightness != 1.0:
         img = cv2.convertScaleAbs(img, alpha=float(scene.brightness))
     if scene.blur_sigma_px > 0:

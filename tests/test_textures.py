@@ -112,3 +112,25 @@ def test_a_camera_that_sees_neither_rod_nor_plate_still_renders(shift):
     obj = SceneObject("c", cylinder(foam(), 0.005, 0.0, 0.06), opacity=0.5, blur_px=3.0)
     img, _ = render(away, foam(), Scene(objects=(obj,), floor_pose=(0.3, 0.1, 0.2)))
     assert img.shape == (cam.height, cam.width, 3) and img.std() > 1.0    # textured floor
+
+
+@pytest.mark.parametrize("colour", [(235, 235, 235), (200, 110, 40), (35, 35, 35)])
+def test_the_foam_is_drawn_in_the_scenes_colour(colour):
+    """Foams of other colours: the rod's fully covered pixels take the scene's foam
+    colour (with the foam's own shading), the floor and the plate stay as they were."""
+    cam = camera().scaled(0.5)
+    plain = dict(floor_texture="none", noise_sigma=0, blur_sigma_px=0)
+    default, _ = render(cam, foam(), Scene(**plain))
+    img, _ = render(cam, foam(), Scene(foam_colour=colour, **plain))
+    key = foam_camera._cam_key(cam)
+    cover = foam_camera._foam_cover(cam, key, foam(), foam_camera.deform(foam(), Scene()))
+    h0, h1, g0, g1 = foam_camera._foam_hole(key, foam(), cover)
+    core = img[h0:h1, g0:g1].reshape(-1, 3).astype(int)
+    assert np.abs(np.median(core, axis=0) - colour).max() <= 0.1 * max(colour) + 3
+    assert np.abs(np.median(default[h0:h1, g0:g1].reshape(-1, 3), axis=0)
+                  - FOAM_BGR).max() <= 0.1 * max(FOAM_BGR) + 3
+    changed = np.any(img != default, axis=2)
+    band = foam_camera._foam_layer(key, foam()).roi
+    outside = np.ones(changed.shape, bool)
+    outside[band[0]:band[1], band[2]:band[3]] = False
+    assert not changed[outside].any()              # nothing but the rod changed colour

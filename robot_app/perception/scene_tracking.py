@@ -308,7 +308,7 @@ def _min_eigenvalues(gray: np.ndarray, pts: np.ndarray) -> np.ndarray:
                    or c.max() >= gray.shape[1] - a):
         return cv2.cornerMinEigenVal(gray, 7)[r, c]
     return np.array([cv2.cornerMinEigenVal(np.ascontiguousarray(
-        gray[y - a:y + a + 1, x - a:x + a + 1]), 7)[a, a] for y, x in zip(r, c)],
+        gray[y - a:y + a + 1, x - a:x + a + 1]), 7)[a, a] for y, x in zip(r, c, strict=True)],
         np.float32)
 
 

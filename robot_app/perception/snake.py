@@ -32,7 +32,6 @@ import numpy as np
 from robot_app.perception.camera import Camera, check_geometry
 from robot_app.perception.foam import Contact, Foam, contacts
 
-
 #: spacing (px) of the samples of each search line's foam-plane table
 LINE_TABLE_PX = 1.0
 
