@@ -91,7 +91,9 @@ def test_unit_restart_policy() -> None:
     assert _value("Service", "Restart") == "on-failure"
     assert _value("Service", "RestartSec") == "2"
     assert _value("Service", "RestartPreventExitStatus").split() == ["78"]
-    assert _value("Service", "TimeoutStopSec")
+    # a stop gives up on probe recordings still being written before systemd kills it
+    from robot_app.process.run import RECORDING_STOP_WAIT_S
+    assert RECORDING_STOP_WAIT_S + 2.0 <= float(_value("Service", "TimeoutStopSec"))
     assert int(_value("Unit", "StartLimitIntervalSec")) > 0
     assert int(_value("Unit", "StartLimitBurst")) > 0
 

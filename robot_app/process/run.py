@@ -33,6 +33,10 @@ from robot_app.statedir import StateDir, StateDirError, resolve_state_dir
 EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_CONFIG = 78                  # sysexits EX_CONFIG
+#: how long (s) a stop waits for probe recordings still being written before it gives
+#: them up (their .partial folders stay; the tags are in the store): well inside the
+#: unit's TimeoutStopSec=10, after which systemd kills the process
+RECORDING_STOP_WAIT_S = 6.0
 
 log = structlog.get_logger("run")
 
@@ -124,7 +128,7 @@ class Process:
     def _finish_recordings(self) -> None:
         for w in self.robot.ctx.extra.get("writers", []):
             try:
-                w.close(timeout_s=30.0)
+                w.close(timeout_s=RECORDING_STOP_WAIT_S)
             except RobotAppError as exc:
                 log.warning("probe recording not finished", error=str(exc))
 
