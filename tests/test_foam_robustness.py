@@ -83,3 +83,38 @@ def test_camera_shake_is_absorbed_by_the_inner_snake(shake):
     assert force_of(m) == pytest.approx(truth_force(truth), abs=0.15)
     idle, _ = render(camera(), foam(), Scene(seed=11, shake_px=shake, **NOISE))
     assert tr.track(idle).contacts == []             # no phantom contact from the shake
+
+
+def _highlights(img, seed, n=6):
+    """A lamp's reflections: small saturated spots on the foam's top, inside the rod."""
+    import cv2
+    rng = np.random.default_rng(seed)
+    f = foam()
+    inner, nrm = f.inner_curve(rng.uniform(-0.4, 0.4, n) * f.length_m)
+    out = img.copy()
+    for (u, v), r in zip(camera().plane_to_pixel(inner + 0.35 * f.width_m * nrm),
+                         rng.uniform(3.0, 7.0, n), strict=True):
+        cv2.circle(out, (int(u), int(v)), int(r), (255, 255, 255), -1, cv2.LINE_AA)
+    return cv2.GaussianBlur(out, (0, 0), 0.8)
+
+
+@pytest.mark.parametrize("seed", [3, 4])
+def test_highlights_on_the_foam_are_not_contacts(seed):
+    """No edges inside the foam: a highlight has foam beyond it, so its edges are not the
+    rod's outer edge, on an idle frame or beside a true contact."""
+    tr = tracker()
+    idle, _ = render(camera(), foam(), Scene(seed=seed + 20, **NOISE))
+    assert tr.track(_highlights(idle, seed)).contacts == []
+    img, truth = frame("cylinder_4cm", 2.0, seed + 30)
+    m = tr.track(_highlights(img, seed))
+    assert len(m.contacts) == 1
+    assert force_of(m) == pytest.approx(truth_force(truth), abs=0.15)
+
+
+def test_a_white_object_is_not_taken_for_a_highlight():
+    """Brighter than the foam, but with no foam beyond it: its edge is the rod's edge."""
+    tr = tracker()
+    img, truth = frame("cylinder_12cm", 3.0, 12, obj={"colour": (250, 250, 250)})
+    m = tr.track(img)
+    assert len(m.contacts) == 1
+    assert force_of(m) == pytest.approx(truth_force(truth), abs=0.15)
