@@ -12,6 +12,7 @@ import pytest
 
 from robot_app.cli import main
 from robot_app.perception.probe import ProbeError, acquire, read_probe, write_probe
+from robot_app.perception.tag_acquisition import ProbeParams, TagSegmenter
 from sim.foam_camera import Scene
 from sim.probe_sequence import ProbeBody, box, disc, simulate_probe, start_gap
 from tests.sensor_helpers import NOISE, camera, foam
@@ -182,3 +183,38 @@ def test_a_slow_probe_at_another_frame_rate():
     assert acq.tag.dynamic_friction_n == pytest.approx(run.true_tag["dynamic_friction_n"],
                                                        rel=0.15)
     assert acq.tag.fixed is False
+
+
+def _push(object_dx_per_frame: float | None, frames: int = 30):
+    """A scripted push: 1 mm of driving a frame, the rod's deformation steady from the
+    touch on (as a misread rod, or a pushed object, shows it), and the object's step per
+    frame as the camera on the platform sees it (None: not followed)."""
+    from robot_app.perception.foam import Contact
+    from robot_app.perception.scene_tracking import ObjectStep, PlaneMotion
+    seg = TagSegmenter(ProbeParams(push_capability_n=30.0, width_m=0.05))
+    for k in range(frames):
+        touch = [Contact(10, 20, -0.02, 0.01, 3.0, False, 0.004)] if k >= 2 else []
+        step = None
+        if k >= 2 and object_dx_per_frame is not None:
+            step = ObjectStep(PlaneMotion(object_dx_per_frame, 0.0, 0.0, 30, 30), False,
+                              False)
+        seg.update(0.033 * k, (0.001 * k, 0.0), touch, [None] * len(touch), False, None,
+                   step)
+    return seg
+
+
+def test_motion_needs_the_object_to_go_with_the_rod_where_the_camera_follows_it():
+    """A steady rod is motion only if the object is not seen standing still in the world:
+    an object the platform closes in on (it comes towards the camera by the platform's
+    travel) is fixed, however steady the rod reads."""
+    pushed = _push(0.0)                       # still in the image: it goes with the rod
+    assert "motion" in names_of(pushed)
+    fixed = _push(-0.001)                     # comes towards the camera: it stands
+    assert "motion" not in names_of(fixed)
+    assert fixed.tag().fixed is True
+    unseen = _push(None)                      # no features followed: the rod alone says
+    assert "motion" in names_of(unseen)
+
+
+def names_of(seg) -> list[str]:
+    return [e.name for e in seg.events]

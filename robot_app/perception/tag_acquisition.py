@@ -87,8 +87,12 @@ class _Sample:
     delta: float            # the main contact's peak deformation (m)
     centre: float | None    # the main contact's centre along the rod (m)
     turned: float | None = None   # the object's turn since its tracking began (rad)
+    shift: tuple[float, float] | None = None   # the object's step since the last frame (m)
 
 
+#: the share of the platform's travel the object must be seen to go along for the rod's
+#: steady deformation to count as motion (where the object's features are followed)
+MOTION_OBJECT_SHARE = 0.4
 #: frames after a lost track within which the force must go for it to be a fall
 LOST_CONFIRM_FRAMES = 2
 #: the least evidence a tag stands on: frames in contact and platform travel (m) from
@@ -164,7 +168,8 @@ class TagSegmenter:
         self._force_now, self._xy_now = force, odometry_xy
         self._dense_now = bool(saturated or (main is not None and contacts[main].saturated))
         self.samples.append(_Sample(t_s, self._travel, force, delta, centre,
-                                    object_step.turned_rad if om else None))
+                                    object_step.turned_rad if om else None,
+                                    (om.dx_m, om.dy_m) if om else None))
 
         if self._t_contact is None:
             if force > p.contact_force_n:
@@ -299,9 +304,21 @@ class TagSegmenter:
         if j is None or len(self.samples) - j < 3 or self.samples[j].t < self._t_contact:
             return
         window = self.samples[j:]
-        if max(s.delta for s in window) - window[0].delta <= p.steady_delta_m:
-            self._t_motion = window[0].t
-            self._emit("motion", window[0].t)
+        if max(s.delta for s in window) - window[0].delta > p.steady_delta_m:
+            return
+        # the rod's steadiness is half the evidence: the camera must also see the object
+        # go with the rod, where it can follow it (a misread deformation alone would
+        # make a fixed object movable). The camera rides on the platform, which drives
+        # along the foam's x: an object going with the rod stands still in the image,
+        # a fixed one comes towards it by the platform's travel
+        steps = [s.shift for s in window[1:] if s.shift is not None]
+        driven = now - window[0].travel
+        if len(steps) >= max(2, (len(window) - 1) // 2):
+            dx, dy = np.sum(steps, axis=0)
+            if math.hypot(driven + dx, dy) < MOTION_OBJECT_SHARE * driven:
+                return
+        self._t_motion = window[0].t
+        self._emit("motion", window[0].t)
 
     # -- the result
     def _evidence(self) -> tuple[int, float]:
