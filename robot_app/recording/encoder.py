@@ -11,6 +11,8 @@ from collections.abc import Callable
 import cv2
 import numpy as np
 
+from robot_app.background import lower_this_thread
+
 Job = tuple[Callable[[], np.ndarray], int, Callable[[bytes, int], None]]
 
 
@@ -37,6 +39,7 @@ class JpegWorker:
             return False
 
     def _run(self) -> None:
+        lower_this_thread()
         while True:
             job = self._queue.get()
             if job is None:
