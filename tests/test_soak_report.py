@@ -31,3 +31,29 @@ def test_a_leak_of_20_mb_an_hour_is_seen_in_both_figures():
 def test_p99_compares_the_first_ten_minutes_with_the_last():
     s = _report(lambda t: 700.0)
     assert s["loop_p99_ms_first_10min"] < 1.3 and s["loop_p99_ms_last_10min"] > 4.0
+
+
+def test_the_settled_rss_compares_the_first_and_last_three_cycles_after_the_warm_up():
+    rep = SoakReport(simulated_s=7200.0, cycles=36, first_cycle_s=200.0)
+    rep.settled = [(200.0, 650.0)] + [(200.0 + 200.0 * k, 700.0 + 0.5 * k) for k in range(1, 36)]
+    s = rep.summary()
+    assert s["settled_rss_growth_mb"] == 16.0         # (700 + 0.5 x 34) - (700 + 0.5 x 2)
+    assert len(s["settled_rss_mb"]) == 36
+    rep.settled = rep.settled[:4]                     # too few cycles to say
+    assert rep.summary()["settled_rss_growth_mb"] is None
+
+
+def test_settling_hands_freed_memory_back():
+    """Half of 240 MB of small blocks freed, scattered through the heap: the allocator
+    keeps the pages until it is told to give them back; settling does."""
+    import sys
+
+    import pytest
+
+    from robot_app.reliability.soak import rss_mb, settled_rss_mb
+    if not sys.platform.startswith("linux"):
+        pytest.skip("malloc_trim is glibc's")
+    blocks = [bytearray(8192) for _ in range(30_000)]
+    del blocks[::2]
+    before = rss_mb()
+    assert before - settled_rss_mb() > 20.0

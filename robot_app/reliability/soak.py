@@ -30,6 +30,22 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def settled_rss_mb() -> float:
+    """RSS (MB) with the garbage collected and the C heap's free pages handed back to the
+    system (glibc's ``malloc_trim``, where there is one): what the process holds, without
+    the freed memory an allocator keeps around, which depends on the moment."""
+    import ctypes
+    import ctypes.util
+    import gc
+    gc.collect()
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
+        libc.malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+    return rss_mb()
+
+
 def open_fds() -> int:
     try:
         return len(os.listdir("/proc/self/fd"))
@@ -44,6 +60,8 @@ class SoakReport:
     samples: list[tuple[float, float, int, float]] = field(default_factory=list)
     faults: list[str] = field(default_factory=list)
     first_cycle_s: float | None = None    # when the first cycle (the warm-up) ended
+    #: (simulated s, settled RSS MB) at the end of every cycle, the same point of each
+    settled: list[tuple[float, float]] = field(default_factory=list)
 
     def summary(self) -> dict:
         """The figures. RSS swings by tens of MB within a cycle (frames queued for the
@@ -65,11 +83,18 @@ class SoakReport:
 
         def med(rows, col: int) -> float | None:
             return None if not len(rows) else round(float(np.median(rows[:, col])), 3)
+        # the settled RSS of the cycles after the warm-up: the first three against the
+        # last three
+        st = [r for t, r in self.settled if t > cut]
+        settled = None if len(st) < 6 else round(float(np.median(st[-3:])
+                                                       - np.median(st[:3])), 1)
         return {"simulated_s": round(self.simulated_s, 1), "cycles": self.cycles,
                 "rss_mb_start": med(early, 1), "rss_mb_end": med(late, 1),
                 "rss_growth_mb": None if not len(warm)
                 else round(med(late, 1) - med(early, 1), 1),
                 "rss_slope_mb_per_h": slope,
+                "settled_rss_mb": [round(r, 1) for _, r in self.settled],
+                "settled_rss_growth_mb": settled,
                 "fds_start": None if not len(warm) else int(warm[0, 2]),
                 "fds_end": None if not len(s) else int(s[-1, 2]),
                 "loop_p99_ms_first_10min": med(p99_early, 3),
@@ -142,6 +167,7 @@ def soak(simulated_s: float, progress: Callable[[str], None] | None = None) -> S
                         until_idle(5.0)
                 rep.cycles += 1
                 sample()
+                rep.settled.append((reactor.monotonic() - t0, settled_rss_mb()))
                 t, rss, fds, p99 = rep.samples[-1]
                 if rep.first_cycle_s is None:
                     rep.first_cycle_s = t
