@@ -1,4 +1,5 @@
-"""Background threads (the recordings' encoders) run below the control loop's priority."""
+"""Background threads (the live view's and recording's JPEG encoder) run below the
+control loop's priority."""
 
 import os
 import sys
@@ -27,21 +28,14 @@ def test_a_background_thread_runs_niced_and_the_caller_does_not():
     assert os.getpriority(os.PRIO_PROCESS, threading.get_native_id()) == before
 
 
-def test_the_probe_writer_and_the_jpeg_worker_lower_themselves(monkeypatch, tmp_path):
-    import numpy as np
-
-    import robot_app.perception.probe as probe_mod
+def test_the_jpeg_worker_lowers_itself(monkeypatch):
+    """The live view's and recording's JPEGs may drop frames (they are for people);
+    a probe recording may not (it replays to the tag), so its writer keeps its priority."""
     import robot_app.recording.encoder as encoder_mod
-    from tests.sensor_helpers import camera, foam
 
     called = []
-    monkeypatch.setattr(probe_mod, "lower_this_thread",
-                        lambda: called.append(threading.current_thread().name))
     monkeypatch.setattr(encoder_mod, "lower_this_thread",
                         lambda: called.append(threading.current_thread().name))
-    w = probe_mod.ProbeWriter(tmp_path / "p", camera(), foam(), 5.0, 0.03)
-    w.frame(0.0, np.zeros((4, 4, 3), np.uint8))
-    w.close(timeout_s=30.0)
     j = encoder_mod.JpegWorker(80)
     j.close()
-    assert sorted(called) == ["jpeg-encoder", "probe-writer"]
+    assert called == ["jpeg-encoder"]

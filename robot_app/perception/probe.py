@@ -31,7 +31,6 @@ from typing import Protocol
 import cv2
 import numpy as np
 
-from robot_app.background import lower_this_thread
 from robot_app.calibfile import Fields, read_table, toml_value
 from robot_app.errors import RobotAppError
 from robot_app.haptic_tag import HapticTag
@@ -222,7 +221,6 @@ class ProbeWriter:
             self.sink = None
 
     def _write(self) -> None:
-        lower_this_thread()
         while True:
             item = self._queue.get()
             if item is None:

@@ -34,9 +34,10 @@ EXIT_OK = 0
 EXIT_FAILURE = 1
 EXIT_CONFIG = 78                  # sysexits EX_CONFIG
 #: how long (s) a stop waits for probe recordings still being written before it gives
-#: them up (their .partial folders stay; the tags are in the store): well inside the
-#: unit's TimeoutStopSec=10, after which systemd kills the process
-RECORDING_STOP_WAIT_S = 6.0
+#: them up (their .partial folders stay; the tags are in the store): a probe's frames
+#: take seconds to encode on a busy machine, and the unit's TimeoutStopSec=40 leaves
+#: room for it before systemd kills the process (the motors are stopped at once)
+RECORDING_STOP_WAIT_S = 30.0
 
 log = structlog.get_logger("run")
 
