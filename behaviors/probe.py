@@ -119,7 +119,12 @@ def warm_sensor(ctx: Context) -> bool:
             sensor_models(ctx)
             return False
         cam, _ = ctx.extra["sensor_models"]
-        return warm_mask_grid(cam, 0.0)
+        if ctx.extra.get("sensor_warm") is cam:       # done for these models
+            return True
+        if warm_mask_grid(cam, 0.0):
+            ctx.extra["sensor_warm"] = cam
+            return True
+        return False
     except Exception as exc:    # a bad camera file: the first probe stops on it, and says so
         ctx.extra["sensor_warm_failed"] = repr(exc)
         return True

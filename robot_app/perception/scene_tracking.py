@@ -184,11 +184,7 @@ class _FeatureTrack:
         self.min_eig = min_eig              # weaker corners are not taken,
         self.noise_eig = noise_eig          # nor those below this x the noise variance
         h, w = region.shape
-        bx, by, bw, bh = cv2.boundingRect(np.ascontiguousarray(region).view(np.uint8))
-        if bw == 0 or bh == 0:
-            bx, by, bw, bh = 0, 0, w, h
-        m = self.MARGIN_PX
-        self.roi = (max(0, by - m), min(h, by + bh + m), max(0, bx - m), min(w, bx + bw + m))
+        self.roi = _box(region, self.MARGIN_PX) or (0, h, 0, w)
         self.off = np.float32([self.roi[2], self.roi[0]])
         self.prev: np.ndarray | None = None
         self.pts: np.ndarray | None = None       # (n, 1, 2) in the region's pixels
@@ -275,14 +271,10 @@ class _FeatureTrack:
         a corner's measure reaches (the region's margin is there for the optical flow),
         and the eigenvalue test only at the corners found: a fresh set of corners is
         taken within one tick of the loop."""
-        mask = np.ascontiguousarray(mask)
-        bx, by, bw, bh = cv2.boundingRect(mask.view(np.uint8))
-        if bw == 0 or bh == 0:
+        box = _box(mask, _CORNER_REACH_PX + 4)
+        if box is None:
             return np.zeros((0, 1, 2), np.float32)
-        h, w = gray.shape
-        m = _CORNER_REACH_PX + 4
-        y0, y1 = max(0, by - m), min(h, by + bh + m)
-        x0, x1 = max(0, bx - m), min(w, bx + bw + m)
+        y0, y1, x0, x1 = box
         g, k = gray[y0:y1, x0:x1], np.ascontiguousarray(mask[y0:y1, x0:x1])
         found = cv2.goodFeaturesToTrack(g, self.p.max_features, 0.01, 7, mask=k, blockSize=7)
         if found is None:
@@ -291,6 +283,17 @@ class _FeatureTrack:
             floor = max(self.min_eig, self.noise_eig * noise_sigma(g, k) ** 2)
             found = found[_min_eigenvalues(g, found[:, 0]) >= floor]
         return (found + np.float32([x0, y0])).astype(np.float32)
+
+
+def _box(mask: np.ndarray, margin: int) -> tuple[int, int, int, int] | None:
+    """The bounding box (r0, r1, c0, c1) of ``mask``'s nonzero pixels grown by ``margin``
+    px within the image, or None for an empty mask."""
+    bx, by, bw, bh = cv2.boundingRect(np.ascontiguousarray(mask).view(np.uint8))
+    if bw == 0 or bh == 0:
+        return None
+    h, w = mask.shape
+    return (max(0, by - margin), min(h, by + bh + margin), max(0, bx - margin),
+            min(w, bx + bw + margin))
 
 
 #: how far (px) from a pixel the smaller eigenvalue of its 7 x 7 structure tensor
@@ -386,9 +389,7 @@ def warm_mask_grid(cam: Camera, z_m: float, points: int = WARM_POINTS) -> bool:
     (some 50 ms for a 1600 x 896 camera); the rays are the same as made in one go."""
     got = MASK_RAYS_CACHE.get(id(cam))
     if got is not None and got[0] is cam:
-        if z_m in got[3]:
-            return True
-        _plane_points(cam, z_m)
+        _plane_points(cam, z_m)             # made once, then only looked up
         return True
     warming = _WARMING.get(id(cam))
     if warming is None or warming[0] is not cam:
@@ -410,7 +411,7 @@ def mask_rays(cam: Camera, z_m: float | None = None) -> tuple[np.ndarray, tuple[
     """The mask grid's undistorted rays (n, 3) for ``cam`` and the grid's shape (rows,
     columns); made once per camera. Call it ahead of a time-critical first mask, with
     the plane's height ``z_m`` (m) to have the rays' points on it made too."""
-    _, rays, shape, planes = _mask_grid(cam)
+    _, rays, shape, _ = _mask_grid(cam)
     if z_m is not None:
         _plane_points(cam, z_m)
     return rays, shape

@@ -207,27 +207,38 @@ class FoamTracker:
                         float(min(self.s[b - 1] + half, self.foam.length_m / 2)))
                        for a, b in edges.reshape(-1, 2)]
 
-    def _islands(self, col: np.ndarray, first: int, tt: np.ndarray) -> np.ndarray | None:
+    def _ref_len(self) -> int:
+        """Samples just outside the inner edge where the foam's colour is read."""
+        return max(3, int(round(self.p.foam_ref_px / self.p.step_px)))
+
+    def _colour_distance(self, col: np.ndarray, first: int) -> tuple[np.ndarray, np.ndarray]:
+        """Each sample's chromaticity distance (K, J) from the foam's colour, read in this
+        frame just outside the inner edge (from sample ``first``), where the foam always
+        is; and the foam's own scatter there (K, 1) (texture, noise), which is not
+        "unlike". Chromaticity, because shading and lighting change brightness, not hue."""
+        chroma = _chroma(col)
+        window = chroma[:, first:first + self._ref_len()]
+        spread = np.sqrt(np.sum(window.var(axis=1), axis=-1))
+        diff = chroma - window.mean(axis=1)[:, None, :]
+        return (np.sqrt(np.einsum("kjc,kjc->kj", diff, diff)),
+                np.maximum(2.0 * spread, 2.0)[:, None])
+
+    def _islands(self, col: np.ndarray, dist: np.ndarray, floor: np.ndarray, first: int,
+                 tt: np.ndarray) -> np.ndarray | None:
         """Samples (K, J) of highlights on the foam: much brighter than the foam's colour
         read past the inner edge, with samples of the foam's colour and brightness again
         beyond them on the line, short of the idle outer edge (an object, however
         bright, has no foam beyond it; nor has the floor past the idle rod). None if
-        there are none."""
-        ref_len = max(3, int(round(self.p.foam_ref_px / self.p.step_px)))
+        there are none. ``dist`` and ``floor`` are :meth:`_colour_distance`'s."""
         bright = col.sum(axis=-1)
-        ref_b = bright[:, first:first + ref_len].mean(axis=1, keepdims=True)
+        ref_b = bright[:, first:first + self._ref_len()].mean(axis=1, keepdims=True)
         hot = bright > HIGHLIGHT_GAIN * ref_b
         hot[:, :first] = False
         if not hot.any():
             return None
-        chroma = _chroma(col)
-        window = chroma[:, first:first + ref_len]
-        spread = np.sqrt(np.sum(window.var(axis=1), axis=-1))
-        diff = chroma - window.mean(axis=1)[:, None, :]
         level = bright / np.maximum(ref_b, 1e-6)
         # foam-coloured as E_f counts it: less than one unit of "unlike"
-        like = (np.sqrt(np.einsum("kjc,kjc->kj", diff, diff))
-                <= np.maximum(2.0 * spread, 2.0)[:, None] + self.p.foam_colour_scale) \
+        like = (dist <= floor + self.p.foam_colour_scale) \
             & (np.abs(level - 1.0) <= FOAM_LEVEL_TOL) \
             & (tt[None, :] < self.t_idle[:, None] - 2.0 * self.p.step_px)
         run = like[:, :-2] & like[:, 1:-1] & like[:, 2:]        # three foam samples in a row
@@ -238,25 +249,16 @@ class FoamTracker:
         island = hot & beyond
         return island if island.any() else None
 
-    def _foam_term(self, col: np.ndarray, first: int,
+    def _foam_term(self, dist: np.ndarray, floor: np.ndarray, first: int,
                    island: np.ndarray | None = None) -> np.ndarray:
         """E_f (K, J) in [0, 1]: how unlike foam the samples between the inner edge and
-        each candidate are, in chromaticity (shading and lighting change brightness, not
-        hue). The foam's colour is read in this frame just outside the inner edge,
-        where the foam always is."""
-        ref_len = max(3, int(round(self.p.foam_ref_px / self.p.step_px)))
-        col = _chroma(col)
-        window = col[:, first:first + ref_len]
-        ref = window.mean(axis=1)
-        # the foam's own scatter (texture, noise) is not "unlike"
-        spread = np.sqrt(np.sum(window.var(axis=1), axis=-1))
-        floor = np.maximum(2.0 * spread, 2.0)[:, None]
-        diff = col[:, first:] - ref[:, None, :]
-        dist = np.sqrt(np.einsum("kjc,kjc->kj", diff, diff))
-        unlike = np.clip((dist - floor) * (1.0 / self.p.foam_colour_scale), 0.0, 2.0)
+        each candidate are, from :meth:`_colour_distance`'s ``dist`` and ``floor``; a
+        highlight on the foam (``island``) counts as foam."""
+        unlike = np.clip((dist[:, first:] - floor) * (1.0 / self.p.foam_colour_scale),
+                         0.0, 2.0)
         if island is not None:
-            unlike[island[:, first:]] = 0.0     # a highlight on the foam is foam
-        out = np.zeros(col.shape[:2], np.float32)
+            unlike[island[:, first:]] = 0.0
+        out = np.zeros(dist.shape, np.float32)
         out[:, first:] = np.cumsum(unlike, axis=1) / np.arange(1, unlike.shape[1] + 1)
         return np.minimum(out, 1.0)
 
@@ -342,7 +344,8 @@ class FoamTracker:
         guard = int(np.ceil(2.5 * p.blur_px / p.step_px))
         # no edges inside the foam: a highlight on its top (a lamp's reflection, brighter
         # than the foam and with foam again beyond it) has edges that are not the rod's
-        island = self._islands(col, start + guard, tt)
+        dist, dist_floor = self._colour_distance(col, start + guard)
+        island = self._islands(col, dist, dist_floor, start + guard, tt)
         if island is not None:
             reach = int(np.ceil((3.0 * p.blur_px + 2.0 * p.step_px) / p.step_px))
             near = maximum_filter1d(island, 2 * reach + 1, axis=1)
@@ -355,7 +358,7 @@ class FoamTracker:
         jumped[:, start + guard:] = csum[:, start:-guard] - csum[:, start:start + 1]
         width_scale = 3.0 * p.blur_px            # one edge's integral ~ e_bar * this
         e_jump = np.minimum(jumped / (e_bar * width_scale), 1.0)
-        e_foam = self._foam_term(col, start + guard, island)
+        e_foam = self._foam_term(dist, dist_floor, start + guard, island)
         t = np.clip(self.t, tt[0], tt[-1])
         fixed = -np.minimum(g, e_bar) / e_bar + p.w_jump * e_jump + p.w_foam * e_foam
         rows = np.arange(len(t))

@@ -4,6 +4,9 @@ Samples the process's RSS, its open file descriptors and the loop's p99 lateness
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import gc
 import math
 import os
 import resource
@@ -34,9 +37,6 @@ def settled_rss_mb() -> float:
     """RSS (MB) with the garbage collected and the C heap's free pages handed back to the
     system (glibc's ``malloc_trim``, where there is one): what the process holds, without
     the freed memory an allocator keeps around, which depends on the moment."""
-    import ctypes
-    import ctypes.util
-    import gc
     gc.collect()
     try:
         libc = ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6")
