@@ -11,10 +11,8 @@ from robot_app.perception.foam import load_foam
 from robot_app.perception.snake import FoamTracker
 from sim.foam_camera import Scene, SceneObject, render
 from sim.foam_objects import depth_for_force
+from sim.sensor_matrix import NOISE  # noqa: F401  (the tests' noise level)
 
-#: a cheap camera's pixel noise (gray levels per channel) and the foam's fuzzy edge: about
-#: 85 um of static point noise, nearly all from the edge (the paper has about 70 um)
-NOISE = {"noise_sigma": 6.0, "edge_jitter_m": 1e-4}
 
 
 @functools.cache

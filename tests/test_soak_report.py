@@ -2,6 +2,7 @@
 medians (robust to a cycle's swing), the fitted slope, fds, and p99 first against last."""
 
 import numpy as np
+import pytest
 
 from robot_app.reliability.soak import SoakReport
 
@@ -33,11 +34,18 @@ def test_p99_compares_the_first_ten_minutes_with_the_last():
     assert s["loop_p99_ms_first_10min"] < 1.3 and s["loop_p99_ms_last_10min"] > 4.0
 
 
-def test_the_settled_rss_compares_the_first_and_last_three_cycles_after_the_warm_up():
+def test_the_settled_rss_growth_is_fitted_over_the_cycles_after_the_warm_up():
     rep = SoakReport(simulated_s=7200.0, cycles=36, first_cycle_s=200.0)
     rep.settled = [(200.0, 650.0)] + [(200.0 + 200.0 * k, 700.0 + 0.5 * k) for k in range(1, 36)]
     s = rep.summary()
-    assert s["settled_rss_growth_mb"] == 16.0         # (700 + 0.5 x 34) - (700 + 0.5 x 2)
+    # 0.5 MB a cycle over the 34 cycles after the warm-up, which the fit leaves out
+    assert s["settled_rss_growth_mb"] == pytest.approx(17.0, abs=0.05)
+    assert s["settled_rss_growth_se_mb"] == pytest.approx(0.0, abs=0.05)
+    # a steady process scattering by +-20 MB from cycle to cycle reads no growth
+    rng = np.random.default_rng(3)
+    rep.settled = [(200.0 * k, 400.0 + rng.uniform(-20, 20)) for k in range(1, 37)]
+    s = rep.summary()
+    assert abs(s["settled_rss_growth_mb"]) < 2.5 * s["settled_rss_growth_se_mb"] < 25.0
     assert len(s["settled_rss_mb"]) == 36
     rep.settled = rep.settled[:4]                     # too few cycles to say
     assert rep.summary()["settled_rss_growth_mb"] is None

@@ -28,16 +28,27 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy.ndimage import maximum_filter1d
+from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from robot_app.perception.camera import Camera, check_geometry
 from robot_app.perception.foam import Contact, Foam, contacts
 
-#: a sample this many times brighter than the foam's colour on its line is a highlight
-#: (when foam follows it)
+#: a sample this many times brighter than the foam's colour on its line, or darker by
+#: the same factor, is a highlight or a pore (when foam follows it)
 HIGHLIGHT_GAIN = 1.3
 #: a sample within this share of the foam's brightness (and of its colour) is foam
 FOAM_LEVEL_TOL = 0.15
+#: a foam whose colour is this far (gray levels of chromaticity) from a gray has a hue
+#: of its own, which a shadow does not change
+SHADING_MIN_CHROMA = 20.0
+#: ... judged this far (px) either side of an edge
+SHADING_REACH_PX = 2.0
+#: ... and within this share of E_f's colour scale of the foam's own hue
+SHADING_HUE_SHARE = 0.5
+#: the per-point noise of delta taken as this many times the snake's robust scatter
+ROUGHNESS_TO_NOISE = 1.0
+#: states per snake point in the chain's dynamic programming: its best edges
+CHAIN_CANDIDATES = 12
 #: spacing (px) of the samples of each search line's foam-plane table
 LINE_TABLE_PX = 1.0
 
@@ -53,14 +64,16 @@ class SnakeParams:
     outer_margin_m: float = 0.004     # search beyond the idle outer edge
     min_width_frac: float = 0.08      # the foam never gets thinner than this
     blur_px: float = 1.0              # spacing of the parallel lines (blur across, px)
-    w_smooth: float = 0.6
+    w_step: float = 250.0             # a step between neighbouring points: cost per m
+    step_cap: float = 1.5             # ... up to this (a real edge of a contact's flank)
+    w_time: float = 0.3               # the last frame's snake as a prior: its weight
+    time_scale_m: float = 0.003       # ... reached this far from where a point was
     w_jump: float = 0.8
     w_foam: float = 1.5               # E_f: the path to a candidate must look like foam
     weak_edge: float = 0.5            # an edge below this fraction of e_bar is weak
     drag_px: float = 4.0              # a weak point this far off its neighbours is dragged
     foam_ref_px: float = 5.0          # where the foam's colour is read, past the inner edge
     foam_colour_scale: float = 8.0    # chromaticity distance (gray levels) that is unlike
-    iterations: int = 2
     noise_m: float = 7e-5             # per-point noise of delta (SPEC: 70 um)
     zero_frames: int = 30             # idle frames averaged into the zero of delta
 
@@ -103,6 +116,7 @@ class FoamTracker:
         self.width_model_px = np.linalg.norm(b - a, axis=1)
         self.out_dir = (b - a) / self.width_model_px[:, None]       # inner -> outer, px
         self.across = np.stack([-self.out_dir[:, 1], self.out_dir[:, 0]], axis=1)
+        self.m_per_px = foam.width_m / self.width_model_px     # along each line, about
         self.inner_model_px = a
         self.inner_idle: np.ndarray | None = None
         self.t_idle: np.ndarray | None = None       # idle outer offset along out_dir (px)
@@ -112,6 +126,7 @@ class FoamTracker:
         self.frame_size: tuple[int, int] | None = None
         self.seen = np.ones(len(self.s), bool)      # points whose search lines are in view
         self.unseen: list[tuple[float, float]] = []
+        self.roughness_m = 0.0          # the snake's point-to-point scatter (m), smoothed
         self._offset_cache: dict[tuple, np.ndarray] = {}
 
     # --- sampling -----------------------------------------------------------------
@@ -170,10 +185,18 @@ class FoamTracker:
         # outer: pushed outwards from just beyond the inner edge to the stable outer edge
         lo = 0.5 * float(self.width_model_px.min())
         hi = float(self.width_model_px.max()) * (1 + self.p.outer_margin_m / self.foam.width_m)
-        t_out, g = self._edge_search(idle, self.inner_idle, lo, hi)
-        self.t_idle = _median_smooth(t_out, 5)
-        self.t = self.t_idle.copy()
+        # the edges' strength from the strongest edge on each line, then the same snake
+        # as on every frame, from the model's idle width (its edges inside the foam,
+        # shading and pores, are not the rod's)
+        _, g = self._edge_search(idle, self.inner_idle, lo, hi)
         self.e_bar = float(np.mean(g))
+        self.t_idle = self.width_model_px.copy()
+        self.t = self.t_idle.copy()
+        t_out, g, j = self._outer(idle, self.inner_idle)
+        self.t_idle = t_out
+        self.t = t_out.copy()
+        self.e_bar = float(np.mean(g[np.arange(len(j)), j]))
+        self.roughness_m = _roughness((t_out * self.m_per_px)[self.seen])
         # inner and outer points always lie on the same fixed line through the idle inner
         # point: tabulate that line's foam-plane coordinate once (Eqn. 3 per sample)
         # (a pixel apart: the line's foam-plane image is so nearly straight over a pixel
@@ -225,14 +248,14 @@ class FoamTracker:
 
     def _islands(self, col: np.ndarray, dist: np.ndarray, floor: np.ndarray, first: int,
                  tt: np.ndarray) -> np.ndarray | None:
-        """Samples (K, J) of highlights on the foam: much brighter than the foam's colour
-        read past the inner edge, with samples of the foam's colour and brightness again
+        """Samples (K, J) of highlights and pores on the foam: much brighter or darker
+        than the foam's colour read past the inner edge, with samples of the foam's colour and brightness again
         beyond them on the line, short of the idle outer edge (an object, however
         bright, has no foam beyond it; nor has the floor past the idle rod). None if
         there are none. ``dist`` and ``floor`` are :meth:`_colour_distance`'s."""
         bright = col.sum(axis=-1)
         ref_b = bright[:, first:first + self._ref_len()].mean(axis=1, keepdims=True)
-        hot = bright > HIGHLIGHT_GAIN * ref_b
+        hot = (bright > HIGHLIGHT_GAIN * ref_b) | (bright * HIGHLIGHT_GAIN < ref_b)
         hot[:, :first] = False
         if not hot.any():
             return None
@@ -248,6 +271,35 @@ class FoamTracker:
         beyond = np.pad(beyond[:, 1:], ((0, 0), (0, 1)))
         island = hot & beyond
         return island if island.any() else None
+
+    def _shading(self, dist: np.ndarray, floor: np.ndarray, col: np.ndarray, first: int,
+                 tt: np.ndarray) -> np.ndarray:
+        """Samples (K, J) whose edges are shading on the foam (a shadow's border, where
+        its top rounds off into its face): of the foam's hue, beyond doubt, on both
+        sides, a sample apart, and with the foam's colour going on from there to where it ends, no
+        farther out than the idle outer edge (the foam only ever gives way). An object
+        of the foam's hue pressing in has that hue on past the idle edge: its edge is
+        kept. Only a foam with a colour of its own tells shading from an edge this way
+        (its hue does not change in a shadow); for a gray one, none."""
+        out = np.zeros(dist.shape, bool)
+        ref = _chroma(col[:, first:first + self._ref_len()]).mean(axis=1)
+        saturated = np.linalg.norm(ref - 85.0, axis=1) > SHADING_MIN_CHROMA
+        if not saturated.any():
+            return out
+        # the foam's hue beyond doubt: half of E_f's unit of "unlike" (an object of a
+        # nearly equal hue, a brown one on an orange foam, is not the foam's)
+        like = dist <= floor + SHADING_HUE_SHARE * self.p.foam_colour_scale
+        like[:, :first] = True
+        reach = max(1, int(round(SHADING_REACH_PX / self.p.step_px)))
+        inside = minimum_filter1d(like, 2 * reach + 1, axis=1)
+        # where each sample's run of the foam's colour ends (the line's length if never)
+        n = like.shape[1]
+        ends = np.where(like, n, np.arange(n)[None, :])
+        ends = np.flip(np.minimum.accumulate(np.flip(ends, axis=1), axis=1), axis=1)
+        limit = (self.t_idle - tt[0]) / self.p.step_px + 2 * reach
+        inside &= ends <= limit[:, None]
+        out[saturated] = inside[saturated]
+        return out
 
     def _foam_term(self, dist: np.ndarray, floor: np.ndarray, first: int,
                    island: np.ndarray | None = None) -> np.ndarray:
@@ -322,17 +374,13 @@ class FoamTracker:
         the line) and the outer point ``t`` px beyond it."""
         return self._along(inner_off + t) - self._along(inner_off)
 
-    def track(self, frame: np.ndarray) -> Measurement:
-        """Measure one frame (the same size as the idle frame)."""
-        if self.t_idle is None:
-            raise RuntimeError("FoamTracker.track before initialise")
+    def _outer(self, frame: np.ndarray, inner: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The outer snake: per point a 1-D search along d(s) from its inner reference
+        point ``inner`` (K, 2) px, the whole snake chosen at once. Returns the offsets t
+        (K,) px from the inner points, the edge strengths G (K, J) and the chosen
+        samples (K,)."""
         p = self.p
-        # inner snake: re-found near its idle place (absorbs camera and plate motion)
-        r = p.inner_track_px
-        off, _ = self._edge_search(frame, self.inner_idle, -r, r)
-        off = _median_smooth(off, 7)
-        inner = self.inner_idle + off[:, None] * self.out_dir
-        # outer snake: 1-D search along d(s) from the inner reference point
         t_min = p.min_width_frac * float(self.width_model_px.min())
         t_max = float(self.t_idle.max()) + p.outer_margin_m / self.foam.width_m \
             * float(self.width_model_px.max())
@@ -346,9 +394,11 @@ class FoamTracker:
         # than the foam and with foam again beyond it) has edges that are not the rod's
         dist, dist_floor = self._colour_distance(col, start + guard)
         island = self._islands(col, dist, dist_floor, start + guard, tt)
+        reach = int(np.ceil((3.0 * p.blur_px + 2.0 * p.step_px) / p.step_px))
+        near = self._shading(dist, dist_floor, col, start + guard, tt)
         if island is not None:
-            reach = int(np.ceil((3.0 * p.blur_px + 2.0 * p.step_px) / p.step_px))
-            near = maximum_filter1d(island, 2 * reach + 1, axis=1)
+            near |= maximum_filter1d(island, 2 * reach + 1, axis=1)
+        if near.any():
             g = np.where(near, np.minimum(g, np.median(g, axis=1, keepdims=True)), g)
         # only edges count as jumped, not the noise floor every line has (a line holds
         # one or two edges among some 200 samples, so its mean is about its floor)
@@ -359,16 +409,18 @@ class FoamTracker:
         width_scale = 3.0 * p.blur_px            # one edge's integral ~ e_bar * this
         e_jump = np.minimum(jumped / (e_bar * width_scale), 1.0)
         e_foam = self._foam_term(dist, dist_floor, start + guard, island)
-        t = np.clip(self.t, tt[0], tt[-1])
         fixed = -np.minimum(g, e_bar) / e_bar + p.w_jump * e_jump + p.w_foam * e_foam
-        rows = np.arange(len(t))
-        for _ in range(p.iterations):
-            left, right = np.r_[t[1], t[:-1]], np.r_[t[1:], t[-2]]
-            sec = np.square((left + right)[:, None] - 2.0 * tt[None, :])
-            # each term is scaled to [-1, 1] over the search line (the paper's weights)
-            sec *= p.w_smooth / np.maximum(sec.max(axis=1, keepdims=True), 1e-9)
-            j = _local_peak(g, np.argmin(fixed + sec, axis=1), 2)
-            t = _refine(tt, g, j)          # the same sub-pixel estimator as at start-up
+        # consecutive frames: contact grows and shrinks, it does not flicker
+        moved_m = np.abs(tt[None, :] - self.t[:, None]) * self.m_per_px[:, None]
+        fixed += p.w_time * np.minimum(moved_m / p.time_scale_m, 1.0)
+        # what the camera does not see has no say: those points follow their neighbours
+        fixed[~self.seen] = 0.0
+        # the foam's face is continuous along the rod: the whole snake at once, each step
+        # between neighbours costing in proportion to its length up to a cap
+        j = _chain_min(fixed, g, tt, self.m_per_px, p.w_step, p.step_cap)
+        rows = np.arange(len(j))
+        j = _local_peak(g, j, 2)
+        t = _refine(tt, g, j)              # the same sub-pixel estimator as at start-up
         # weak edges are dragged by their neighbours: a point on a weak edge far off the
         # line through its neighbours goes to the edge near that line, if there is one
         # at least half as strong
@@ -384,6 +436,20 @@ class FoamTracker:
             idx, jd = idx[ok], jd[ok]
             j[idx] = jd
             t[idx] = _refine(tt, g[idx], jd)
+        return t, g, j
+
+    def track(self, frame: np.ndarray) -> Measurement:
+        """Measure one frame (the same size as the idle frame)."""
+        if self.t_idle is None:
+            raise RuntimeError("FoamTracker.track before initialise")
+        p = self.p
+        # inner snake: re-found near its idle place (absorbs camera and plate motion)
+        r = p.inner_track_px
+        off, _ = self._edge_search(frame, self.inner_idle, -r, r)
+        off = _median_smooth(off, 7)
+        inner = self.inner_idle + off[:, None] * self.out_dir
+        t, g, j = self._outer(frame, inner)
+        rows = np.arange(len(j))
         e_bar = float(np.clip(np.mean(g[rows, j]), 0.2 * self.e_bar, 5 * self.e_bar))
         self.t = t
         self.e_bar = 0.8 * self.e_bar + 0.2 * e_bar
@@ -391,8 +457,18 @@ class FoamTracker:
         delta = self.width_idle_m - width
         delta[~self.seen] = 0.0             # what the camera does not see is no contact
         outer = inner + t[:, None] * self.out_dir
-        cts = contacts(self.foam, self.s, delta, p.noise_m)
-        if not cts and self.zero_count < p.zero_frames:
+        # the contacts' noise floor: the calibrated one, or what this camera shows now (a
+        # compressed stream's blocks, a coarse sensor), judged from the snake's roughness
+        now = _roughness(delta[self.seen])
+        self.roughness_m = 0.8 * self.roughness_m + 0.2 * now
+        noise = max(p.noise_m, ROUGHNESS_TO_NOISE * max(now, self.roughness_m))
+        cts = contacts(self.foam, self.s, delta, noise)
+        seen = delta[self.seen]
+        # an idle frame, and not a shallow push all along the rod that no region shows
+        # (a mean shift far above what noise gives): its width refines the zero
+        idle = not cts and (len(seen) == 0 or abs(float(seen.mean()))
+                            < 3.0 * noise / np.sqrt(len(seen)))
+        if idle and self.zero_count < p.zero_frames:
             # the rod is idle: refine the zero of delta with this frame (running mean of
             # the first frames), which averages the single idle frame's noise away
             self.zero_count += 1
@@ -402,6 +478,54 @@ class FoamTracker:
         return Measurement(s_m=self.s, delta_m=delta, outer_px=outer, inner_px=inner,
                            contacts=cts, inner_shift_px=shift, edge_strength=e_bar,
                            contour_m=contour, unseen=list(self.unseen))
+
+
+def _roughness(x: np.ndarray) -> float:
+    """The scatter of a profile along the rod about its median (its units, robust: a
+    contact over less than half the rod hardly moves it; a shallow push along all of
+    it moves the median, not the scatter)."""
+    if len(x) < 5:
+        return 0.0
+    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+
+
+def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.ndarray,
+               slope: float, cap: float, keep: int = CHAIN_CANDIDATES) -> np.ndarray:
+    """The sample j_i per point (K,) minimising ``sum_i cost[i, j_i]`` plus, between
+    neighbours, ``min(slope * |x_i - x_{i-1}|, cap)`` where x = ``t_px[j] * m_per_px``
+    (m; ``slope`` per m), by dynamic programming along the chain. A point sits on an
+    edge, so its states are the ``keep`` local maxima of its edge strength ``g`` (K, J)
+    of least cost (a line with fewer pads with costly ones): a state dearer than its
+    line's best by more than twice the cap is never chosen."""
+    k, n = cost.shape
+    peak = (g[:, 1:-1] >= g[:, :-2]) & (g[:, 1:-1] > g[:, 2:])
+    r, c = np.nonzero(peak)
+    c = c + 1
+    v = cost[r, c]
+    order = np.lexsort((v, r))              # by point, then by cost
+    r, c, v = r[order], c[order], v[order]
+    rank = np.arange(len(r)) - np.searchsorted(r, np.arange(k))[r]
+    m = min(keep, n)
+    mine = rank < m
+    cand = np.zeros((k, m), np.int64)
+    cval = np.full((k, m), 1e3)
+    cand[r[mine], rank[mine]] = c[mine]
+    cval[r[mine], rank[mine]] = v[mine]
+    x = t_px[cand] * m_per_px[:, None]
+    pair = np.minimum(slope * np.abs(x[:-1, :, None] - x[1:, None, :]), cap)
+    acc = cval[0]
+    back = np.empty((k, m), np.int64)
+    cols = np.arange(m)
+    for i in range(1, k):
+        tot = pair[i - 1] + acc[:, None]
+        b = tot.argmin(axis=0)
+        back[i] = b
+        acc = tot[b, cols] + cval[i]
+    pick = np.empty(k, np.int64)
+    pick[-1] = int(acc.argmin())
+    for i in range(k - 1, 0, -1):
+        pick[i - 1] = back[i, pick[i]]
+    return cand[np.arange(k), pick]
 
 
 def _chroma(col: np.ndarray) -> np.ndarray:
@@ -423,7 +547,8 @@ def _refine(t: np.ndarray, score: np.ndarray, j: np.ndarray) -> np.ndarray:
     idx = np.arange(len(j))
     a, b, c = score[idx, j - 1], score[idx, j], score[idx, j + 1]
     den = a - 2 * b + c
-    frac = np.where(np.abs(den) > 1e-12, 0.5 * (a - c) / den, 0.0)
+    ok = np.abs(den) > 1e-12
+    frac = np.where(ok, 0.5 * (a - c) / np.where(ok, den, 1.0), 0.0)
     return t[j] + np.clip(frac, -0.5, 0.5) * (t[1] - t[0])
 
 

@@ -88,6 +88,7 @@ class _Sample:
     centre: float | None    # the main contact's centre along the rod (m)
     turned: float | None = None   # the object's turn since its tracking began (rad)
     shift: tuple[float, float] | None = None   # the object's step since the last frame (m)
+    xy: tuple[float, float] = (0.0, 0.0)       # the platform's odometry position (m)
 
 
 #: the share of the platform's travel the object must be seen to go along for the rod's
@@ -99,6 +100,12 @@ LOST_CONFIRM_FRAMES = 2
 #: the touch to the stop; a probe with less is refused as a failure, not a measurement
 MIN_FRAMES = 3
 MIN_TRAVEL_M = 0.001
+#: after the motion event, the force rising past this many times the motion's own (and
+#: at least MOTION_REVOKE_N above it) while the platform drives means the object had not
+#: given way: what looked like motion was a touch that did not grow (an object's
+#: edge nearing the rod's, a light touch before the real one)
+MOTION_REVOKE_GAIN = 2.0
+MOTION_REVOKE_N = 0.5
 
 
 @dataclass
@@ -114,6 +121,7 @@ class TagSegmenter:
         self._travel = 0.0
         self._t_contact: float | None = None
         self._t_motion: float | None = None
+        self._motion_force = 0.0           # the mean force over the motion's window (N)
         self._t_stopped: float | None = None
         self._t_object_rest: float | None = None
         self._contact_travel = 0.0
@@ -169,7 +177,8 @@ class TagSegmenter:
         self._dense_now = bool(saturated or (main is not None and contacts[main].saturated))
         self.samples.append(_Sample(t_s, self._travel, force, delta, centre,
                                     object_step.turned_rad if om else None,
-                                    (om.dx_m, om.dy_m) if om else None))
+                                    (om.dx_m, om.dy_m) if om else None,
+                                    odometry_xy))
 
         if self._t_contact is None:
             if force > p.contact_force_n:
@@ -213,6 +222,8 @@ class TagSegmenter:
               and moving and not self.has("stopped")):
             self._drop_at, self._drop_from = t_s, self._prev_force
         self._prev_force = force
+        if self._t_motion is not None and self._t_stopped is None and moving:
+            self._check_motion(force)
         if primitive and self._t_motion is None:
             self._primitives.append(primitive)
 
@@ -318,7 +329,26 @@ class TagSegmenter:
             if math.hypot(driven + dx, dy) < MOTION_OBJECT_SHARE * driven:
                 return
         self._t_motion = window[0].t
+        self._motion_force = float(np.mean([s.force for s in window]))
         self._emit("motion", window[0].t)
+
+    def _check_motion(self, force: float) -> None:
+        """Withdraw the motion when the force climbs well past the motion's while the
+        platform drives on; the contact then starts where that climb began."""
+        base = self._motion_force
+        if force <= max(MOTION_REVOKE_GAIN * base, base + MOTION_REVOKE_N):
+            return
+        k = len(self.samples) - 1
+        while k > 0 and self.samples[k - 1].force > 1.5 * base + self.params.contact_force_n:
+            k -= 1
+        start = self.samples[max(k - 1, 0)]
+        self._t_contact = start.t
+        self._contact_travel = start.travel
+        self._contact_xy = start.xy
+        self._t_motion = None
+        self._primitives = []
+        self.events = [Event("contact", round(start.t, 4)) if e.name == "contact" else e
+                       for e in self.events if e.name not in ("motion", "moved_past_width")]
 
     # -- the result
     def _evidence(self) -> tuple[int, float]:

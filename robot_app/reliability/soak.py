@@ -83,11 +83,17 @@ class SoakReport:
 
         def med(rows, col: int) -> float | None:
             return None if not len(rows) else round(float(np.median(rows[:, col])), 3)
-        # the settled RSS of the cycles after the warm-up: the first three against the
-        # last three
-        st = [r for t, r in self.settled if t > cut]
-        settled = None if len(st) < 6 else round(float(np.median(st[-3:])
-                                                       - np.median(st[:3])), 1)
+        # the settled RSS of the cycles after the warm-up: its growth over the soak by a
+        # straight line fitted to every cycle (cycle to cycle it scatters by some 20 MB,
+        # which a few cycles at either end cannot see through), and the fit's standard
+        # error over the same span
+        st = np.array([(t, r) for t, r in self.settled if t > cut]).reshape(-1, 2)
+        settled = settled_se = None
+        if len(st) >= 6 and np.ptp(st[:, 0]) > 0:
+            (k, _), cov = np.polyfit(st[:, 0], st[:, 1], 1, cov=True)
+            span = float(np.ptp(st[:, 0]))
+            settled = round(float(k) * span, 1)
+            settled_se = round(float(np.sqrt(cov[0, 0])) * span, 1)
         return {"simulated_s": round(self.simulated_s, 1), "cycles": self.cycles,
                 "rss_mb_start": med(early, 1), "rss_mb_end": med(late, 1),
                 "rss_growth_mb": None if not len(warm)
@@ -95,6 +101,7 @@ class SoakReport:
                 "rss_slope_mb_per_h": slope,
                 "settled_rss_mb": [round(r, 1) for _, r in self.settled],
                 "settled_rss_growth_mb": settled,
+                "settled_rss_growth_se_mb": settled_se,
                 "fds_start": None if not len(warm) else int(warm[0, 2]),
                 "fds_end": None if not len(s) else int(s[-1, 2]),
                 "loop_p99_ms_first_10min": med(p99_early, 3),

@@ -1,0 +1,31 @@
+"""The robustness matrix (sim/sensor_matrix.py) in the tests: every condition on both
+renderers, the project's and the independent mesh renderer, meets every target on an
+idle frame and on contacts of 1 and 5 N (``bench/robustness.py`` runs 0.5-7 N)."""
+
+import pytest
+
+from sim.sensor_matrix import RMS_TARGET_N, WORST_TARGET, conditions, measure
+
+CASES = [(rd, name) for rd in ("project", "mesh") for name in conditions(rd)]
+
+
+@pytest.mark.parametrize(("renderer", "name"), CASES, ids=[f"{r}: {n}" for r, n in CASES])
+def test_every_condition_meets_the_targets(renderer, name):
+    row = measure(name, conditions(renderer)[name], renderer, forces=(1.0, 5.0),
+                  idle_frames=1)
+    assert not row.error, row.error
+    assert row.idle_contacts == 0, "an idle frame read a contact"
+    assert row.spurious == 0, row.spurious
+    assert row.rms_n <= RMS_TARGET_N, row.rms_n
+    assert row.worst <= WORST_TARGET, row.worst
+
+
+def test_the_matrix_covers_what_a_user_meets():
+    for rd in ("project", "mesh"):
+        names = " ".join(conditions(rd))
+        for part in ("white foam", "gray foam", "blue foam", "black foam", "floor gray",
+                     "checker", "striped", "shadow", "specular", "MJPG q50", "MJPG q90",
+                     "motion blur", "exposure +40", "exposure -40", "distortion",
+                     "20 deg", "45 deg", "70 deg", "out of the image", "wider than",
+                     "two objects"):
+            assert part in names, (rd, part)
