@@ -169,9 +169,10 @@ def contacts_json(m: Measurement, prims: list) -> list[dict]:
 def fit_contacts(tracker: FoamTracker, m: Measurement) -> list:
     """The best primitive of each contact region (or None)."""
     out = []
-    for c in m.contacts:
+    for k, c in enumerate(m.contacts):
         sl = slice(c.i0, c.i1 + 1)
-        out.append(best_primitive(m.contour_m[sl], m.delta_m[sl], tracker.normals[sl]))
+        out.append(best_primitive(m.contour_m[sl], m.delta_m[sl], tracker.normals[sl],
+                                  detail=m.detail[k] if k < len(m.detail) else None))
     return out
 
 
@@ -199,7 +200,7 @@ def cmd_foam_track(args: argparse.Namespace, cfg) -> int:
         if tracker.t_idle is None:
             tracker.initialise(frame)
             log.info("initialised on the idle rod", frame=path.name)
-        m = tracker.track(frame)
+        m = tracker.track(frame, detail=True)
         prims = fit_contacts(tracker, m)
         print(json.dumps({"frame": path.name, "contacts": contacts_json(m, prims),
                           "unseen": [[round(a, 4), round(b, 4)] for a, b in m.unseen]}),

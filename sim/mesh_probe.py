@@ -54,8 +54,9 @@ class Recording:
 
 
 def table_one(rig: mc.Rig, gap_m: float = 0.012) -> dict[str, Body]:
-    """Objects like the paper's Table I, each ``gap_m`` beyond the idle rod at the start,
-    touched off their centre by a few cm where the paper's robot would be."""
+    """Objects like the paper's Table I (its forces, drift, coasting; a sprung stool, a
+    tipping cleaner, a vase turned as it is pushed), each ``gap_m`` (m) beyond the idle
+    rod at the start, in front of its middle."""
     w = rig.rod_width_m
     x0 = w + gap_m
 

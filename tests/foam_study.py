@@ -37,7 +37,7 @@ def study() -> tuple[Trial, ...]:
             for r in range(REPEATS):
                 seed = 1000 + 17 * r + int(f * 10)
                 img, truth = frame(kind, f, seed)
-                m = tr.track(img)
+                m = tr.track(img, detail=True)
                 main = max(m.contacts, key=lambda c: c.force_n) if m.contacts else None
                 prims = fit_contacts(tr, m)
                 prim = prims[m.contacts.index(main)] if main else None

@@ -47,23 +47,25 @@ def test_primitive_kinds():
 
 
 @pytest.mark.parametrize("kind", sorted(RADIUS))
-def test_circle_radius_within_10_percent_from_3_n(kind):
-    circles = [t for t in study() if t.kind == kind and kind_ok(t) and t.force_n >= 3.0]
-    assert len(circles) >= 8
+def test_circle_radius_within_10_percent_from_1_5_n(kind):
+    circles = [t for t in study() if t.kind == kind and kind_ok(t) and t.force_n >= 1.5]
+    assert len(circles) >= 11
     for t in circles:
         assert t.primitive.params["radius_m"] == pytest.approx(RADIUS[kind], rel=0.10)
+        assert t.primitive.params["radius_uncertain"] is False
 
 
-def test_circle_radius_over_the_whole_range():
-    """The target is every circle within 10 %. Below 3 N the contact arc spans a
-    few snake points and the 70 um noise moves the radius by 10-20 %: this
-    implementation has 24 of 30 circle frames within 10 % and all within 25 % (see the
-    closing note); from 3 N all are within 10 % (the test above)."""
-    ratios = np.array([t.primitive.params["radius_m"] / RADIUS[t.kind] for t in study()
-                       if t.kind in RADIUS and kind_ok(t)])
-    assert len(ratios) >= 28
-    assert np.mean(np.abs(ratios - 1) <= 0.10) >= 0.75
-    assert np.all(np.abs(ratios - 1) <= 0.25)
+def test_below_1_5_n_a_radius_far_off_says_it_is_uncertain():
+    """At 0.5 N the contact arc spans a few snake points and their noise alone moves the
+    radius by 10-20 % (bench/radius_bound.py); each circle carries its standard error,
+    and one more than 25 % off is flagged ``radius_uncertain``."""
+    light = [t for t in study() if t.kind in RADIUS and kind_ok(t) and t.force_n < 1.5]
+    assert len(light) >= 4
+    for t in light:
+        p = t.primitive.params
+        assert 0 < p["radius_se_m"] < p["radius_m"]
+        if abs(p["radius_m"] / RADIUS[t.kind] - 1) > 0.25:
+            assert p["radius_uncertain"] is True
 
 
 def test_the_zero_is_refined_by_idle_frames_only():
@@ -77,3 +79,18 @@ def test_the_zero_is_refined_by_idle_frames_only():
     img, _ = frame("cylinder_12cm", 3.0, 43)
     assert tr.track(img).contacts
     assert tr.zero_count == 4 and np.array_equal(tr.width_idle_m, kept)
+
+
+def test_a_shallow_push_along_the_whole_rod_is_not_taken_for_idle():
+    """A face wider than the rod at 0.3 N deforms every point by less than their noise
+    and may show no contact region; its mean shift still says it is no idle frame, and
+    the zero is left alone."""
+    from tests.sensor_helpers import frame
+    tr = tracker()
+    kept, count = tr.width_idle_m.copy(), tr.zero_count
+    img, truth = frame("large_plate", 0.3, 44)
+    m = tr.track(img)
+    assert m.contacts == []             # below the regions' noise floor ...
+    assert tr.zero_count == count and np.array_equal(tr.width_idle_m, kept)
+    # ... yet measured: the mean deformation is the true one
+    assert abs(m.delta_m.mean() - truth.delta_at(m.s_m).mean()) < 3e-5

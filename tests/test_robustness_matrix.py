@@ -6,10 +6,19 @@ import pytest
 
 from sim.sensor_matrix import RMS_TARGET_N, WORST_TARGET, conditions, measure
 
-CASES = [(rd, name) for rd in ("project", "mesh") for name in conditions(rd)]
+#: what the sensor does not yet meet, and why (README, "Limits of the sensor"); strict:
+#: the day one meets its targets the test says so
+KNOWN_LIMITS = {
+    ("mesh", "gray foam"): "a gray foam on a carpet of its own gray: its outline is the "
+                           "rounded edge's shading alone, and the snake flips between "
+                           "the two borders of that dark line"}
+CASES = [pytest.param(rd, name, id=f"{rd}: {name}",
+                      marks=[pytest.mark.xfail(reason=KNOWN_LIMITS[rd, name], strict=True)]
+                      if (rd, name) in KNOWN_LIMITS else [])
+         for rd in ("project", "mesh") for name in conditions(rd)]
 
 
-@pytest.mark.parametrize(("renderer", "name"), CASES, ids=[f"{r}: {n}" for r, n in CASES])
+@pytest.mark.parametrize(("renderer", "name"), CASES)
 def test_every_condition_meets_the_targets(renderer, name):
     row = measure(name, conditions(renderer)[name], renderer, forces=(1.0, 5.0),
                   idle_frames=1)

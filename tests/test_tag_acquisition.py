@@ -218,3 +218,25 @@ def test_motion_needs_the_object_to_go_with_the_rod_where_the_camera_follows_it(
 
 def names_of(seg) -> list[str]:
     return [e.name for e in seg.events]
+
+
+def test_a_motion_the_force_then_contradicts_is_withdrawn():
+    """A touch that does not grow (an object's edge nearing the rod's reads 0.3 N) looks
+    like motion over the first millimetres of driving; then the real contact climbs to
+    8 N and the object breaks away and slides at 7.5 N. The motion is withdrawn when the
+    force climbs past it, the contact starts where the climb began, and the tag is the
+    real push's."""
+    from robot_app.perception.foam import Contact
+    seg = TagSegmenter(ProbeParams(push_capability_n=30.0, width_m=0.02))
+    forces = [0.0] * 3 + [0.3] * 6 + [2.5, 5.0, 8.0] + [7.5] * 20
+    for k, f in enumerate(forces):
+        touch = [Contact(10, 20, -0.02, 0.01, f, False, 0.0002 + f * 5e-4)] if f else []
+        seg.update(0.033 * k, (0.0013 * k, 0.0), touch, [0.0] * len(touch), False, None,
+                   None)
+    events = {e.name: e.t_s for e in seg.events}
+    assert "motion" in events and events["motion"] > 0.033 * 9      # the second one
+    assert events["contact"] == pytest.approx(0.033 * 8, abs=1e-3)  # where the climb began
+    tag = seg.tag()
+    assert tag.static_friction_n == pytest.approx(8.0)
+    assert tag.dynamic_friction_n == pytest.approx(7.5, abs=0.05)
+    assert tag.fixed is False

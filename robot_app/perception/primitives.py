@@ -313,11 +313,28 @@ def candidates(points: np.ndarray, delta: np.ndarray, normals: np.ndarray,
 
 
 def best_primitive(points: np.ndarray, delta: np.ndarray, normals: np.ndarray,
-                   sigma: float = SIGMA_M) -> Primitive | None:
+                   sigma: float = SIGMA_M, detail=None) -> Primitive | None:
     """The best-scoring candidate if its score is above 0.5, else None; ties go to the
-    simpler kind (line, segment, corner, circle)."""
+    simpler kind (line, segment, corner, circle). With the contact's finer outline
+    (``detail``: arrays ``contour_m``, ``delta_m``, ``normals``, as
+    :class:`robot_app.perception.snake.Detail`), a circle's centre and radius
+    come from it when the snake's own fit is sure of its radius (its standard error
+    within 10 %); the kind, the score and the standard error from the snake's points."""
     best = None
     for c in candidates(points, delta, normals, sigma):
         if best is None or c.score > best.score + 1e-9:
             best = c
-    return best if best is not None and best.score > ACCEPT else None
+    if best is None or best.score <= ACCEPT:
+        return None
+    if best.kind == "circle" and detail is not None and len(detail.delta_m) >= 8 \
+            and not best.params["radius_uncertain"]:
+        d = np.asarray(detail.delta_m, dtype=float)
+        sig = float(np.clip(d.max() / 8.0, SIGMA_MIN_M, sigma))
+        fine = _circle(np.asarray(detail.contour_m, dtype=float),
+                       np.asarray(detail.normals, dtype=float), sig, d >= 0.5 * d.max())
+        if fine is not None:
+            # the finer outline's points are not independent (neighbouring lines share
+            # the edge's noise): the standard error stays the snake points' own
+            keep = {k: best.params[k] for k in ("radius_se_m", "radius_uncertain")}
+            return Primitive("circle", {**fine.params, **keep}, best.score)
+    return best

@@ -47,6 +47,8 @@ SHADING_REACH_PX = 2.0
 SHADING_HUE_SHARE = 0.5
 #: the per-point noise of delta taken as this many times the snake's robust scatter
 ROUGHNESS_TO_NOISE = 1.0
+#: lines per snake spacing along a contact's outline (its detail)
+DENSE_STEPS = 3
 #: states per snake point in the chain's dynamic programming: its best edges
 CHAIN_CANDIDATES = 12
 #: spacing (px) of the samples of each search line's foam-plane table
@@ -78,6 +80,17 @@ class SnakeParams:
     zero_frames: int = 30             # idle frames averaged into the zero of delta
 
 
+@dataclass(frozen=True)
+class Detail:
+    """A contact's outline, finer than the snake: arc length s (m), deformation (m),
+    contour points on the foam plane (n, 2) m, the rod's normals there."""
+
+    s_m: np.ndarray
+    delta_m: np.ndarray
+    contour_m: np.ndarray
+    normals: np.ndarray
+
+
 @dataclass
 class Measurement:
     """What one frame says about the foam: per snake point the arc length s (m), the
@@ -94,6 +107,9 @@ class Measurement:
     contour_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     #: stretches of the rod [s1, s2] (m) the camera does not see: never read as contact
     unseen: list[tuple[float, float]] = field(default_factory=list)
+    #: per contact, its outline at a finer spacing (:meth:`FoamTracker._dense`), when
+    #: :meth:`FoamTracker.track` was asked for it
+    detail: list[Detail] = field(default_factory=list)
 
 
 class FoamTracker:
@@ -144,11 +160,18 @@ class FoamTracker:
         return got
 
     def _profiles(self, img: np.ndarray, origins: np.ndarray, t: np.ndarray,
-                  colours: bool = False):
-        """Edge strength G (K, J) along lines origins + t * out_dir: colour samples from
-        three parallel lines weighted 1-2-1 (blur across), then the derivative of a
-        binomial smoothing along the line (blur along), as a colour-gradient norm."""
-        offs = self._offsets(t)
+                  colours: bool = False, dirs: np.ndarray | None = None):
+        """Edge strength G (K, J) along lines origins + t * out_dir (or ``dirs``, unit
+        vectors (K, 2) px): colour samples from three parallel lines weighted 1-2-1
+        (blur across), then the derivative of a binomial smoothing along the line (blur
+        along), as a colour-gradient norm."""
+        if dirs is None:
+            offs = self._offsets(t)
+        else:
+            across = np.array([-1.0, 0.0, 1.0]) * self.p.blur_px
+            perp = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
+            offs = (t[None, None, :, None] * dirs[:, None, None]
+                    + across[None, :, None, None] * perp[:, None, None]).astype(np.float32)
         k, _, j, _ = offs.shape
         pts = np.add(offs, origins.astype(np.float32)[:, None, None, :])
         vals = cv2.remap(img, pts.reshape(k * 3, j, 2), None, cv2.INTER_LINEAR,
@@ -257,6 +280,8 @@ class FoamTracker:
         ref_b = bright[:, first:first + self._ref_len()].mean(axis=1, keepdims=True)
         hot = (bright > HIGHLIGHT_GAIN * ref_b) | (bright * HIGHLIGHT_GAIN < ref_b)
         hot[:, :first] = False
+        # beyond the idle outer edge nothing is foam again: no island starts there
+        hot &= tt[None, :] < self.t_idle[:, None] - 2.0 * self.p.step_px
         if not hot.any():
             return None
         level = bright / np.maximum(ref_b, 1e-6)
@@ -438,8 +463,46 @@ class FoamTracker:
             t[idx] = _refine(tt, g[idx], jd)
         return t, g, j
 
-    def track(self, frame: np.ndarray) -> Measurement:
-        """Measure one frame (the same size as the idle frame)."""
+    def _dense(self, frame: np.ndarray, inner: np.ndarray, t: np.ndarray, c: Contact
+               ) -> Detail:
+        """A contact's outline ``DENSE_STEPS`` times as fine as the snake: between each
+        two of its points, lines interpolated from theirs, each searched for the edge
+        near the neighbours' (a circle's radius from a light touch's few points is
+        mostly their noise; three times the points, a third of its variance)."""
+        i = np.arange(c.i0, c.i1 + 1)
+        if len(i) < 2:
+            return Detail(self.s[i], np.zeros(len(i)), np.zeros((len(i), 2)),
+                          self.normals[i])
+        frac = np.arange(DENSE_STEPS) / DENSE_STEPS
+        a = np.r_[(i[:-1, None] + frac[None, :]).ravel(), float(i[-1])]
+        lo = np.minimum(np.floor(a).astype(int), len(self.s) - 2)
+        w = (a - lo)[:, None]
+
+        def lerp(x: np.ndarray) -> np.ndarray:
+            x2 = x if x.ndim == 2 else x[:, None]
+            out = x2[lo] * (1 - w) + x2[lo + 1] * w
+            return out if x.ndim == 2 else out[:, 0]
+        dirs = lerp(self.out_dir)
+        dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
+        org = lerp(inner)
+        t0 = lerp(t)
+        r = 3.0
+        tt = np.arange(-r - 3, r + 3 + 1e-9, self.p.step_px)
+        g = self._profiles(frame, org + t0[:, None] * dirs, tt, dirs=dirs)
+        inside = np.abs(tt) <= r + 1e-9
+        jj = np.flatnonzero(inside)[np.argmax(g[:, inside], axis=1)]
+        td = t0 + _refine(tt, g, np.clip(jj, 1, len(tt) - 2))
+        normals = lerp(self.normals)
+        normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+        ends = self.cam.pixel_to_plane(np.vstack([org, org + td[:, None] * dirs]))
+        width = np.einsum("kc,kc->k", ends[len(a):] - ends[:len(a)], normals)
+        delta = lerp(self.width_idle_m) - width
+        contour = lerp(self._inner_model) + (self.foam.width_m - delta)[:, None] * normals
+        return Detail(lerp(self.s), delta, contour, normals)
+
+    def track(self, frame: np.ndarray, detail: bool = False) -> Measurement:
+        """Measure one frame (the same size as the idle frame); with ``detail``, each
+        contact's finer outline too (``Measurement.detail``, for its primitive's radius)."""
         if self.t_idle is None:
             raise RuntimeError("FoamTracker.track before initialise")
         p = self.p
@@ -475,9 +538,10 @@ class FoamTracker:
             self.width_idle_m += (width - self.width_idle_m) / self.zero_count
         contour = self._inner_model + (self.foam.width_m - delta)[:, None] * self.normals
         shift = float(np.mean(off[self.seen])) if self.seen.any() else 0.0
+        fine = [self._dense(frame, inner, t, c) for c in cts] if detail else []
         return Measurement(s_m=self.s, delta_m=delta, outer_px=outer, inner_px=inner,
                            contacts=cts, inner_shift_px=shift, edge_strength=e_bar,
-                           contour_m=contour, unseen=list(self.unseen))
+                           contour_m=contour, unseen=list(self.unseen), detail=fine)
 
 
 def _roughness(x: np.ndarray) -> float:

@@ -1,0 +1,57 @@
+"""The outer snake chosen whole (dynamic programming along the rod): an isolated jump
+does not pay, a contact's flank does, and the last frame's snake holds a point between
+two equal edges."""
+
+import numpy as np
+
+from robot_app.perception.snake import _chain_min
+
+K, J = 40, 120
+T_PX = np.arange(J, dtype=float)
+M_PER_PX = np.full(K, 2e-4)             # 0.2 mm a sample
+
+
+def _edges(at: np.ndarray, strength: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Edge strength with one peak per line at ``at`` and the matching cost (-1 there)."""
+    g = np.full((K, J), 0.05)
+    cost = np.zeros((K, J))
+    for i, j in enumerate(at):
+        g[i, j - 2:j + 3] = strength * np.array([0.3, 0.7, 1.0, 0.7, 0.3])
+        cost[i, j] = -strength
+    return g, cost
+
+
+def test_an_isolated_jump_does_not_pay():
+    at = np.full(K, 80)
+    g, cost = _edges(at)
+    # point 20 sees a second, stronger edge 10 mm inside the foam (a pore, a glint)
+    g[20, 28:33] = [0.6, 1.4, 2.0, 1.4, 0.6]
+    cost[20, 30] = -2.0
+    j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5)
+    assert np.all(j == 80)
+    # the same stronger edge on a stretch of 12 points is a contact: followed
+    for i in range(14, 26):
+        g[i, 28:33] = [0.6, 1.4, 2.0, 1.4, 0.6]
+        cost[i, 30] = -2.0
+    j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5)
+    assert np.all(j[14:26] == 30) and j[0] == 80 and j[-1] == 80
+
+
+def test_a_contacts_flank_is_followed():
+    # a dent 8 mm deep with flanks 2-4 mm a point
+    depth_px = np.clip(40 - 12 * np.abs(np.arange(K) - 20), 0, 40).astype(int)
+    at = 80 - depth_px
+    g, cost = _edges(at)
+    j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5)
+    assert np.array_equal(j, at)
+
+
+def test_unseen_points_follow_their_neighbours():
+    at = np.full(K, 70)
+    g, cost = _edges(at)
+    cost[:6] = 0.0                      # off the image: no say
+    g[:6] = 0.05
+    g[:6, 40] = 0.5                     # some peaks to stand on
+    g[:6, 69:72] = [0.2, 0.3, 0.2]
+    j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5)
+    assert np.all(j[:6] == 70)
