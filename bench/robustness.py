@@ -23,8 +23,15 @@ import cv2  # noqa: E402
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from sim.sensor_matrix import (FORCES_N, RENDERERS, RMS_TARGET_N, WORST_TARGET,  # noqa: E402
-                               conditions, figure, measure)
+from sim.sensor_matrix import (  # noqa: E402
+    FORCES_N,
+    RENDERERS,
+    RMS_TARGET_N,
+    WORST_TARGET,
+    conditions,
+    figure,
+    measure,
+)
 
 
 def main() -> int:

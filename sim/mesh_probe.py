@@ -21,7 +21,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import cv2
-import numpy as np
 
 from sim import mesh_camera as mc
 
@@ -100,10 +99,11 @@ def _depth_for(rig: mc.Rig, thing, force_n: float) -> float:
     return 0.5 * (lo + hi)
 
 
-def record(rig: mc.Rig, body: Body, folder: str | Path, *, look: mc.Look = mc.Look(),
+def record(rig: mc.Rig, body: Body, folder: str | Path, *, look: mc.Look | None = None,
            speed_m_s: float = 0.04, fps: float = 30.0, push_capability_n: float = 16.0,
            settle_s: float = 1.5, lead_s: float = 0.4, max_s: float = 6.0) -> Recording:
     """Simulate the probe and write its folder; returns what really happened."""
+    look = look or mc.Look()
     folder = Path(folder)
     (folder / "frames").mkdir(parents=True, exist_ok=True)
     rig.write_calibration(folder)

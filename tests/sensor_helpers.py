@@ -14,7 +14,6 @@ from sim.foam_objects import depth_for_force
 from sim.sensor_matrix import NOISE  # noqa: F401  (the tests' noise level)
 
 
-
 @functools.cache
 def camera():
     return load_camera(DEFAULT_CAMERA)

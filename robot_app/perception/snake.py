@@ -272,10 +272,11 @@ class FoamTracker:
     def _islands(self, col: np.ndarray, dist: np.ndarray, floor: np.ndarray, first: int,
                  tt: np.ndarray) -> np.ndarray | None:
         """Samples (K, J) of highlights and pores on the foam: much brighter or darker
-        than the foam's colour read past the inner edge, with samples of the foam's colour and brightness again
-        beyond them on the line, short of the idle outer edge (an object, however
-        bright, has no foam beyond it; nor has the floor past the idle rod). None if
-        there are none. ``dist`` and ``floor`` are :meth:`_colour_distance`'s."""
+        than the foam's colour read past the inner edge, with samples of the foam's
+        colour and brightness again beyond them on the line, short of the idle outer
+        edge (an object, however bright, has no foam beyond it; nor has the floor past
+        the idle rod). None if there are none. ``dist`` and ``floor`` are
+        :meth:`_colour_distance`'s."""
         bright = col.sum(axis=-1)
         ref_b = bright[:, first:first + self._ref_len()].mean(axis=1, keepdims=True)
         hot = (bright > HIGHLIGHT_GAIN * ref_b) | (bright * HIGHLIGHT_GAIN < ref_b)
