@@ -259,6 +259,22 @@ def indentation(rig: Rig, things: tuple[Thing, ...]) -> Truth:
     return truth
 
 
+def depth_for_force(rig: Rig, make, force_n: float, deepest_m: float) -> float:
+    """The depth d in [0, ``deepest_m``] (m) at which the object ``make(d)`` takes
+    ``force_n`` (N) from the rod (bisection on :func:`indentation`)."""
+    if indentation(rig, (make(deepest_m),)).force_n < force_n:
+        raise ValueError(f"{force_n} N is beyond what the rig's rod takes within "
+                         f"{deepest_m} m")
+    lo, hi = 0.0, deepest_m
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        if indentation(rig, (make(mid),)).force_n < force_n:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
 def _skin(press: np.ndarray, step_over_skin: float) -> np.ndarray:
     """The face's shape: at least ``press`` everywhere, and beside a press never less
     than it times exp(-distance / skin) (a forward and a backward sweep)."""
@@ -474,10 +490,15 @@ def _view_radius(rig: Rig) -> float:
     w, h = rig.width - 1.0, rig.height - 1.0
     pts = np.array([[0, 0], [w, 0], [0, h], [w, h], [w / 2, 0], [w / 2, h], [0, h / 2],
                     [w, h / 2]], np.float64).reshape(-1, 1, 2)
-    xy = cv2.undistortPointsIter(pts, rig.K(), np.asarray(rig.dist, float), None, None,
-                                 (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10)
-                                 ).reshape(-1, 2)
+    xy = _undistort(rig, pts)
     return float(np.hypot(xy[:, 0], xy[:, 1]).max())
+
+
+def _undistort(rig: Rig, pts: np.ndarray) -> np.ndarray:
+    """Pixels (n, 1, 2) to undistorted normalised image coordinates (n, 2)."""
+    return cv2.undistortPointsIter(pts, rig.K(), np.asarray(rig.dist, float), None, None,
+                                   (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40,
+                                    1e-10)).reshape(-1, 2)
 
 
 @functools.lru_cache(maxsize=8)
@@ -486,9 +507,7 @@ def _floor_rays(rig: Rig) -> np.ndarray:
     u, v = np.meshgrid(np.arange(rig.width, dtype=np.float64),
                        np.arange(rig.height, dtype=np.float64))
     pts = np.stack([u.ravel(), v.ravel()], axis=1).reshape(-1, 1, 2)
-    xy = cv2.undistortPointsIter(pts, rig.K(), np.asarray(rig.dist, float), None, None,
-                                 (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 40, 1e-10)
-                                 ).reshape(-1, 2)
+    xy = _undistort(rig, pts)
     rays_cam = np.c_[xy, np.ones(len(xy))]
     return (rays_cam @ rig.R).reshape(rig.height, rig.width, 3).astype(np.float32)
 

@@ -89,14 +89,7 @@ def _force(rig: mc.Rig, thing) -> float:
 
 def _depth_for(rig: mc.Rig, thing, force_n: float) -> float:
     """How far (m) ``thing`` must come towards the robot to take ``force_n``."""
-    lo, hi = 0.0, 0.08
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        if _force(rig, _moved(thing, -mid, 0.0, 0.0)) < force_n:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
+    return mc.depth_for_force(rig, lambda d: _moved(thing, -d, 0.0, 0.0), force_n, 0.08)
 
 
 def record(rig: mc.Rig, body: Body, folder: str | Path, *, look: mc.Look | None = None,
@@ -204,9 +197,3 @@ def record(rig: mc.Rig, body: Body, folder: str | Path, *, look: mc.Look | None 
         "rotation_rad_per_m": body.rotation_rad_per_m, "fixed": body.fixed,
         "fall": body.tip_force_n is not None}
     return rec
-
-
-def main_figures(rec: Recording) -> str:
-    """A line of what happened, for a log."""
-    return (f"{len(rec.t_s)} frames, {rec.platform_m[-1] * 1e3:.1f} mm driven, peak force "
-            f"{max(rec.force_n):.2f} N, object moved {rec.object_m[-1][0] * 1e3:.1f} mm")

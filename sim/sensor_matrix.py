@@ -259,17 +259,8 @@ def _rig_files(rig: mc.Rig) -> tuple[Camera, Foam]:
 
 
 def place(rig: mc.Rig, make: Callable[[float], mc.Thing], force_n: float) -> mc.Thing:
-    """``make(depth)`` at the depth (m) where the rod takes ``force_n`` (bisection)."""
-    lo, hi = 0.0, rig.strain_max * rig.rod_width_m
-    if mc.indentation(rig, (make(hi),)).force_n < force_n:
-        raise ValueError(f"{force_n} N is beyond what the rig's rod takes")
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        if mc.indentation(rig, (make(mid),)).force_n < force_n:
-            lo = mid
-        else:
-            hi = mid
-    return make(0.5 * (lo + hi))
+    """``make(depth)`` at the depth (m) where the rod takes ``force_n``."""
+    return make(mc.depth_for_force(rig, make, force_n, rig.strain_max * rig.rod_width_m))
 
 
 def mesh_objects(rig: mc.Rig, kind: str, force_n: float, y_m: float = 0.0

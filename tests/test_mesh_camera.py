@@ -104,3 +104,14 @@ def test_an_object_is_drawn_in_front_of_the_floor_and_moves_with_its_place():
 def test_a_bad_floor_kind_is_refused():
     with pytest.raises(ValueError, match="floor 'marble'"):
         mc.render(mc.Rig(), (), mc.Look(floor="marble"))
+
+
+def test_the_depth_for_a_force_and_a_force_beyond_reach():
+    rig = mc.Rig()
+
+    def plate(d):
+        return mc.Block(rig.rod_width_m - d + 0.015, 0.0, 0.03, 0.04)
+    d = mc.depth_for_force(rig, plate, 3.0, 0.015)
+    assert mc.indentation(rig, (plate(d),)).force_n == pytest.approx(3.0, rel=1e-4)
+    with pytest.raises(ValueError, match="beyond what the rig's rod takes"):
+        mc.depth_for_force(rig, plate, 500.0, 0.015)

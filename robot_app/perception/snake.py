@@ -3,20 +3,24 @@
 The inner snake follows the edge between foam and mounting plate (the reference), the
 outer snake the foam's free contour; points are about 3 mm apart along the rod. Each
 outer point searches a 1-D line from its inner reference point along the image
-direction of the deformation vector d(s) (the E_c constraint), and takes the minimum of
+direction of the deformation vector d(s) (the E_c constraint), scoring each candidate
 
     E(xi) = -min(G(xi), e_bar) / e_bar                         (E_e, edges, capped)
-          + w_s * |p_{k-1} - 2 xi + p_{k+1}|^2 / max               (E_s, smoothness)
           + w_j * min(1, (1 / e_bar) * sum of G from p_rk to xi / edge)   (E_j, jumps)
           + w_f * E_f(xi)                                         (the path is foam)
+          + w_t * min(1, |xi - xi_last| / scale)         (the last frame, a prior)
 
-where G is the colour-gradient magnitude of the blurred image along the line, e_bar
-the mean edge strength over the snake, and each term is scaled to [-1, 1] over the
-search line (E_s by its largest value there, E_j by the integral of one full edge).
+and the whole snake is then chosen at once (the paper's E_s, smoothness, as dynamic
+programming along the rod): each step between neighbouring points costs
+min(w_step * step, cap), so an isolated jump never pays and a contact's flank does.
+G is the colour-gradient magnitude of the blurred image along the line, e_bar the mean
+edge strength over the snake; E_j is scaled by the integral of one full edge.
 E_f carries the paper's "no edges inside the foam" over to colour: the mean colour
 distance, from the foam's colour read just outside the inner edge, of the samples on
 the path to the candidate; an object of nearly the foam's colour has weak edges but
-still fills much of a path that runs past the true contour.
+still fills much of a path that runs past the true contour. Edges inside the foam
+(highlights, pores, a shadow's border on a foam with a hue of its own) are taken out
+of G before the scoring.
 Only samples on these lines are read from the frame, never the whole image. The rough
 rod position comes from the camera and foam files alone
 (:mod:`robot_app.perception.camera`, :mod:`robot_app.perception.foam`).
@@ -152,12 +156,17 @@ class FoamTracker:
         key = (float(t[0]), float(t[-1]), len(t))
         got = self._offset_cache.get(key)
         if got is None:
-            across = np.array([-1.0, 0.0, 1.0]) * self.p.blur_px
-            got = (t[None, None, :, None] * self.out_dir[:, None, None]
-                   + across[None, :, None, None] * self.across[:, None, None]
-                   ).astype(np.float32)
+            got = self._line_offsets(t, self.out_dir, self.across)
             self._offset_cache[key] = got
         return got
+
+    def _line_offsets(self, t: np.ndarray, along: np.ndarray, across: np.ndarray
+                      ) -> np.ndarray:
+        """Sample offsets (K, 3, J, 2) float32 (px) at ``t`` along unit vectors ``along``
+        (K, 2), on three lines ``blur_px`` apart ``across``."""
+        side = np.array([-1.0, 0.0, 1.0]) * self.p.blur_px
+        return (t[None, None, :, None] * along[:, None, None]
+                + side[None, :, None, None] * across[:, None, None]).astype(np.float32)
 
     def _profiles(self, img: np.ndarray, origins: np.ndarray, t: np.ndarray,
                   colours: bool = False, dirs: np.ndarray | None = None):
@@ -165,13 +174,8 @@ class FoamTracker:
         vectors (K, 2) px): colour samples from three parallel lines weighted 1-2-1
         (blur across), then the derivative of a binomial smoothing along the line (blur
         along), as a colour-gradient norm."""
-        if dirs is None:
-            offs = self._offsets(t)
-        else:
-            across = np.array([-1.0, 0.0, 1.0]) * self.p.blur_px
-            perp = np.stack([-dirs[:, 1], dirs[:, 0]], axis=1)
-            offs = (t[None, None, :, None] * dirs[:, None, None]
-                    + across[None, :, None, None] * perp[:, None, None]).astype(np.float32)
+        offs = self._offsets(t) if dirs is None else self._line_offsets(
+            t, dirs, np.stack([-dirs[:, 1], dirs[:, 0]], axis=1))
         k, _, j, _ = offs.shape
         pts = np.add(offs, origins.astype(np.float32)[:, None, None, :])
         vals = cv2.remap(img, pts.reshape(k * 3, j, 2), None, cv2.INTER_LINEAR,
@@ -257,17 +261,20 @@ class FoamTracker:
         """Samples just outside the inner edge where the foam's colour is read."""
         return max(3, int(round(self.p.foam_ref_px / self.p.step_px)))
 
-    def _colour_distance(self, col: np.ndarray, first: int) -> tuple[np.ndarray, np.ndarray]:
+    def _colour_distance(self, col: np.ndarray, first: int
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each sample's chromaticity distance (K, J) from the foam's colour, read in this
         frame just outside the inner edge (from sample ``first``), where the foam always
-        is; and the foam's own scatter there (K, 1) (texture, noise), which is not
-        "unlike". Chromaticity, because shading and lighting change brightness, not hue."""
+        is; the foam's own scatter there (K, 1) (texture, noise), which is not "unlike";
+        and that colour (K, 3). Chromaticity, because shading and lighting change
+        brightness, not hue."""
         chroma = _chroma(col)
         window = chroma[:, first:first + self._ref_len()]
         spread = np.sqrt(np.sum(window.var(axis=1), axis=-1))
-        diff = chroma - window.mean(axis=1)[:, None, :]
+        ref = window.mean(axis=1)
+        diff = chroma - ref[:, None, :]
         return (np.sqrt(np.einsum("kjc,kjc->kj", diff, diff)),
-                np.maximum(2.0 * spread, 2.0)[:, None])
+                np.maximum(2.0 * spread, 2.0)[:, None], ref)
 
     def _islands(self, col: np.ndarray, dist: np.ndarray, floor: np.ndarray, first: int,
                  tt: np.ndarray) -> np.ndarray | None:
@@ -298,17 +305,17 @@ class FoamTracker:
         island = hot & beyond
         return island if island.any() else None
 
-    def _shading(self, dist: np.ndarray, floor: np.ndarray, col: np.ndarray, first: int,
+    def _shading(self, dist: np.ndarray, floor: np.ndarray, ref: np.ndarray, first: int,
                  tt: np.ndarray) -> np.ndarray:
         """Samples (K, J) whose edges are shading on the foam (a shadow's border, where
         its top rounds off into its face): of the foam's hue, beyond doubt, on both
-        sides, a sample apart, and with the foam's colour going on from there to where it ends, no
-        farther out than the idle outer edge (the foam only ever gives way). An object
-        of the foam's hue pressing in has that hue on past the idle edge: its edge is
-        kept. Only a foam with a colour of its own tells shading from an edge this way
-        (its hue does not change in a shadow); for a gray one, none."""
+        sides, a sample apart, and with the foam's colour going on from there to where
+        it ends, no farther out than the idle outer edge (the foam only ever gives way).
+        An object of the foam's hue pressing in has that hue on past the idle edge: its
+        edge is kept. Only a foam with a colour of its own (``ref``, the chromaticity
+        :meth:`_colour_distance` read) tells shading from an edge this way (its hue does
+        not change in a shadow); for a gray one, none."""
         out = np.zeros(dist.shape, bool)
-        ref = _chroma(col[:, first:first + self._ref_len()]).mean(axis=1)
         saturated = np.linalg.norm(ref - 85.0, axis=1) > SHADING_MIN_CHROMA
         if not saturated.any():
             return out
@@ -418,10 +425,10 @@ class FoamTracker:
         guard = int(np.ceil(2.5 * p.blur_px / p.step_px))
         # no edges inside the foam: a highlight on its top (a lamp's reflection, brighter
         # than the foam and with foam again beyond it) has edges that are not the rod's
-        dist, dist_floor = self._colour_distance(col, start + guard)
+        dist, dist_floor, ref = self._colour_distance(col, start + guard)
         island = self._islands(col, dist, dist_floor, start + guard, tt)
         reach = int(np.ceil((3.0 * p.blur_px + 2.0 * p.step_px) / p.step_px))
-        near = self._shading(dist, dist_floor, col, start + guard, tt)
+        near = self._shading(dist, dist_floor, ref, start + guard, tt)
         if island is not None:
             near |= maximum_filter1d(island, 2 * reach + 1, axis=1)
         if near.any():
@@ -464,16 +471,15 @@ class FoamTracker:
             t[idx] = _refine(tt, g[idx], jd)
         return t, g, j
 
-    def _dense(self, frame: np.ndarray, inner: np.ndarray, t: np.ndarray, c: Contact
-               ) -> Detail:
+    def _dense(self, frame: np.ndarray, inner: np.ndarray, t: np.ndarray, c: Contact,
+               delta: np.ndarray, contour: np.ndarray) -> Detail:
         """A contact's outline ``DENSE_STEPS`` times as fine as the snake: between each
         two of its points, lines interpolated from theirs, each searched for the edge
         near the neighbours' (a circle's radius from a light touch's few points is
         mostly their noise; three times the points, a third of its variance)."""
         i = np.arange(c.i0, c.i1 + 1)
-        if len(i) < 2:
-            return Detail(self.s[i], np.zeros(len(i)), np.zeros((len(i), 2)),
-                          self.normals[i])
+        if len(i) < 2:                  # one point: nothing between, its own outline
+            return Detail(self.s[i], delta[i], contour[i], self.normals[i])
         frac = np.arange(DENSE_STEPS) / DENSE_STEPS
         a = np.r_[(i[:-1, None] + frac[None, :]).ravel(), float(i[-1])]
         lo = np.minimum(np.floor(a).astype(int), len(self.s) - 2)
@@ -523,11 +529,11 @@ class FoamTracker:
         outer = inner + t[:, None] * self.out_dir
         # the contacts' noise floor: the calibrated one, or what this camera shows now (a
         # compressed stream's blocks, a coarse sensor), judged from the snake's roughness
-        now = _roughness(delta[self.seen])
+        seen = delta[self.seen]
+        now = _roughness(seen)
         self.roughness_m = 0.8 * self.roughness_m + 0.2 * now
         noise = max(p.noise_m, ROUGHNESS_TO_NOISE * max(now, self.roughness_m))
         cts = contacts(self.foam, self.s, delta, noise)
-        seen = delta[self.seen]
         # an idle frame, and not a shallow push all along the rod that no region shows
         # (a mean shift far above what noise gives): its width refines the zero
         idle = not cts and (len(seen) == 0 or abs(float(seen.mean()))
@@ -539,7 +545,7 @@ class FoamTracker:
             self.width_idle_m += (width - self.width_idle_m) / self.zero_count
         contour = self._inner_model + (self.foam.width_m - delta)[:, None] * self.normals
         shift = float(np.mean(off[self.seen])) if self.seen.any() else 0.0
-        fine = [self._dense(frame, inner, t, c) for c in cts] if detail else []
+        fine = [self._dense(frame, inner, t, c, delta, contour) for c in cts] if detail else []
         return Measurement(s_m=self.s, delta_m=delta, outer_px=outer, inner_px=inner,
                            contacts=cts, inner_shift_px=shift, edge_strength=e_bar,
                            contour_m=contour, unseen=list(self.unseen), detail=fine)
