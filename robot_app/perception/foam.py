@@ -223,7 +223,7 @@ def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    edges = np.flatnonzero(np.diff(np.r_[0, mask.astype(np.int8), 0]))
+    edges = np.flatnonzero(np.diff(mask.astype(np.int8), prepend=0, append=0))
     return [(int(a), int(b) - 1) for a, b in zip(edges[0::2], edges[1::2], strict=True)]
 
 
@@ -244,8 +244,11 @@ def region_force(foam: Foam, s: np.ndarray, delta: np.ndarray, i0: int, i1: int)
         return float(foam.height_m * p[0] * ds)
     lo = ss[0] - 0.5 * (ss[1] - ss[0])
     hi = ss[-1] + 0.5 * (ss[-1] - ss[-2])
-    edges = np.r_[lo, 0.5 * (ss[1:] + ss[:-1]), hi]
-    return float(foam.height_m * np.sum(p * np.diff(edges)))
+    widths = np.empty(len(ss))
+    widths[1:-1] = 0.5 * (ss[2:] - ss[:-2])
+    widths[0] = 0.5 * (ss[1] - ss[0]) + (ss[0] - lo)
+    widths[-1] = (hi - ss[-1]) + 0.5 * (ss[-1] - ss[-2])
+    return float(foam.height_m * np.dot(p, widths))
 
 
 def contacts(foam: Foam, s: np.ndarray, delta: np.ndarray, noise_m: float) -> list[Contact]:

@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
+from scipy.ndimage import median_filter
 
 from robot_app.perception.camera import Camera, check_geometry
 from robot_app.perception.foam import Contact, Foam, contacts
@@ -55,6 +55,8 @@ ROUGHNESS_TO_NOISE = 1.0
 DENSE_STEPS = 3
 #: states per snake point in the chain's dynamic programming: its best edges
 CHAIN_CANDIDATES = 12
+#: the cost of a pad state in the chain (a line with fewer edges than states)
+PAD_COST = 1e3
 #: spacing (px) of the samples of each search line's foam-plane table
 LINE_TABLE_PX = 1.0
 
@@ -152,7 +154,7 @@ class FoamTracker:
     # --- sampling -----------------------------------------------------------------
 
     def _offsets(self, t: np.ndarray) -> np.ndarray:
-        """Sample offsets (K, 3, J, 2) float32 of three parallel lines, cached per grid."""
+        """Sample offsets (2, K, 3, J) float32 of three parallel lines, cached per grid."""
         key = (float(t[0]), float(t[-1]), len(t))
         got = self._offset_cache.get(key)
         if got is None:
@@ -162,33 +164,38 @@ class FoamTracker:
 
     def _line_offsets(self, t: np.ndarray, along: np.ndarray, across: np.ndarray
                       ) -> np.ndarray:
-        """Sample offsets (K, 3, J, 2) float32 (px) at ``t`` along unit vectors ``along``
-        (K, 2), on three lines ``blur_px`` apart ``across``."""
+        """Sample offsets (2, K, 3, J) float32 (px; x then y) at ``t`` along unit vectors
+        ``along`` (K, 2), on three lines ``blur_px`` apart ``across``."""
         side = np.array([-1.0, 0.0, 1.0]) * self.p.blur_px
-        return (t[None, None, :, None] * along[:, None, None]
-                + side[None, :, None, None] * across[:, None, None]).astype(np.float32)
+        return (t[None, None, None, :] * along.T[:, :, None, None]
+                + side[None, None, :, None] * across.T[:, :, None, None]).astype(np.float32)
 
     def _profiles(self, img: np.ndarray, origins: np.ndarray, t: np.ndarray,
                   colours: bool = False, dirs: np.ndarray | None = None):
         """Edge strength G (K, J) along lines origins + t * out_dir (or ``dirs``, unit
         vectors (K, 2) px): colour samples from three parallel lines weighted 1-2-1
         (blur across), then the derivative of a binomial smoothing along the line (blur
-        along), as a colour-gradient norm."""
+        along), as a colour-gradient norm. With ``colours``, also the lines' colours
+        (C, K, J), a plane per channel."""
         offs = self._offsets(t) if dirs is None else self._line_offsets(
             t, dirs, np.stack([-dirs[:, 1], dirs[:, 0]], axis=1))
-        k, _, j, _ = offs.shape
-        pts = np.add(offs, origins.astype(np.float32)[:, None, None, :])
-        vals = cv2.remap(img, pts.reshape(k * 3, j, 2), None, cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_REPLICATE)
-        v = vals.reshape(k, 3, j, -1).astype(np.float32)
-        line = v[:, 0] + 2.0 * v[:, 1] + v[:, 2]
+        _, k, _, j = offs.shape
+        o = origins.astype(np.float32)
+        mx = (offs[0] + o[:, 0, None, None]).reshape(k * 3, j)
+        my = (offs[1] + o[:, 1, None, None]).reshape(k * 3, j)
+        vals = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        # a plane per channel: every step below runs along contiguous lines
+        planes = vals[None] if vals.ndim == 2 else np.moveaxis(vals, 2, 0)
+        v = planes.astype(np.float32, order="C").reshape(-1, k, 3, j)
+        line = v[:, :, 0] + 2.0 * v[:, :, 1] + v[:, :, 2]
         # binomial smoothing [1 4 6 4 1] along the line, then a central difference
-        sm = line[:, 2:-2] * 6.0 + (line[:, 1:-3] + line[:, 3:-1]) * 4.0 \
-            + line[:, :-4] + line[:, 4:]
+        sm = line[..., 2:-2] * 6.0 + (line[..., 1:-3] + line[..., 3:-1]) * 4.0 \
+            + line[..., :-4] + line[..., 4:]
         d = np.zeros_like(line)
-        d[:, 3:-3] = sm[:, 2:] - sm[:, :-2]
+        d[..., 3:-3] = sm[..., 2:] - sm[..., :-2]
         # kernel gain: 4 (across) * 16 (smoothing) * 2 samples (difference)
-        g = np.sqrt(np.einsum("kjc,kjc->kj", d, d)) * (1.0 / (128.0 * self.p.step_px))
+        np.square(d, out=d)
+        g = np.sqrt(d.sum(axis=0)) * (1.0 / (128.0 * self.p.step_px))
         return (g, line * 0.25) if colours else g
 
     def _edge_search(self, img: np.ndarray, origins: np.ndarray, lo: float, hi: float
@@ -261,48 +268,46 @@ class FoamTracker:
         """Samples just outside the inner edge where the foam's colour is read."""
         return max(3, int(round(self.p.foam_ref_px / self.p.step_px)))
 
-    def _colour_distance(self, col: np.ndarray, first: int
+    def _colour_distance(self, col: np.ndarray, bright: np.ndarray, first: int
                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Each sample's chromaticity distance (K, J) from the foam's colour, read in this
         frame just outside the inner edge (from sample ``first``), where the foam always
         is; the foam's own scatter there (K, 1) (texture, noise), which is not "unlike";
-        and that colour (K, 3). Chromaticity, because shading and lighting change
-        brightness, not hue."""
-        chroma = _chroma(col)
-        window = chroma[:, first:first + self._ref_len()]
-        spread = np.sqrt(np.sum(window.var(axis=1), axis=-1))
-        ref = window.mean(axis=1)
-        diff = chroma - ref[:, None, :]
-        return (np.sqrt(np.einsum("kjc,kjc->kj", diff, diff)),
-                np.maximum(2.0 * spread, 2.0)[:, None], ref)
+        and that colour (K, C). ``col`` (C, K, J) and its brightness ``bright`` (K, J)
+        are the lines' (:meth:`_profiles`). Chromaticity, because shading and lighting
+        change brightness, not hue."""
+        chroma = col * (255.0 / np.maximum(bright, 30.0))
+        window = chroma[:, :, first:first + self._ref_len()]
+        spread = np.sqrt(window.var(axis=2).sum(axis=0))
+        ref = window.mean(axis=2)
+        diff = chroma - ref[:, :, None]
+        np.square(diff, out=diff)
+        return (np.sqrt(diff.sum(axis=0)), np.maximum(2.0 * spread, 2.0)[:, None], ref.T)
 
-    def _islands(self, col: np.ndarray, dist: np.ndarray, floor: np.ndarray, first: int,
-                 tt: np.ndarray) -> np.ndarray | None:
+    def _islands(self, bright: np.ndarray, dist: np.ndarray, floor: np.ndarray,
+                 first: int, tt: np.ndarray) -> np.ndarray | None:
         """Samples (K, J) of highlights and pores on the foam: much brighter or darker
         than the foam's colour read past the inner edge, with samples of the foam's
         colour and brightness again beyond them on the line, short of the idle outer
         edge (an object, however bright, has no foam beyond it; nor has the floor past
-        the idle rod). None if there are none. ``dist`` and ``floor`` are
-        :meth:`_colour_distance`'s."""
-        bright = col.sum(axis=-1)
+        the idle rod). None if there are none. ``bright`` is the lines' brightness (K,
+        J); ``dist`` and ``floor`` are :meth:`_colour_distance`'s."""
         ref_b = bright[:, first:first + self._ref_len()].mean(axis=1, keepdims=True)
         hot = (bright > HIGHLIGHT_GAIN * ref_b) | (bright * HIGHLIGHT_GAIN < ref_b)
         hot[:, :first] = False
         # beyond the idle outer edge nothing is foam again: no island starts there
-        hot &= tt[None, :] < self.t_idle[:, None] - 2.0 * self.p.step_px
+        short = tt[None, :] < self.t_idle[:, None] - 2.0 * self.p.step_px
+        hot &= short
         if not hot.any():
             return None
         level = bright / np.maximum(ref_b, 1e-6)
         # foam-coloured as E_f counts it: less than one unit of "unlike"
         like = (dist <= floor + self.p.foam_colour_scale) \
-            & (np.abs(level - 1.0) <= FOAM_LEVEL_TOL) \
-            & (tt[None, :] < self.t_idle[:, None] - 2.0 * self.p.step_px)
+            & (np.abs(level - 1.0) <= FOAM_LEVEL_TOL) & short
         run = like[:, :-2] & like[:, 1:-1] & like[:, 2:]        # three foam samples in a row
-        run = np.pad(run, ((0, 0), (0, 2)))
-        # is there such a run anywhere beyond each sample?
-        beyond = np.flip(np.logical_or.accumulate(np.flip(run, axis=1), axis=1), axis=1)
-        beyond = np.pad(beyond[:, 1:], ((0, 0), (0, 1)))
-        island = hot & beyond
+        # is there such a run anywhere beyond each sample? (before the last one's start)
+        last = _last_true(run)
+        island = hot & (np.arange(like.shape[1])[None, :] < last[:, None])
         return island if island.any() else None
 
     def _shading(self, dist: np.ndarray, floor: np.ndarray, ref: np.ndarray, first: int,
@@ -324,13 +329,14 @@ class FoamTracker:
         like = dist <= floor + SHADING_HUE_SHARE * self.p.foam_colour_scale
         like[:, :first] = True
         reach = max(1, int(round(SHADING_REACH_PX / self.p.step_px)))
-        inside = minimum_filter1d(like, 2 * reach + 1, axis=1)
-        # where each sample's run of the foam's colour ends (the line's length if never)
+        inside = _all_within(like, reach)
+        # the foam's colour must end (a sample not of it) no farther out than the limit:
+        # a sample is shading only up to the last such end within the limit
         n = like.shape[1]
-        ends = np.where(like, n, np.arange(n)[None, :])
-        ends = np.flip(np.minimum.accumulate(np.flip(ends, axis=1), axis=1), axis=1)
+        idx = np.arange(n)[None, :]
         limit = (self.t_idle - tt[0]) / self.p.step_px + 2 * reach
-        inside &= ends <= limit[:, None]
+        end = _last_true(~like & (idx <= limit[:, None]))
+        inside &= idx <= end[:, None]
         out[saturated] = inside[saturated]
         return out
 
@@ -425,14 +431,15 @@ class FoamTracker:
         guard = int(np.ceil(2.5 * p.blur_px / p.step_px))
         # no edges inside the foam: a highlight on its top (a lamp's reflection, brighter
         # than the foam and with foam again beyond it) has edges that are not the rod's
-        dist, dist_floor, ref = self._colour_distance(col, start + guard)
-        island = self._islands(col, dist, dist_floor, start + guard, tt)
+        bright = col.sum(axis=0)
+        dist, dist_floor, ref = self._colour_distance(col, bright, start + guard)
+        island = self._islands(bright, dist, dist_floor, start + guard, tt)
         reach = int(np.ceil((3.0 * p.blur_px + 2.0 * p.step_px) / p.step_px))
         near = self._shading(dist, dist_floor, ref, start + guard, tt)
         if island is not None:
-            near |= maximum_filter1d(island, 2 * reach + 1, axis=1)
+            near |= ~_all_within(~island, reach)
         if near.any():
-            g = np.where(near, np.minimum(g, np.median(g, axis=1, keepdims=True)), g)
+            g = np.where(near, np.minimum(g, _row_median(g)[:, None]), g)
         # only edges count as jumped, not the noise floor every line has (a line holds
         # one or two edges among some 200 samples, so its mean is about its floor)
         floor = g.mean(axis=1, keepdims=True)
@@ -457,7 +464,8 @@ class FoamTracker:
         # weak edges are dragged by their neighbours: a point on a weak edge far off the
         # line through its neighbours goes to the edge near that line, if there is one
         # at least half as strong
-        left, right = np.r_[t[1], t[:-1]], np.r_[t[1:], t[-2]]
+        left = np.concatenate((t[1:2], t[:-1]))
+        right = np.concatenate((t[1:], t[-2:-1]))
         pred = 0.5 * (left + right)
         cand = (g[rows, j] < p.weak_edge * e_bar) & (np.abs(t - pred) > p.drag_px)
         if cand.any():
@@ -557,7 +565,7 @@ def _roughness(x: np.ndarray) -> float:
     it moves the median, not the scatter)."""
     if len(x) < 5:
         return 0.0
-    return float(1.4826 * np.median(np.abs(x - np.median(x))))
+    return float(1.4826 * _row_median(np.abs(x - _row_median(x))))
 
 
 def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.ndarray,
@@ -569,39 +577,48 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
     of least cost (a line with fewer pads with costly ones): a state dearer than its
     line's best by more than twice the cap is never chosen."""
     k, n = cost.shape
-    peak = (g[:, 1:-1] >= g[:, :-2]) & (g[:, 1:-1] > g[:, 2:])
-    r, c = np.nonzero(peak)
-    c = c + 1
-    v = cost[r, c]
-    order = np.lexsort((v, r))              # by point, then by cost
-    r, c, v = r[order], c[order], v[order]
-    rank = np.arange(len(r)) - np.searchsorted(r, np.arange(k))[r]
-    m = min(keep, n)
-    mine = rank < m
-    cand = np.zeros((k, m), np.int64)
-    cval = np.full((k, m), 1e3)
-    cand[r[mine], rank[mine]] = c[mine]
-    cval[r[mine], rank[mine]] = v[mine]
+    m = min(keep, n - 2)
+    peak = np.zeros((k, n), bool)
+    peak[:, 1:-1] = (g[:, 1:-1] >= g[:, :-2]) & (g[:, 1:-1] > g[:, 2:])
+    # pads: dear, and among themselves the first samples first
+    masked = np.where(peak, cost, PAD_COST + 1e-9 * np.arange(n)[None, :])
+    cand = np.argpartition(masked, m - 1, axis=1)[:, :m]
+    cval = np.take_along_axis(masked, cand, axis=1)
+    cval = np.where(cval >= PAD_COST, PAD_COST, cval)
     x = t_px[cand] * m_per_px[:, None]
-    pair = np.minimum(slope * np.abs(x[:-1, :, None] - x[1:, None, :]), cap)
-    acc = cval[0]
-    back = np.empty((k, m), np.int64)
-    cols = np.arange(m)
+    # a step's cost with the next point's own cost folded in: (K-1, from, to)
+    step = np.minimum(slope * np.abs(x[:-1, :, None] - x[1:, None, :]), cap)
+    step += cval[1:, None, :]
+    acc = np.empty((k, m))
+    acc[0] = cval[0]
+    least = np.minimum.reduce
     for i in range(1, k):
-        tot = pair[i - 1] + acc[:, None]
-        b = tot.argmin(axis=0)
-        back[i] = b
-        acc = tot[b, cols] + cval[i]
-    pick = np.empty(k, np.int64)
-    pick[-1] = int(acc.argmin())
+        acc[i] = least(step[i - 1] + acc[i - 1][:, None], 0)
+    # each state's best predecessor, for all points at once, then the walk back
+    back = (step + acc[:-1, :, None]).argmin(axis=1).tolist()
+    state = int(acc[-1].argmin())
+    pick = [state] * k
     for i in range(k - 1, 0, -1):
-        pick[i - 1] = back[i, pick[i]]
+        state = back[i - 1][state]
+        pick[i - 1] = state
     return cand[np.arange(k), pick]
 
 
-def _chroma(col: np.ndarray) -> np.ndarray:
-    """Colour without its brightness (shading, lighting), in gray-level units."""
-    return col * (255.0 / np.maximum(col.sum(axis=-1, keepdims=True), 30.0))
+def _last_true(mask: np.ndarray) -> np.ndarray:
+    """Per row of ``mask`` (K, J) the index of its last True, -1 where none."""
+    n = mask.shape[1]
+    last = n - 1 - np.argmax(mask[:, ::-1], axis=1)
+    return np.where(mask.any(axis=1), last, -1)
+
+
+def _all_within(mask: np.ndarray, r: int) -> np.ndarray:
+    """True where every sample of ``mask`` (K, J) within ``r`` along the row is (the
+    rows' ends: what is there)."""
+    out = mask.copy()
+    for o in range(1, r + 1):
+        out[:, o:] &= mask[:, :-o]
+        out[:, :-o] &= mask[:, o:]
+    return out
 
 
 def _local_peak(g: np.ndarray, j: np.ndarray, r: int) -> np.ndarray:
@@ -631,7 +648,13 @@ def _parabola(a: float, b: float, c: float) -> float:
 
 def _median_smooth(x: np.ndarray, k: int) -> np.ndarray:
     """Running median of odd width k (ends use what is there)."""
-    pad = k // 2
-    xp = np.pad(x, pad, mode="edge")
-    win = np.lib.stride_tricks.sliding_window_view(xp, k)
-    return np.median(win, axis=1)
+    return median_filter(x, size=k, mode="nearest")
+
+
+def _row_median(x: np.ndarray) -> np.ndarray | float:
+    """The median of a 1-D array, or of each row of a 2-D one (as ``np.median``, without
+    its overhead: these are short rows, read every frame)."""
+    n = x.shape[-1]
+    h = n // 2
+    srt = np.sort(x, axis=-1)       # on short rows faster than a partition
+    return srt[..., h] if n % 2 else 0.5 * (srt[..., h - 1] + srt[..., h])
