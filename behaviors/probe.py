@@ -180,8 +180,8 @@ class Probe(Behavior):
                 run.failed = frozen
                 return "probe_failed"
             run.last_frame_s = now
-            run.session.step(inputs.frame.t_s, inputs.frame.image, (fb.odometry.x,
-                                                                    fb.odometry.y))
+            run.session.step(inputs.frame.t_s, inputs.frame.image,
+                             (fb.odometry.x, fb.odometry.y), fb.odometry.theta)
             if run.writer is not None:
                 run.writer.frame(inputs.frame.t_s, inputs.frame.image)
         silent_since = run.last_frame_s if run.last_frame_s is not None else run.started_s

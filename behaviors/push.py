@@ -157,7 +157,7 @@ class Push(Behavior):
         fb = inputs.feedback
         if self.ctx.extra.get("push_reading") and inputs.frame is not None and fb is not None:
             s = run.session.step(inputs.frame.t_s, inputs.frame.image,
-                                 (fb.odometry.x, fb.odometry.y))
+                                 (fb.odometry.x, fb.odometry.y), fb.odometry.theta)
             run.peak_force_n = max(run.peak_force_n, s.force_n)
         return None
 

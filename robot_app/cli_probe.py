@@ -30,6 +30,7 @@ def tag_json(acq: Acquired) -> dict:
     t = acq.tag
     out = {k: getattr(t, k) for k in NUMERIC + ("primitive",) + EVENTS}
     out["frames"], out["travel_m"] = t.frames, round(t.travel_m, 5)
+    out["odometry_travel_m"] = round(t.odometry_travel_m, 5)
     if acq.refused is not None:
         out["refused"] = acq.refused
     out["events"] = [{"name": e.name, "t_s": e.t_s} for e in acq.events]

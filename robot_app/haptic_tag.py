@@ -4,9 +4,10 @@ Properties are None when undefined (the phase that measures them never happened)
 0 by accident. The JSON form uses the keys ``static_friction_n``, ``dynamic_friction_n``,
 ``deceleration_s``, ``drift``, ``deformability``, ``rotation_rad_per_m``, ``primitive``,
 ``fixed``, ``fall``, ``explorations``, ``failures``, and the evidence behind them,
-``frames`` (camera frames in contact, up to the stop) and ``travel_m`` (the platform's
-travel from the touch to the stop, m), summed over the explorations; a missing key is
-undefined (evidence: 0).
+``frames`` (camera frames in contact, up to the stop), ``travel_m`` (the platform's
+travel from the touch to the stop, m) and ``odometry_travel_m`` (the part of it the
+wheels' odometry measured where the camera could not see the floor, m), summed over the
+explorations; a missing key is undefined (evidence: 0).
 Refining with a new exploration keeps running means of the numeric properties (over the
 explorations that measured them) and majority votes of the fixed and fall events.
 """
@@ -48,6 +49,7 @@ class HapticTag:
     failures: int = 0
     frames: int = 0             # camera frames in contact behind the tag
     travel_m: float = 0.0       # platform travel in contact behind the tag (m)
+    odometry_travel_m: float = 0.0  # ... of it measured by odometry alone (m)
     # per-property sample counts and event counts behind the running estimates
     samples: dict[str, int] = field(default_factory=dict, compare=False)
 
@@ -76,6 +78,8 @@ class HapticTag:
         if self.frames:
             out["frames"] = self.frames
             out["travel_m"] = self.travel_m
+            if self.odometry_travel_m:
+                out["odometry_travel_m"] = self.odometry_travel_m
         return out
 
     @classmethod
@@ -83,7 +87,7 @@ class HapticTag:
         if not isinstance(doc, dict):
             raise TagError(f"{where}: must be an object with tag keys")
         known = set(NUMERIC) | set(EVENTS) | {"primitive", "explorations", "failures",
-                                               "frames", "travel_m"}
+                                               "frames", "travel_m", "odometry_travel_m"}
         extra = sorted(set(doc) - known)
         if extra:
             raise TagError(f"{where}: unknown key(s) {', '.join(extra)} (known: "
@@ -116,12 +120,16 @@ class HapticTag:
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise TagError(f"{where}.{k} = {v!r}: must be a count (0 or more)")
             kw[k] = v
-        v = doc.get("travel_m", 0.0)
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
-                or v < 0:
-            raise TagError(f"{where}.travel_m = {v!r}: must be a finite distance (m, 0 or "
-                           f"more)")
-        kw["travel_m"] = float(v)
+        for k in ("travel_m", "odometry_travel_m"):
+            v = doc.get(k, 0.0)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
+                    or v < 0:
+                raise TagError(f"{where}.{k} = {v!r}: must be a finite distance (m, 0 or "
+                               f"more)")
+            kw[k] = float(v)
+        if kw["odometry_travel_m"] > kw["travel_m"] * (1 + 1e-9) + 1e-12:
+            raise TagError(f"{where}.odometry_travel_m = {kw['odometry_travel_m']}: must not "
+                           f"exceed travel_m = {kw['travel_m']} (it is part of it)")
         if kw["failures"] > kw["explorations"]:
             raise TagError(f"{where}.failures = {kw['failures']}: must not exceed "
                            f"explorations = {kw['explorations']}")
@@ -161,4 +169,5 @@ class HapticTag:
         kw["failures"] = self.failures + (1 if failed else 0)
         kw["frames"] = self.frames + new.frames
         kw["travel_m"] = self.travel_m + new.travel_m
+        kw["odometry_travel_m"] = self.odometry_travel_m + new.odometry_travel_m
         return HapticTag(**kw, samples=s)

@@ -6,6 +6,7 @@ half resolution (the renderer's cost; the tracker is the same)."""
 
 import functools
 import json
+import math
 from dataclasses import replace
 
 import pytest
@@ -85,3 +86,29 @@ def test_a_mesh_recording_through_the_cli(tmp, tmp_path, capsys):
     assert main(["--config", str(cfg), "tag", f"{tmp}/paper_bin"]) == 0
     out = json.loads(capsys.readouterr().out)
     assert out["fixed"] is False and out["static_friction_n"] == pytest.approx(1.5, rel=0.2)
+
+
+def _driven_in_contact(tmp: str, name: str, acq) -> float:
+    """What the platform drove (m) from the touch to the stop, by the recording's truth."""
+    rec = read_probe(f"{tmp}/{name}")
+    at = {e.name: e.t_s for e in acq.events}
+    return math.dist(rec.pose_at(at["stopped"]), rec.pose_at(at["contact"]))
+
+
+@pytest.mark.parametrize("name", ["stool", "vase", "cleaner"])
+def test_the_camera_measures_the_travel_where_the_floor_shows(name, tmp):
+    rec, acq = probe(name, tmp)
+    # the floor beside the rod, less what a tall object may hide of it, is enough
+    assert acq.tag.odometry_travel_m == 0.0
+    if "stopped" in [e.name for e in acq.events]:
+        assert acq.tag.travel_m == pytest.approx(_driven_in_contact(tmp, name, acq), rel=0.03)
+
+
+def test_a_face_filling_the_view_falls_back_to_the_odometry_and_says_so(tmp):
+    # the door is wider than the rod and taller than the camera: from the touch on it
+    # may hide all the floor beyond its face, and the sliver before it shows too little
+    rec, acq = probe("door", tmp)
+    tag = acq.tag
+    assert tag.odometry_travel_m > 0.5 * tag.travel_m
+    assert tag.to_json()["odometry_travel_m"] == tag.odometry_travel_m
+    assert tag.travel_m == pytest.approx(_driven_in_contact(tmp, "door", acq), rel=0.03)

@@ -123,8 +123,11 @@ def test_probe_folder_through_the_cli(tmp_path, capsys):
     doc = json.loads(capsys.readouterr().out)
     keys = {"static_friction_n", "dynamic_friction_n", "deceleration_s", "drift",
             "deformability", "rotation_rad_per_m", "primitive", "fixed", "fall", "frames",
-            "travel_m", "events"}
+            "travel_m", "odometry_travel_m", "events"}
     assert set(doc) == keys
+    # the project's floor is textured and the stool leaves it in view: the camera measured
+    # the travel, not the wheels
+    assert doc["odometry_travel_m"] == 0.0 and doc["travel_m"] > 0.01
     assert doc["dynamic_friction_n"] == pytest.approx(acq.tag.dynamic_friction_n, rel=1e-6)
     assert [e["name"] for e in doc["events"]][:2] == ["contact", "motion"]
     assert (d / "timeline.png").stat().st_size > 1000

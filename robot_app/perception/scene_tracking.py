@@ -438,24 +438,72 @@ def plane_mask(cam: Camera, z_m: float, inside) -> np.ndarray:
     return cv2.resize(small, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST)
 
 
+#: the rod's footprint is left out of the floor patches with this margin (m)
+ROD_MARGIN_M = 0.004
+#: ... and the patches kept this far (px) inside their borders: the optical flow's half
+#: window
+PATCH_INSET_PX = 7
+
+
+def camera_centre(cam: Camera) -> np.ndarray:
+    """The camera's centre in the foam frame (x, y, z m)."""
+    return -cam.R.T @ cam.P0
+
+
+def hidden_floor(cam: Camera, floor_drop_m: float, front_x_m: float, y1_m: float,
+                 y2_m: float) -> np.ndarray:
+    """uint8 mask (H, W) of the floor that an object standing from ``front_x_m`` (its
+    face nearest the camera, m) on, between ``y1_m`` and ``y2_m`` across (m; infinite for
+    an object reaching past the rod's end), may hide, whatever its height and depth: the
+    floor points beyond its face whose ray from the camera passes through its span
+    anywhere beyond the face. A camera looking down over the rod sees a tall object
+    near it spread over much of the image, the floor beside the rod too."""
+    c = camera_centre(cam)
+
+    def inside(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        beyond = x > front_x_m
+        if front_x_m <= c[0]:
+            return beyond
+        # where the ray crosses the face's plane; beyond it the ray runs on to (x, y)
+        f = (front_x_m - c[0]) / np.where(beyond, x - c[0], 1.0)
+        at_face = c[1] + (y - c[1]) * f
+        lo, hi = np.minimum(at_face, y), np.maximum(at_face, y)
+        return beyond & (hi >= y1_m) & (lo <= y2_m)
+    return plane_mask(cam, -floor_drop_m, inside)
+
+
 class EgoMotion:
     """The platform's motion from floor patches left and right of the rod: the floor's
     apparent rigid motion on the floor plane, inverted."""
 
-    def __init__(self, cam: Camera, rod_length_m: float, params: SceneParams | None = None
-                 ) -> None:
+    def __init__(self, cam: Camera, rod_length_m: float, params: SceneParams | None = None,
+                 rod_width_m: float | None = None) -> None:
         self.cam = cam
         self.p = params or SceneParams()
         half = rod_length_m / 2 + self.p.floor_margin_m
         x0, x1 = self.p.floor_x_m
+        # the rod stands above the floor: from the camera it hides the floor just beyond
+        # its ends (the more, the deeper the floor lies below it), and what moves with
+        # the robot is not the floor. Its footprint on its own top's plane, out to its
+        # outer edge (``rod_width_m``; without it, all the patches' depth), is left out
+        reach = (rod_width_m if rod_width_m is not None else x1) + ROD_MARGIN_M
+        rod = plane_mask(cam, 0.0, lambda x, y: (x < reach)
+                         & (np.abs(y) < rod_length_m / 2 + ROD_MARGIN_M))
         # one track per side: a turn moves features out of one patch faster than out of
         # the other, and a rotation seen on one patch alone is badly conditioned
-        self.masks = [plane_mask(cam, -self.p.floor_drop_m,
-                                 lambda x, y, sgn=sgn: (x > x0) & (x < x1) & (sgn * y > half))
+        # and no corner so near the patch's border that its window takes in the robot's
+        # own edges (the plate's, the rod's), which stand still in the image
+        edge = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * PATCH_INSET_PX + 1,) * 2)
+        self.masks = [cv2.erode(plane_mask(cam, -self.p.floor_drop_m,
+                                           lambda x, y, sgn=sgn: (x > x0) & (x < x1)
+                                           & (sgn * y > half)) & (1 - rod), edge)
                       for sgn in (1, -1)]
         self.mask = self.masks[0] | self.masks[1]
+        # corners no stronger than the image's noise makes are no texture of the floor
+        # (a plain floor, an untextured carpet): they would only be followed into noise
         self._tracks = [_FeatureTrack(replace(self.p, max_features=self.p.max_features // 2),
-                                      m) for m in self.masks]
+                                      m, noise_eig=self.p.object_noise_eig)
+                        for m in self.masks]
 
     def update(self, frame: np.ndarray, exclude: np.ndarray | None = None) -> PlaneMotion | None:
         """The platform's motion since the previous frame (None on the first, or when the
@@ -466,6 +514,12 @@ class EgoMotion:
         a = np.concatenate([p[0] for p in pairs])
         b = np.concatenate([p[1] for p in pairs])
         side = np.concatenate([np.full(len(p[0]), k) for k, p in enumerate(pairs)])
+        if exclude is not None and len(b):
+            # a feature that went where the object now is was not the floor's
+            h, w = exclude.shape
+            ok = exclude[np.clip(b[:, 1].astype(int), 0, h - 1),
+                         np.clip(b[:, 0].astype(int), 0, w - 1)] == 0
+            a, b, side = a[ok], b[ok], side[ok]
         had = sum(p[2] for p in pairs)
         if len(a) < self.p.min_features:
             return None

@@ -88,7 +88,8 @@ class _Sample:
     centre: float | None    # the main contact's centre along the rod (m)
     turned: float | None = None   # the object's turn since its tracking began (rad)
     shift: tuple[float, float] | None = None   # the object's step since the last frame (m)
-    xy: tuple[float, float] = (0.0, 0.0)       # the platform's odometry position (m)
+    xy: tuple[float, float] = (0.0, 0.0)       # the platform's position (m)
+    odometry: bool = True   # the step to here is the wheels' odometry, not the camera's
 
 
 #: the share of the platform's travel the object must be seen to go along for the rod's
@@ -154,13 +155,15 @@ class TagSegmenter:
 
     def update(self, t_s: float, odometry_xy: tuple[float, float], contacts: list[Contact],
                contact_centres: list[float] | None = None, saturated: bool = False,
-               primitive: str | None = None, object_step: ObjectStep | None = None) -> None:
-        """One frame: its time (s), the platform's odometry position (m), the foam's
+               primitive: str | None = None, object_step: ObjectStep | None = None,
+               from_odometry: bool = True) -> None:
+        """One frame: its time (s), the platform's position (m), the foam's
         contacts (forces N) with their centres along the rod (m; None for a contact
         whose place along the rod cannot be told, one over an end of it), whether any strain is
         past the calibration (the main contact's own ``saturated`` counts too), the main
         contact's primitive kind and the object's step. The main contact is the one with
-        the largest force."""
+        the largest force. ``from_odometry``: the platform's step to this position is
+        the wheels' odometry (the camera's ego-motion could not measure it)."""
         p = self.params
         if self._last_pose is not None:
             step = math.dist(self._last_pose, odometry_xy)
@@ -178,7 +181,7 @@ class TagSegmenter:
         self.samples.append(_Sample(t_s, self._travel, force, delta, centre,
                                     object_step.turned_rad if om else None,
                                     (om.dx_m, om.dy_m) if om else None,
-                                    odometry_xy))
+                                    odometry_xy, from_odometry))
 
         if self._t_contact is None:
             if force > p.contact_force_n:
@@ -351,18 +354,23 @@ class TagSegmenter:
                        for e in self.events if e.name not in ("motion", "moved_past_width")]
 
     # -- the result
-    def _evidence(self) -> tuple[int, float]:
-        """Frames in contact and the platform's travel (m) from the touch to the stop."""
+    def _evidence(self) -> tuple[int, float, float]:
+        """Frames in contact, the platform's travel (m) from the touch to the stop, and
+        how much of that travel rests on the wheels' odometry alone (m)."""
         end = self._t_stopped if self._t_stopped is not None else math.inf
         inside = [s for s in self.samples if self._t_contact <= s.t <= end]
-        return len(inside), inside[-1].travel - inside[0].travel if inside else 0.0
+        if not inside:
+            return 0, 0.0, 0.0
+        odometry = sum(q.travel - p_.travel for p_, q in zip(inside, inside[1:], strict=False)
+                       if q.odometry)
+        return len(inside), inside[-1].travel - inside[0].travel, odometry
 
     @property
     def refused(self) -> str | None:
         """Why this probe gives no tag (no contact, too little evidence), or None."""
         if self._t_contact is None:
             return "no contact"
-        frames, travel = self._evidence()
+        frames, travel, _ = self._evidence()
         if frames < MIN_FRAMES or travel < MIN_TRAVEL_M:
             return (f"too little evidence: {frames} frames and {travel * 1000:.1f} mm of "
                     f"travel in contact (at least {MIN_FRAMES} and {MIN_TRAVEL_M * 1000:g} mm)")
@@ -373,7 +381,7 @@ class TagSegmenter:
         measured phase by phase between the events."""
         if self.refused is not None:
             return HapticTag(explorations=1, failures=1)
-        frames, travel = self._evidence()
+        frames, travel, odometry = self._evidence()
         fell = self.has("fall")
         moved = self._t_motion is not None and not fell
         end_a = self._t_motion if self._t_motion is not None else math.inf
@@ -433,7 +441,8 @@ class TagSegmenter:
         return HapticTag(static_friction_n=hf, dynamic_friction_n=hf2, deceleration_s=hi,
                          drift=hs, deformability=hd, rotation_rad_per_m=hr, primitive=prim,
                          fixed=not moved and not fell, fall=fell, explorations=1,
-                         failures=0, frames=frames, travel_m=travel)
+                         failures=0, frames=frames, travel_m=travel,
+                         odometry_travel_m=odometry)
 
     @property
     def textureless(self) -> bool:

@@ -1,0 +1,104 @@
+"""The probe's platform travel from the camera's ego-motion (the floor beside the rod,
+less what the robot's rod and the touched object hide of it), and its fall-back to the
+wheels' odometry where too little floor shows; the tag says how much of its travel the
+odometry measured (``odometry_travel_m``)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_app.haptic_tag import HapticTag, TagError
+from robot_app.perception.probe import acquire
+from robot_app.perception.scene_tracking import EgoMotion, SceneParams, hidden_floor
+from sim.foam_camera import Scene
+from sim.probe_sequence import simulate_probe
+from tests.sensor_helpers import NOISE, foam
+from tests.test_tag_acquisition import BODIES, CAM, probe
+
+DROP = 0.012
+
+
+def _pixel(x: float, y: float, z: float) -> tuple[int, int]:
+    u, v = CAM.plane_to_pixel(np.array([[x, y, z]]))[0]
+    return int(round(v)), int(round(u))
+
+
+def test_the_hidden_floor_is_what_stands_behind_the_object():
+    m = hidden_floor(CAM, DROP, 0.03, -0.05, 0.05)
+    assert m.shape == (CAM.height, CAM.width)
+    assert m[_pixel(0.07, 0.0, -DROP)] == 1            # straight behind its face
+    assert m[_pixel(0.02, 0.0, -DROP)] == 0            # nearer than its face
+    assert m[_pixel(0.05, 0.20, -DROP)] == 0           # well beside it
+    # a ray that reaches the floor beside it but crosses its span on the way is hidden
+    assert m[_pixel(0.09, 0.07, -DROP)] == 1
+    # an object past both ends of the rod hides all the floor beyond its face
+    wide = hidden_floor(CAM, DROP, 0.03, -math.inf, math.inf)
+    assert wide[_pixel(0.05, 0.20, -DROP)] == 1 and wide[_pixel(0.02, 0.2, -DROP)] == 0
+
+
+def test_the_floor_patches_leave_out_the_rod_it_stands_on():
+    f = foam()
+    p = SceneParams(floor_drop_m=0.03)
+    ego = EgoMotion(CAM, f.length_m, p, f.width_m)
+    bare = EgoMotion(CAM, f.length_m, p, None)
+    # the rod's end, on its own top's plane: the floor patch there is hidden by it
+    end = _pixel(0.01, f.length_m / 2 - 0.001, 0.0)
+    assert ego.mask[end] == 0
+    assert ego.mask.sum() > 0 and bare.mask.sum() > 0
+    # nothing of either patch lies on the rod's footprint
+    s = np.linspace(-f.length_m / 2, f.length_m / 2, 41)
+    on_rod = [_pixel(x, y, 0.0) for x in (0.002, 0.01, f.width_m) for y in s]
+    inside = [(r, c) for r, c in on_rod if 0 <= r < CAM.height and 0 <= c < CAM.width]
+    assert inside and all(ego.mask[r, c] == 0 for r, c in inside)
+
+
+def _driven(run, gain: float = 1.0):
+    """The run's frames with odometry that reports ``gain`` times what was driven."""
+    x0 = run.platform[0][0]
+    return [(t, img, (x0 + gain * (p[0] - x0), p[1], p[2]))
+            for t, img, p in zip(run.t_s, run.frames, run.platform, strict=True)]
+
+
+def _true_travel(run, acq) -> float:
+    at = {e.name: e.t_s for e in acq.events}
+    t = np.asarray(run.t_s)
+    x = np.array([p[0] for p in run.platform])
+    return float(np.interp(at["stopped"], t, x) - np.interp(at["contact"], t, x))
+
+
+def test_slipping_wheels_do_not_move_the_platform_the_camera_sees():
+    run, acq = probe("stool")
+    slip = acquire(CAM, foam(), _driven(run, 1.5))
+    # the camera's travel, not the wheels' 1.5 times as much
+    assert slip.tag.travel_m == pytest.approx(_true_travel(run, acq), rel=0.03)
+    assert slip.tag.odometry_travel_m == 0.0
+    assert slip.tag.fixed is False
+    assert slip.tag.dynamic_friction_n == pytest.approx(acq.tag.dynamic_friction_n, rel=0.02)
+
+
+def test_a_floor_without_texture_falls_back_to_the_odometry_and_says_so():
+    scene = Scene(**NOISE, floor_texture="none")
+    run = simulate_probe(CAM, foam(), BODIES["stool"], scene=scene)
+    acq = acquire(CAM, foam(), _driven(run, 1.5))
+    assert acq.refused is None and acq.tag.fixed is False
+    # the wheels measured it all: their 1.5 times the travel, and the tag says so
+    assert acq.tag.odometry_travel_m == pytest.approx(acq.tag.travel_m)
+    assert acq.tag.travel_m == pytest.approx(1.5 * _true_travel(run, acq), rel=0.03)
+    assert acq.tag.to_json()["odometry_travel_m"] == acq.tag.odometry_travel_m
+
+
+def test_the_odometry_share_is_kept_summed_and_checked():
+    a = HapticTag(static_friction_n=1.0, explorations=1, frames=10, travel_m=0.02,
+                  odometry_travel_m=0.005)
+    back = HapticTag.from_json(a.to_json())
+    assert back.odometry_travel_m == 0.005
+    both = back.refine(HapticTag(static_friction_n=2.0, explorations=1, frames=5,
+                                 travel_m=0.01, odometry_travel_m=0.01))
+    assert both.travel_m == pytest.approx(0.03) and both.odometry_travel_m == pytest.approx(0.015)
+    assert "odometry_travel_m" not in HapticTag(explorations=1, frames=3,
+                                                travel_m=0.01).to_json()
+    with pytest.raises(TagError, match=r"tag\.odometry_travel_m = 0\.03: must not exceed"):
+        HapticTag.from_json({"explorations": 1, "travel_m": 0.02, "odometry_travel_m": 0.03})
+    with pytest.raises(TagError, match=r"odometry_travel_m = -1"):
+        HapticTag.from_json({"explorations": 1, "odometry_travel_m": -1})
