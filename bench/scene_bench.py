@@ -3,8 +3,9 @@ Run: make bench.
 
 Per-frame time at 1600x896 on one core, over a rendered probe (the robot drives at a
 stool and pushes it): the scene tracking alone (approach band with MOG2, floor features,
-flow, RANSAC, the object's features and homography) and the whole perception (that plus
-the foam tracker, forces, the primitive and the tag segmenter), median and p95. In the same
+flow, RANSAC, the object's features and homography) and the whole perception as the robot
+runs it (the approach band and ProbeSession: that plus the foam tracker, forces, the
+primitive, the hidden floor and the tag segmenter), median and p95. In the same
 run, a baseline: the same Shi-Tomasi + LK + RANSAC over the whole lower image instead of
 the floor patches; and the paper's budget (33 ms at 30 Hz). Each figure is the best of
 three passes over the same frames (the machine is shared). Prints figures only.
@@ -30,7 +31,7 @@ sys.path.insert(0, str(REPO))
 from robot_app.cli_sensor import DEFAULT_CAMERA, DEFAULT_FOAM  # noqa: E402
 from robot_app.perception.camera import load_camera  # noqa: E402
 from robot_app.perception.foam import load_foam  # noqa: E402
-from robot_app.perception.primitives import best_primitive  # noqa: E402
+from robot_app.perception.probe import ProbeSession  # noqa: E402
 from robot_app.perception.scene_tracking import (  # noqa: E402
     ApproachDetector,
     EgoMotion,
@@ -40,7 +41,6 @@ from robot_app.perception.scene_tracking import (  # noqa: E402
     _rigid,
 )
 from robot_app.perception.snake import FoamTracker  # noqa: E402
-from robot_app.perception.tag_acquisition import TagSegmenter  # noqa: E402
 from sim.foam_camera import Scene  # noqa: E402
 from sim.probe_sequence import ProbeBody, box, simulate_probe, start_gap  # noqa: E402
 
@@ -54,37 +54,44 @@ def stats(ms: list[float]) -> str:
     return f"median {np.median(a):.2f} ms, p95 {np.percentile(a, 95):.2f} ms"
 
 
-def perception_pass(cam, foam, run) -> tuple[list[float], list[float]]:
-    """Per-frame times (ms) of the scene tracking and of the whole perception over ``run``."""
+def scene_pass(cam, foam, run) -> list[float]:
+    """Per-frame times (ms) of the scene tracking alone over ``run``: the approach band,
+    the ego-motion and, from the first contact, the object's motion."""
     frames = run.frames
     tracker = FoamTracker(cam, foam)
     tracker.initialise(frames[0])
-    approach, ego, obj = ApproachDetector(cam.height), EgoMotion(cam, foam.length_m), \
+    approach, ego, obj = ApproachDetector(cam.height), EgoMotion(cam, foam.length_m,
+                                                                 rod_width_m=foam.width_m), \
         ObjectMotion(cam)
-    seg = TagSegmenter()
-    scene_ms, whole_ms = [], []
+    scene_ms = []
     started = False
-    for t, img, p in zip(run.t_s, frames, run.platform, strict=True):
-        t0 = time.perf_counter()
+    for img in frames:
         m = tracker.track(img)
-        prim = None
-        if m.contacts:
+        if m.contacts and not started:
             c = max(m.contacts, key=lambda c: c.force_n)
-            sl = slice(c.i0, c.i1 + 1)
-            prim = best_primitive(m.contour_m[sl], m.delta_m[sl], tracker.normals[sl])
-            if not started:
-                obj.start(foam.width_m, c.s1_m, c.s2_m)
-                started = True
+            obj.start(foam.width_m, c.s1_m, c.s2_m)
+            started = True
         t1 = time.perf_counter()
         approach.update(img)
         ego.update(img)
-        step = obj.update(img) if started else None
-        t2 = time.perf_counter()
-        seg.update(t, (p[0], p[1]), m.contacts, None, False, prim.kind if prim else None, step)
-        t3 = time.perf_counter()
-        scene_ms.append((t2 - t1) * 1000)
-        whole_ms.append((t3 - t0) * 1000)
-    return scene_ms, whole_ms
+        if started:
+            obj.update(img)
+        scene_ms.append((time.perf_counter() - t1) * 1000)
+    return scene_ms
+
+
+def perception_pass(cam, foam, run) -> list[float]:
+    """Per-frame times (ms) of the whole perception over ``run`` as the robot runs it:
+    the approach band and the probe (:class:`ProbeSession`: the foam tracker, forces,
+    the primitive, the platform's and the object's motion, the tag segmenter)."""
+    approach, session = ApproachDetector(cam.height), ProbeSession(cam, foam)
+    whole_ms = []
+    for t, img, p in zip(run.t_s, run.frames, run.platform, strict=True):
+        t0 = time.perf_counter()
+        approach.update(img)
+        session.step(t, img, (p[0], p[1]), p[2])
+        whole_ms.append((time.perf_counter() - t0) * 1000)
+    return whole_ms
 
 
 def baseline_pass(cam, frames) -> list[float]:
@@ -117,8 +124,8 @@ def main() -> int:
     frames = run.frames
     # the machine is shared: each figure is the least-disturbed of PASSES passes over the
     # same frames (as timeit takes the best of its repeats)
-    scene_ms, whole_ms = min((perception_pass(cam, foam, run) for _ in range(PASSES)),
-                             key=lambda r: np.median(r[1]))
+    scene_ms = min((scene_pass(cam, foam, run) for _ in range(PASSES)), key=np.median)
+    whole_ms = min((perception_pass(cam, foam, run) for _ in range(PASSES)), key=np.median)
     print(f"scene tracking per frame: {stats(scene_ms)} ({len(frames)} frames, best of "
           f"{PASSES} passes)")
     print(f"whole perception per frame: {stats(whole_ms)}; target <= {TARGET_MS} ms median: "

@@ -81,11 +81,13 @@ def test_probe_steps_are_sane():
     assert [st.platform_m for st in steps] == tl.platform_m
     assert [st.object_m for st in steps] == tl.object_m
     assert all(b.object_m >= a.object_m for a, b in zip(steps, steps[1:], strict=False))
-    # the platform's travel is the camera's ego-motion from the floor: within a
-    # thousandth of what the simulated platform drove
+    # the platform's travel is the odometry's up to the touch and the camera's ego-motion
+    # from the floor after it: within a thousandth of what the simulated platform drove
     assert steps[-1].platform_m == pytest.approx(math.dist(run.platform[0][:2],
                                                            run.platform[-1][:2]), rel=1e-3)
-    assert s.odometry_frames <= 1 and s.ego_frames > len(steps) // 2
+    first = next(k for k, st in enumerate(steps) if st.contacts)
+    assert all(smp.odometry for smp in s.segmenter.samples[1:first + 1])
+    assert not any(smp.odometry for smp in s.segmenter.samples[first + 1:])
     # the stool is pushed at about its friction (7.5 N): no stop condition at the default
     # budget's 2 cm, which the simulator counts from the true touch, before the rod sees it
     assert not any(st.stop in ("capability", "densification") for st in steps)

@@ -374,8 +374,9 @@ class ProbeSession:
     first showing the idle rod; a behaviour stops the platform when a step's ``stop`` is
     not None and ends with :meth:`result`. :func:`acquire` is a loop over :meth:`step`.
 
-    The platform's travel is the camera's ego-motion, from the floor beside the rod
-    less what the touched object may hide of it; where that leaves too little floor (a
+    The platform's travel from the first touch on is the camera's ego-motion, from the
+    floor beside the rod less what the touched object may hide of it (before, the
+    odometry's); where that leaves too little floor (a
     big object filling the view ahead, a floor without texture) the step is the wheels'
     odometry, and the tag says how much of its travel came from there
     (``HapticTag.odometry_travel_m``). Wheels slip against what they push; the floor
@@ -393,6 +394,7 @@ class ProbeSession:
         self.ego = EgoMotion(cam, foam.length_m, self.scene, foam.width_m)
         self._hidden: np.ndarray | None = None      # the floor the object may hide
         self._occluder: tuple[float, float, float] | None = None
+        self._ego_on = False
         self._pose: tuple[float, float, float] | None = None    # x, y m, heading rad
         self._odo: tuple[float, float, float] | None = None
         #: frames whose platform step came from the camera, and from the odometry (the
@@ -446,7 +448,10 @@ class ProbeSession:
                 self._obj_travel += math.hypot(step.motion.dx_m, step.motion.dy_m)
         if main is not None:
             self._hide(main, p, last)
-        ego = self.ego.update(image, self._hidden)
+        # the tag's travel counts from the touch: the camera's ego-motion starts there
+        # (it costs as much as the foam's tracking, and the approach needs none)
+        self._ego_on = self._ego_on or main is not None
+        ego = self.ego.update(image, self._hidden) if self._ego_on else None
         xy, from_odometry = self._platform(odometry_xy, heading_rad, ego)
         if first:
             self._start = xy
@@ -484,10 +489,9 @@ class ProbeSession:
         if old is not None:
             front, y1, y2 = min(front, old[0]), min(y1, old[1]), max(y2, old[2])
         self._occluder = (front, y1, y2)
-        hidden = hidden_floor(self.cam, self.scene.floor_drop_m, front, y1, y2)
-        # the flow's window must not take in the object's foot either
-        self._hidden = cv2.dilate(hidden, cv2.getStructuringElement(
-            cv2.MORPH_ELLIPSE, (2 * PATCH_INSET_PX + 1,) * 2))
+        # grown by the flow's half window: it must not take in the object's foot either
+        self._hidden = hidden_floor(self.cam, self.scene.floor_drop_m, front, y1, y2,
+                                    PATCH_INSET_PX)
 
     def _platform(self, odo: tuple[float, float], heading: float | None,
                   ego: PlaneMotion | None) -> tuple[tuple[float, float], bool]:

@@ -429,12 +429,17 @@ def _plane_points(cam: Camera, z_m: float) -> np.ndarray:
     return xy
 
 
-def plane_mask(cam: Camera, z_m: float, inside) -> np.ndarray:
+def plane_mask(cam: Camera, z_m: float, inside, grow_px: int = 0) -> np.ndarray:
     """uint8 mask (H, W) of the pixels whose ray meets the plane z = ``z_m`` at a point
-    (x, y) for which ``inside(x, y)`` holds (arrays in, bool array out)."""
+    (x, y) for which ``inside(x, y)`` holds (arrays in, bool array out), grown by about
+    ``grow_px`` px (at the mask grid's resolution, where it is cheap)."""
     _, _, shape, _ = _mask_grid(cam)
     xy = _plane_points(cam, z_m)
     small = inside(xy[:, 0], xy[:, 1]).reshape(shape).astype(np.uint8)
+    if grow_px > 0:
+        cells = -(-grow_px // MASK_STEP)
+        small = cv2.dilate(small, cv2.getStructuringElement(cv2.MORPH_ELLIPSE,
+                                                            (2 * cells + 1,) * 2))
     return cv2.resize(small, (cam.width, cam.height), interpolation=cv2.INTER_NEAREST)
 
 
@@ -451,13 +456,14 @@ def camera_centre(cam: Camera) -> np.ndarray:
 
 
 def hidden_floor(cam: Camera, floor_drop_m: float, front_x_m: float, y1_m: float,
-                 y2_m: float) -> np.ndarray:
+                 y2_m: float, grow_px: int = 0) -> np.ndarray:
     """uint8 mask (H, W) of the floor that an object standing from ``front_x_m`` (its
     face nearest the camera, m) on, between ``y1_m`` and ``y2_m`` across (m; infinite for
     an object reaching past the rod's end), may hide, whatever its height and depth: the
     floor points beyond its face whose ray from the camera passes through its span
-    anywhere beyond the face. A camera looking down over the rod sees a tall object
-    near it spread over much of the image, the floor beside the rod too."""
+    anywhere beyond the face; grown by ``grow_px`` px. A camera looking down over the
+    rod sees a tall object near it spread over much of the image, the floor beside the
+    rod too."""
     c = camera_centre(cam)
 
     def inside(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -469,7 +475,7 @@ def hidden_floor(cam: Camera, floor_drop_m: float, front_x_m: float, y1_m: float
         at_face = c[1] + (y - c[1]) * f
         lo, hi = np.minimum(at_face, y), np.maximum(at_face, y)
         return beyond & (hi >= y1_m) & (lo <= y2_m)
-    return plane_mask(cam, -floor_drop_m, inside)
+    return plane_mask(cam, -floor_drop_m, inside, grow_px)
 
 
 class EgoMotion:
@@ -504,13 +510,19 @@ class EgoMotion:
         self._tracks = [_FeatureTrack(replace(self.p, max_features=self.p.max_features // 2),
                                       m, noise_eig=self.p.object_noise_eig)
                         for m in self.masks]
+        self._exclude: np.ndarray | None = None
+        self._masked = self.masks
 
     def update(self, frame: np.ndarray, exclude: np.ndarray | None = None) -> PlaneMotion | None:
         """The platform's motion since the previous frame (None on the first, or when the
         floor gave too few features); ``exclude`` masks pixels (an object) out."""
-        pairs = []
-        for tr, m in zip(self._tracks, self.masks, strict=True):
-            pairs.append(tr.step(frame, m if exclude is None else m & ~exclude))
+        if exclude is not self._exclude:
+            # the patches less the excluded pixels, made once per exclusion mask
+            self._exclude = exclude
+            self._masked = self.masks if exclude is None else \
+                [_less(m, exclude, tr.roi) for m, tr in zip(self.masks, self._tracks,
+                                                             strict=True)]
+        pairs = [tr.step(frame, m) for tr, m in zip(self._tracks, self._masked, strict=True)]
         a = np.concatenate([p[0] for p in pairs])
         b = np.concatenate([p[1] for p in pairs])
         side = np.concatenate([np.full(len(p[0]), k) for k, p in enumerate(pairs)])
@@ -534,6 +546,16 @@ class EgoMotion:
         c, s = math.cos(dth), math.sin(dth)
         d = -np.array([[c, -s], [s, c]]) @ m[:, 2]
         return PlaneMotion(float(d[0]), float(d[1]), dth, int(ok.sum()), had)
+
+
+def _less(mask: np.ndarray, exclude: np.ndarray, roi: tuple[int, int, int, int]
+          ) -> np.ndarray:
+    """``mask`` without ``exclude`` (uint8 masks), worked out only within ``roi`` (rows
+    r0, r1, columns c0, c1), the only part of the mask a feature track reads."""
+    y0, y1, x0, x1 = roi
+    out = np.zeros_like(mask)
+    out[y0:y1, x0:x1] = mask[y0:y1, x0:x1] & (1 - exclude[y0:y1, x0:x1])
+    return out
 
 
 @dataclass(frozen=True)
