@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from robot_app.haptic_tag import HapticTag, TagError
+from robot_app.perception.foam import Contact
+from robot_app.perception.platform_travel import PlatformTravel
 from robot_app.perception.probe import acquire
-from robot_app.perception.scene_tracking import EgoMotion, SceneParams, hidden_floor
+from robot_app.perception.scene_tracking import EgoMotion, PlaneMotion, SceneParams, hidden_floor
 from sim.foam_camera import Scene
 from sim.probe_sequence import simulate_probe
 from tests.sensor_helpers import NOISE, foam
@@ -45,7 +47,8 @@ def test_the_floor_patches_leave_out_the_rod_it_stands_on():
     # the rod's end, on its own top's plane: the floor patch there is hidden by it
     end = _pixel(0.01, f.length_m / 2 - 0.001, 0.0)
     assert ego.mask[end] == 0
-    assert ego.mask.sum() > 0 and bare.mask.sum() > 0
+    # without the rod's width its footprint is taken out to the patches' far side
+    assert 0 < bare.mask.sum() < ego.mask.sum()
     # nothing of either patch lies on the rod's footprint
     s = np.linspace(-f.length_m / 2, f.length_m / 2, 41)
     on_rod = [_pixel(x, y, 0.0) for x in (0.002, 0.01, f.width_m) for y in s]
@@ -102,3 +105,36 @@ def test_the_odometry_share_is_kept_summed_and_checked():
         HapticTag.from_json({"explorations": 1, "travel_m": 0.02, "odometry_travel_m": 0.03})
     with pytest.raises(TagError, match=r"odometry_travel_m = -1"):
         HapticTag.from_json({"explorations": 1, "odometry_travel_m": -1})
+
+
+def test_platform_travel_takes_the_camera_from_the_touch_and_the_wheels_otherwise():
+    f = foam()
+    travel = PlatformTravel(CAM, f)
+    seen: list[PlaneMotion | None] = []
+    travel.ego.update = lambda image, hidden: seen.pop(0)
+    img = np.zeros((CAM.height, CAM.width, 3), np.uint8)
+    north = math.pi / 2                 # the robot heads along the odometry's +y
+    # before the touch: the odometry's steps, and no ego-motion is asked for
+    assert travel.step(img, (1.0, 2.0), north) == ((1.0, 2.0), True)
+    assert travel.step(img, (1.0, 2.002), north) == (pytest.approx((1.0, 2.002)), True)
+    touch = Contact(i0=10, i1=20, s1_m=-0.02, s2_m=0.01, force_n=2.0, saturated=False,
+                    peak_delta_m=0.003)
+    travel.touch(touch, None, 82)
+    assert travel.occluder == pytest.approx((f.width_m - 0.003, -0.04, 0.03))
+    # the wheels report 2 mm, the floor 1 mm ahead (the platform's x): slip; the step
+    # is the camera's, along the heading
+    seen.append(PlaneMotion(0.001, 0.0, 0.0, 20, 20))
+    (x, y), odo = travel.step(img, (1.0, 2.004), north)
+    assert not odo and (x, y) == pytest.approx((1.0, 2.003))
+    # the camera measured nothing: the odometry's own step
+    seen.append(None)
+    (x, y), odo = travel.step(img, (1.0, 2.006), north)
+    assert odo and (x, y) == pytest.approx((1.0, 2.005))
+    # the wheels stand still: so does the platform, whatever the camera's noise says
+    seen.append(PlaneMotion(0.0003, 0.0001, 0.0, 20, 20))
+    assert travel.step(img, (1.0, 2.006), north) == (pytest.approx((1.0, 2.005)), False)
+    assert (travel.ego_frames, travel.odometry_frames) == (1, 2)
+    # a contact over an end of the rod: its object reaches past it, the span unbounded
+    travel.touch(Contact(i0=0, i1=20, s1_m=-0.12, s2_m=0.01, force_n=2.0, saturated=False,
+                         peak_delta_m=0.004), None, 82)
+    assert travel.occluder[1] == -math.inf and travel.occluder[2] >= 0.03

@@ -36,16 +36,9 @@ from robot_app.errors import RobotAppError
 from robot_app.haptic_tag import HapticTag
 from robot_app.perception.camera import Camera, load_camera, save_camera
 from robot_app.perception.foam import Contact, Foam, load_foam, save_foam
+from robot_app.perception.platform_travel import PlatformTravel
 from robot_app.perception.primitives import best_primitive
-from robot_app.perception.scene_tracking import (
-    PATCH_INSET_PX,
-    EgoMotion,
-    ObjectMotion,
-    PlaneMotion,
-    SceneParams,
-    hidden_floor,
-    mask_rays,
-)
+from robot_app.perception.scene_tracking import ObjectMotion, SceneParams, mask_rays
 from robot_app.perception.snake import FoamTracker, Measurement
 from robot_app.perception.tag_acquisition import Event, ProbeParams, TagSegmenter
 
@@ -357,50 +350,25 @@ class ProbeStep:
     object_m: float
 
 
-#: an object's span across (m) is taken this much wider than its contact on either side
-#: when judging what of the floor it may hide (a face seldom ends where the rod stops
-#: feeling it)
-OCCLUDER_MARGIN_M = 0.02
-#: the object's hidden floor is made again when its face comes this much nearer or its
-#: contact this much wider (m)
-OCCLUDER_UPDATE_M = 0.003
-#: an odometry step this short (m) is the wheels standing still
-STANDSTILL_M = 1e-6
-
-
 class ProbeSession:
     """A probe, one frame at a time: the foam tracker, the platform's and the object's
     scene tracking and the tag segmenter. Feed :meth:`step` every camera frame, the
     first showing the idle rod; a behaviour stops the platform when a step's ``stop`` is
     not None and ends with :meth:`result`. :func:`acquire` is a loop over :meth:`step`.
 
-    The platform's travel from the first touch on is the camera's ego-motion, from the
-    floor beside the rod less what the touched object may hide of it (before, the
-    odometry's); where that leaves too little floor (a
-    big object filling the view ahead, a floor without texture) the step is the wheels'
-    odometry, and the tag says how much of its travel came from there
-    (``HapticTag.odometry_travel_m``). Wheels slip against what they push; the floor
-    does not."""
+    The platform's travel is :class:`PlatformTravel`'s: the camera's ego-motion from the
+    first touch on, the odometry where the camera cannot measure it; the tag says how
+    much of its travel came from there (``HapticTag.odometry_travel_m``)."""
 
     def __init__(self, cam: Camera, foam: Foam, params: ProbeParams | None = None,
                  scene: SceneParams | None = None) -> None:
         self.params = params or ProbeParams(width_m=foam.width_m)
         self.foam = foam
-        self.cam = cam
         self.scene = scene or SceneParams()
         self.tracker = FoamTracker(cam, foam)
         self.objects = ObjectMotion(cam, self.scene)
         mask_rays(cam, 0.0)     # now, not at the contact, where the object's mask is made
-        self.ego = EgoMotion(cam, foam.length_m, self.scene, foam.width_m)
-        self._hidden: np.ndarray | None = None      # the floor the object may hide
-        self._occluder: tuple[float, float, float] | None = None
-        self._ego_on = False
-        self._pose: tuple[float, float, float] | None = None    # x, y m, heading rad
-        self._odo: tuple[float, float, float] | None = None
-        #: frames whose platform step came from the camera, and from the odometry (the
-        #: wheels standing still count as neither)
-        self.ego_frames = 0
-        self.odometry_frames = 0
+        self.travel = PlatformTravel(cam, foam, self.scene)
         self.segmenter = TagSegmenter(self.params)
         self.timeline = Timeline()
         self._start: tuple[float, float] | None = None
@@ -447,12 +415,8 @@ class ProbeSession:
             if step.motion is not None:
                 self._obj_travel += math.hypot(step.motion.dx_m, step.motion.dy_m)
         if main is not None:
-            self._hide(main, p, last)
-        # the tag's travel counts from the touch: the camera's ego-motion starts there
-        # (it costs as much as the foam's tracking, and the approach needs none)
-        self._ego_on = self._ego_on or main is not None
-        ego = self.ego.update(image, self._hidden) if self._ego_on else None
-        xy, from_odometry = self._platform(odometry_xy, heading_rad, ego)
+            self.travel.touch(main, p, last)
+        xy, from_odometry = self.travel.step(image, odometry_xy, heading_rad)
         if first:
             self._start = xy
         seg.update(t_s, xy, m.contacts, centres, any(c.saturated for c in m.contacts), prim,
@@ -468,66 +432,6 @@ class ProbeSession:
                                tuple(m.contacts), prim, tuple(seg.events), seg.stop_reason(),
                                platform, self._obj_travel)
         return self._last
-
-    def _hide(self, main: Contact, prim, last: int) -> None:
-        """Keep the floor the touched object may hide (:func:`hidden_floor`) up to date:
-        its face at the contact's deepest point, its span the contact's (a circle's
-        own), wider by a margin, and unbounded past an end of the rod it reaches."""
-        front = self.foam.width_m - main.peak_delta_m
-        y1, y2 = main.s1_m - OCCLUDER_MARGIN_M, main.s2_m + OCCLUDER_MARGIN_M
-        if prim is not None and prim.kind == "circle":
-            cy, r = prim.params["centre"][1], prim.params["radius_m"]
-            y1, y2 = min(y1, cy - r - OCCLUDER_MARGIN_M), max(y2, cy + r + OCCLUDER_MARGIN_M)
-        if main.i0 <= 0:
-            y1 = -math.inf
-        if main.i1 >= last:
-            y2 = math.inf
-        old = self._occluder
-        if old is not None and front > old[0] - OCCLUDER_UPDATE_M \
-                and y1 > old[1] - OCCLUDER_UPDATE_M and y2 < old[2] + OCCLUDER_UPDATE_M:
-            return
-        if old is not None:
-            front, y1, y2 = min(front, old[0]), min(y1, old[1]), max(y2, old[2])
-        self._occluder = (front, y1, y2)
-        # grown by the flow's half window: it must not take in the object's foot either
-        self._hidden = hidden_floor(self.cam, self.scene.floor_drop_m, front, y1, y2,
-                                    PATCH_INSET_PX)
-
-    def _platform(self, odo: tuple[float, float], heading: float | None,
-                  ego: PlaneMotion | None) -> tuple[tuple[float, float], bool]:
-        """The platform's position (m, in the odometry's frame) after this frame's step:
-        the camera's ego-motion when it measured one, the odometry's step otherwise;
-        and whether it was the odometry's."""
-        th = 0.0 if heading is None else heading
-        if self._pose is None:
-            self._pose, self._odo = (odo[0], odo[1], th), (odo[0], odo[1], th)
-            return (odo[0], odo[1]), True
-        x, y, ph = self._pose
-        ox, oy, oth = self._odo
-        self._odo = (odo[0], odo[1], th)
-        if math.hypot(odo[0] - ox, odo[1] - oy) <= STANDSTILL_M and abs(th - oth) <= 1e-6:
-            # the wheels stood still: so did the platform (wheels slip when they turn);
-            # the camera would only add its noise
-            return (x, y), False
-        if ego is not None and ego.inliers >= self.scene.min_features:
-            # ego-motion is in the platform's frame of the previous frame
-            c, s = math.cos(ph), math.sin(ph)
-            x, y = x + c * ego.dx_m - s * ego.dy_m, y + s * ego.dx_m + c * ego.dy_m
-            ph += ego.dtheta_rad
-            self.ego_frames += 1
-            from_odometry = False
-        else:
-            # the odometry's step (in its own frame, which ours shares), turned by how far
-            # our heading has come off its own
-            turn = ph - oth if heading is not None else 0.0
-            dx, dy = odo[0] - ox, odo[1] - oy
-            c, s = math.cos(turn), math.sin(turn)
-            x, y = x + c * dx - s * dy, y + s * dx + c * dy
-            ph += th - oth
-            self.odometry_frames += 1
-            from_odometry = True
-        self._pose = (x, y, ph)
-        return (x, y), from_odometry
 
     def result(self) -> Acquired:
         """The probe so far: its tag, events, timeline and whether it was textureless."""

@@ -1,0 +1,119 @@
+"""The platform's travel through a probe: the camera's ego-motion from the floor beside
+the rod, the wheels' odometry where the camera cannot measure it.
+
+Wheels slip against what they push; the floor does not. From the first touch on (the
+tag measures nothing before it), each frame's step is the ego-motion
+(:class:`~robot_app.perception.scene_tracking.EgoMotion`) from the floor patches less
+what the touched object may hide of them (:func:`hidden_floor`, whatever its height and
+depth); where the floor left in view gives no motion (a big face filling the view ahead,
+a floor without texture) the step is the odometry's, and says so. While the wheels stand
+still, so does the platform.
+"""
+
+from __future__ import annotations
+
+import math
+
+from robot_app.perception.camera import Camera
+from robot_app.perception.foam import Contact, Foam
+from robot_app.perception.primitives import Primitive
+from robot_app.perception.scene_tracking import (
+    PATCH_INSET_PX,
+    EgoMotion,
+    SceneParams,
+    hidden_floor,
+)
+
+#: an object's span across (m) is taken this much wider than its contact on either side
+#: when judging what of the floor it may hide (a face seldom ends where the rod stops
+#: feeling it)
+OCCLUDER_MARGIN_M = 0.02
+#: the object's hidden floor is made again when its face comes this much nearer or its
+#: contact this much wider (m)
+OCCLUDER_UPDATE_M = 0.003
+#: an odometry step this short (m) is the wheels standing still
+STANDSTILL_M = 1e-6
+
+
+class PlatformTravel:
+    """Feed :meth:`touch` each frame's main contact and :meth:`step` every frame."""
+
+    def __init__(self, cam: Camera, foam: Foam, scene: SceneParams | None = None) -> None:
+        self.cam = cam
+        self.foam = foam
+        self.scene = scene or SceneParams()
+        self.ego = EgoMotion(cam, foam.length_m, self.scene, foam.width_m)
+        self.hidden = None                  # uint8 mask: the floor the object may hide
+        self.occluder: tuple[float, float, float] | None = None    # face x, span y1, y2
+        self._on = False
+        self._pose: tuple[float, float, float] | None = None    # x, y m, heading rad
+        self._odo: tuple[float, float, float] | None = None
+        #: frames whose step came from the camera, and from the odometry (the wheels
+        #: standing still count as neither)
+        self.ego_frames = 0
+        self.odometry_frames = 0
+
+    def touch(self, main: Contact, prim: Primitive | None, last: int) -> None:
+        """This frame's main contact (and its primitive; ``last`` the snake's last point
+        index): the ego-motion runs from now on, and the floor the object may hide is
+        kept up to date: its face at the contact's deepest point, its span the
+        contact's (a circle's own), wider by a margin, unbounded past an end of the rod
+        it reaches."""
+        self._on = True
+        front = self.foam.width_m - main.peak_delta_m
+        y1, y2 = main.s1_m - OCCLUDER_MARGIN_M, main.s2_m + OCCLUDER_MARGIN_M
+        if prim is not None and prim.kind == "circle":
+            cy, r = prim.params["centre"][1], prim.params["radius_m"]
+            y1, y2 = min(y1, cy - r - OCCLUDER_MARGIN_M), max(y2, cy + r + OCCLUDER_MARGIN_M)
+        if main.i0 <= 0:
+            y1 = -math.inf
+        if main.i1 >= last:
+            y2 = math.inf
+        old = self.occluder
+        if old is not None and front > old[0] - OCCLUDER_UPDATE_M \
+                and y1 > old[1] - OCCLUDER_UPDATE_M and y2 < old[2] + OCCLUDER_UPDATE_M:
+            return
+        if old is not None:
+            front, y1, y2 = min(front, old[0]), min(y1, old[1]), max(y2, old[2])
+        self.occluder = (front, y1, y2)
+        # grown by the flow's half window: it must not take in the object's foot either
+        self.hidden = hidden_floor(self.cam, self.scene.floor_drop_m, front, y1, y2,
+                                   PATCH_INSET_PX)
+
+    def step(self, image, odometry_xy: tuple[float, float], heading_rad: float | None
+             ) -> tuple[tuple[float, float], bool]:
+        """The platform's position (m, in the odometry's frame) after this frame, and
+        whether its step to here was the odometry's. Without ``heading_rad`` the
+        odometry's axes are taken as the platform's at the start."""
+        ego = self.ego.update(image, self.hidden) if self._on else None
+        odo, heading = odometry_xy, heading_rad
+        th = 0.0 if heading is None else heading
+        if self._pose is None:
+            self._pose, self._odo = (odo[0], odo[1], th), (odo[0], odo[1], th)
+            return (odo[0], odo[1]), True
+        x, y, ph = self._pose
+        ox, oy, oth = self._odo
+        self._odo = (odo[0], odo[1], th)
+        if math.hypot(odo[0] - ox, odo[1] - oy) <= STANDSTILL_M and abs(th - oth) <= 1e-6:
+            # the wheels stood still: so did the platform (wheels slip when they turn);
+            # the camera would only add its noise
+            return (x, y), False
+        if ego is not None and ego.inliers >= self.scene.min_features:
+            # ego-motion is in the platform's frame of the previous frame
+            c, s = math.cos(ph), math.sin(ph)
+            x, y = x + c * ego.dx_m - s * ego.dy_m, y + s * ego.dx_m + c * ego.dy_m
+            ph += ego.dtheta_rad
+            self.ego_frames += 1
+            from_odometry = False
+        else:
+            # the odometry's step (in its own frame, which ours shares), turned by how far
+            # our heading has come off its own
+            turn = ph - oth if heading is not None else 0.0
+            dx, dy = odo[0] - ox, odo[1] - oy
+            c, s = math.cos(turn), math.sin(turn)
+            x, y = x + c * dx - s * dy, y + s * dx + c * dy
+            ph += th - oth
+            self.odometry_frames += 1
+            from_odometry = True
+        self._pose = (x, y, ph)
+        return (x, y), from_odometry
