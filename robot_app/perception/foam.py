@@ -223,7 +223,13 @@ def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    edges = np.flatnonzero(np.diff(mask.astype(np.int8), prepend=0, append=0))
+    m = mask.astype(np.int8)
+    if not len(m):
+        return []
+    step = np.empty(len(m) + 1, np.int8)        # m's steps, with zeros either side
+    step[0], step[-1] = m[0], -m[-1]
+    np.subtract(m[1:], m[:-1], out=step[1:-1])
+    edges = np.flatnonzero(step)
     return [(int(a), int(b) - 1) for a, b in zip(edges[0::2], edges[1::2], strict=True)]
 
 
