@@ -80,18 +80,21 @@ def scene_pass(cam, foam, run) -> list[float]:
     return scene_ms
 
 
-def perception_pass(cam, foam, run) -> list[float]:
+def perception_pass(cam, foam, run) -> tuple[list[float], list[bool]]:
     """Per-frame times (ms) of the whole perception over ``run`` as the robot runs it:
     the approach band and the probe (:class:`ProbeSession`: the foam tracker, forces,
-    the primitive, the platform's and the object's motion, the tag segmenter)."""
+    the primitive, the platform's and the object's motion, the tag segmenter); and per
+    frame whether the rod had been touched by then (the platform's and the object's
+    motion run from the touch on)."""
     approach, session = ApproachDetector(cam.height), ProbeSession(cam, foam)
-    whole_ms = []
+    whole_ms, touched = [], []
     for t, img, p in zip(run.t_s, run.frames, run.platform, strict=True):
         t0 = time.perf_counter()
         approach.update(img)
-        session.step(t, img, (p[0], p[1]), p[2])
+        step = session.step(t, img, (p[0], p[1]), p[2])
         whole_ms.append((time.perf_counter() - t0) * 1000)
-    return whole_ms
+        touched.append(bool(step.contacts) or bool(touched and touched[-1]))
+    return whole_ms, touched
 
 
 def baseline_pass(cam, frames) -> list[float]:
@@ -125,11 +128,18 @@ def main() -> int:
     # the machine is shared: each figure is the least-disturbed of PASSES passes over the
     # same frames (as timeit takes the best of its repeats)
     scene_ms = min((scene_pass(cam, foam, run) for _ in range(PASSES)), key=np.median)
-    whole_ms = min((perception_pass(cam, foam, run) for _ in range(PASSES)), key=np.median)
+    whole_ms, touched = min((perception_pass(cam, foam, run) for _ in range(PASSES)),
+                            key=lambda r: np.median(r[0]))
     print(f"scene tracking per frame: {stats(scene_ms)} ({len(frames)} frames, best of "
           f"{PASSES} passes)")
     print(f"whole perception per frame: {stats(whole_ms)}; target <= {TARGET_MS} ms median: "
           f"{'ok' if np.median(whole_ms) <= TARGET_MS else 'MISSED'}")
+    before = [ms for ms, k in zip(whole_ms, touched, strict=True) if not k]
+    after = [ms for ms, k in zip(whole_ms, touched, strict=True) if k]
+    if before and after:
+        print(f"  before the touch ({len(before)} frames): {stats(before)}; from the touch on "
+              f"({len(after)} frames, with the platform's and the object's motion): "
+              f"{stats(after)}")
     base_ms = min((baseline_pass(cam, frames) for _ in range(PASSES)), key=np.median)
     med = float(np.median(whole_ms))
     print(f"baseline, features + flow + RANSAC over the whole lower image: {stats(base_ms)}")

@@ -506,8 +506,11 @@ class EgoMotion:
                       for sgn in (1, -1)]
         self.mask = self.masks[0] | self.masks[1]
         # corners no stronger than the image's noise makes are no texture of the floor
-        # (a plain floor, an untextured carpet): they would only be followed into noise
-        self._tracks = [_FeatureTrack(replace(self.p, max_features=self.p.max_features // 2),
+        # (a plain floor, an untextured carpet): they would only be followed into noise.
+        # A quarter of max_features a side: the floor's motion has three degrees of
+        # freedom, and twice as many features cost twice the flow's time (about a
+        # millisecond a frame) for no measurable gain
+        self._tracks = [_FeatureTrack(replace(self.p, max_features=self.p.max_features // 4),
                                       m, noise_eig=self.p.object_noise_eig)
                         for m in self.masks]
         self._exclude: np.ndarray | None = None
