@@ -33,6 +33,8 @@ def tag_json(acq: Acquired) -> dict:
     out["odometry_travel_m"] = round(t.odometry_travel_m, 5)
     if acq.refused is not None:
         out["refused"] = acq.refused
+    if acq.travel_note is not None:
+        out["travel_note"] = acq.travel_note
     out["events"] = [{"name": e.name, "t_s": e.t_s} for e in acq.events]
     return out
 

@@ -33,8 +33,10 @@ def test_the_office_experiment(tmp_path, capsys):
         assert t["fixed"] is False and t["fall"] is False, (oid, t)
         assert lo < t["static_friction_n"] < hi and t["dynamic_friction_n"] is not None
         # rigid: the camera's travel, not the simulated wheels' (scale error, noise), is
-        # what the rod's compression is judged against; the floor shows beside them all
-        assert t["deformability"] < 0.1 and "odometry_travel_m" not in t, (oid, t)
+        # what the rod's compression is judged against (the wheels' only for the first
+        # millimetres where the camera is checked against them, if at all)
+        assert t["deformability"] < 0.1, (oid, t)
+        assert t.get("odometry_travel_m", 0.0) <= 0.25 * t["travel_m"], (oid, t)
     assert tags["obj_1.2_4.6"]["fixed"] is True             # the PC tower
     assert tags["obj_1.2_4.6"]["deformability"] < 0.1
     assert tags["obj_5.5_1.5"]["fixed"] is True             # the cushion stool

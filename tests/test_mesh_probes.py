@@ -98,15 +98,19 @@ def _driven_in_contact(tmp: str, name: str, acq) -> float:
 @pytest.mark.parametrize("name", ["stool", "vase", "cleaner"])
 def test_the_camera_measures_the_travel_where_the_floor_shows(name, tmp):
     rec, acq = probe(name, tmp)
-    # the floor beside the rod, less what a tall object may hide of it, is enough
-    assert acq.tag.odometry_travel_m == 0.0
+    # the floor beside the rod, less what a tall object may hide of it, is enough: the
+    # odometry measured only the first unloaded millimetres, where the camera was checked
+    assert acq.travel_note is None
+    assert acq.tag.odometry_travel_m <= 0.0035
     if "stopped" in [e.name for e in acq.events]:
         assert acq.tag.travel_m == pytest.approx(_driven_in_contact(tmp, name, acq), rel=0.03)
 
 
 def test_a_face_filling_the_view_falls_back_to_the_odometry_and_says_so(tmp):
-    # the door is wider than the rod and taller than the camera: from the touch on it
-    # may hide all the floor beyond its face, and the sliver before it shows too little
+    # the door is wider than the rod and taller than the camera: it covers the floor
+    # beside the rod as the platform comes (the camera is not trusted there), and from
+    # the touch on it may hide all the floor beyond its face; the sliver before it
+    # shows too little most of the time
     rec, acq = probe("door", tmp)
     tag = acq.tag
     assert tag.odometry_travel_m > 0.5 * tag.travel_m

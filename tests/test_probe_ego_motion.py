@@ -10,9 +10,10 @@ import pytest
 
 from robot_app.haptic_tag import HapticTag, TagError
 from robot_app.perception.foam import Contact
-from robot_app.perception.platform_travel import PlatformTravel
+from robot_app.perception.platform_travel import SCALE_CHECK_M, PlatformTravel
 from robot_app.perception.probe import acquire
 from robot_app.perception.scene_tracking import EgoMotion, PlaneMotion, SceneParams, hidden_floor
+from robot_app.perception.tag_acquisition import ProbeParams
 from sim.foam_camera import Scene
 from sim.probe_sequence import simulate_probe
 from tests.sensor_helpers import NOISE, foam
@@ -56,11 +57,18 @@ def test_the_floor_patches_leave_out_the_rod_it_stands_on():
     assert inside and all(ego.mask[r, c] == 0 for r, c in inside)
 
 
-def _driven(run, gain: float = 1.0):
-    """The run's frames with odometry that reports ``gain`` times what was driven."""
-    x0 = run.platform[0][0]
-    return [(t, img, (x0 + gain * (p[0] - x0), p[1], p[2]))
-            for t, img, p in zip(run.t_s, run.frames, run.platform, strict=True)]
+def _driven(run, gain: float = 1.0, loaded_n: float = 0.0):
+    """The run's frames with odometry whose steps report ``gain`` times what was driven
+    where the rod took at least ``loaded_n`` (N, by the truth): wheels slipping under
+    load (``loaded_n`` 0: everywhere, a wheel scale off)."""
+    out, x = [], run.platform[0][0]
+    prev = x
+    for t, img, p, truth in zip(run.t_s, run.frames, run.platform, run.truth, strict=True):
+        loaded = sum(r["force_n"] for r in truth.regions) >= loaded_n
+        x += (gain if loaded else 1.0) * (p[0] - prev)
+        prev = p[0]
+        out.append((t, img, (x, p[1], p[2])))
+    return out
 
 
 def _true_travel(run, acq) -> float:
@@ -71,23 +79,55 @@ def _true_travel(run, acq) -> float:
 
 
 def test_slipping_wheels_do_not_move_the_platform_the_camera_sees():
+    # a platform that can push 12 N pushes the stool (8.1 N to break it away): past half
+    # its capability the wheels slip, reporting 1.5 times what the platform drove
     run, acq = probe("stool")
-    slip = acquire(CAM, foam(), _driven(run, 1.5))
-    # the camera's travel, not the wheels' 1.5 times as much
+    params = ProbeParams(push_capability_n=12.0, width_m=foam().width_m)
+    frames = _driven(run, 1.5, loaded_n=6.0)
+    slip = acquire(CAM, foam(), frames, params)
+    truth = acquire(CAM, foam(), _driven(run), params)
+    # the camera's travel, not the wheels': it had agreed with them before they slipped
+    assert slip.travel_note is None
+    assert slip.tag.travel_m == pytest.approx(truth.tag.travel_m, rel=0.03)
     assert slip.tag.travel_m == pytest.approx(_true_travel(run, acq), rel=0.03)
-    assert slip.tag.odometry_travel_m == 0.0
+    at = {e.name: e.t_s for e in acq.events}
+    x = np.array([f[2][0] for f in frames])
+    wheels = float(np.interp(at["stopped"], run.t_s, x) - np.interp(at["contact"], run.t_s, x))
+    assert wheels > 1.2 * _true_travel(run, acq)
+    assert slip.tag.odometry_travel_m <= SCALE_CHECK_M + 0.0025
     assert slip.tag.fixed is False
-    assert slip.tag.dynamic_friction_n == pytest.approx(acq.tag.dynamic_friction_n, rel=0.02)
+    assert slip.tag.dynamic_friction_n == pytest.approx(truth.tag.dynamic_friction_n, rel=0.02)
+
+
+def test_a_fixed_object_at_the_platforms_limit_is_measured_by_the_camera():
+    # the fixed PC tower pushed to the platform's 20 N: past half of it the wheels slip
+    run, _ = probe("pc_tower")
+    truth = acquire(CAM, foam(), _driven(run))
+    slip = acquire(CAM, foam(), _driven(run, 1.5, loaded_n=10.0))
+    assert slip.tag.fixed is True and slip.travel_note is None
+    assert slip.tag.odometry_travel_m == 0.0
+    assert slip.tag.travel_m == pytest.approx(truth.tag.travel_m, rel=0.03)
+    assert slip.tag.deformability == pytest.approx(truth.tag.deformability, abs=0.02)
+
+
+def test_a_camera_that_disagrees_with_the_wheels_unloaded_is_not_trusted():
+    # wheels reporting twice the travel everywhere are as a floor not where the
+    # configuration puts it, or frames whose floor does not move: the scale is unknown
+    run, acq = probe("stool")
+    off = acquire(CAM, foam(), _driven(run, 2.0))
+    assert off.travel_note is not None and "floor_drop_m" in off.travel_note
+    assert off.tag.odometry_travel_m == pytest.approx(off.tag.travel_m)
+    assert off.tag.travel_m == pytest.approx(2.0 * _true_travel(run, acq), rel=0.03)
 
 
 def test_a_floor_without_texture_falls_back_to_the_odometry_and_says_so():
     scene = Scene(**NOISE, floor_texture="none")
     run = simulate_probe(CAM, foam(), BODIES["stool"], scene=scene)
-    acq = acquire(CAM, foam(), _driven(run, 1.5))
+    acq = acquire(CAM, foam(), _driven(run, 1.5, loaded_n=2.0))
     assert acq.refused is None and acq.tag.fixed is False
     # the wheels measured it all: their 1.5 times the travel, and the tag says so
     assert acq.tag.odometry_travel_m == pytest.approx(acq.tag.travel_m)
-    assert acq.tag.travel_m == pytest.approx(1.5 * _true_travel(run, acq), rel=0.03)
+    assert acq.tag.travel_m > 1.2 * _true_travel(run, acq)
     assert acq.tag.to_json()["odometry_travel_m"] == acq.tag.odometry_travel_m
 
 
@@ -114,27 +154,56 @@ def test_platform_travel_takes_the_camera_from_the_touch_and_the_wheels_otherwis
     travel.ego.update = lambda image, hidden: seen.pop(0)
     img = np.zeros((CAM.height, CAM.width, 3), np.uint8)
     north = math.pi / 2                 # the robot heads along the odometry's +y
-    # before the touch: the odometry's steps, and no ego-motion is asked for
-    assert travel.step(img, (1.0, 2.0), north) == ((1.0, 2.0), True)
-    assert travel.step(img, (1.0, 2.002), north) == (pytest.approx((1.0, 2.002)), True)
-    touch = Contact(i0=10, i1=20, s1_m=-0.02, s2_m=0.01, force_n=2.0, saturated=False,
+    # before the touch: the odometry's steps, while the camera is checked against them
+    # over the first 5 mm (2.5 mm twice, agreeing), then left to rest
+    seen += [None, PlaneMotion(0.00249, 0.0, 0.0, 20, 20)]
+    assert travel.step(img, (1.0, 1.995), north) == ((1.0, 1.995), True)
+    assert travel.step(img, (1.0, 1.9975), north) == (pytest.approx((1.0, 1.9975)), True)
+    assert travel.verified is None
+    seen.append(PlaneMotion(0.00251, 0.0, 0.0, 20, 20))
+    assert travel.step(img, (1.0, 2.0), north) == (pytest.approx((1.0, 2.0)), True)
+    assert travel.verified is True and travel.scale_ratio == pytest.approx(1.0)
+    assert travel.step(img, (1.0, 2.003), north) == (pytest.approx((1.0, 2.003)), True)
+    touch = Contact(i0=10, i1=20, s1_m=-0.02, s2_m=0.01, force_n=0.5, saturated=False,
                     peak_delta_m=0.003)
     travel.touch(touch, None, 82)
     assert travel.occluder == pytest.approx((f.width_m - 0.003, -0.04, 0.03))
-    # the wheels report 2 mm, the floor 1 mm ahead (the platform's x): slip; the step
-    # is the camera's, along the heading
+    # from the touch on the camera's steps (its first one again from afresh)
+    seen += [None, PlaneMotion(0.00101, 0.0, 0.0, 20, 20)]
+    assert travel.step(img, (1.0, 2.0035), north, 0.5)[1] is True
+    (x, y), odo = travel.step(img, (1.0, 2.0045), north, 0.5)
+    assert not odo and (x, y) == pytest.approx((1.0, 2.00451))
+    # loaded to 15 N (past half the 20 N the platform can push), the wheels report
+    # 2 mm, the floor 1 mm ahead (the platform's x): slip; the step is the camera's,
+    # along the heading
     seen.append(PlaneMotion(0.001, 0.0, 0.0, 20, 20))
-    (x, y), odo = travel.step(img, (1.0, 2.004), north)
-    assert not odo and (x, y) == pytest.approx((1.0, 2.003))
+    (x, y), odo = travel.step(img, (1.0, 2.0065), north, 15.0)
+    assert not odo and (x, y) == pytest.approx((1.0, 2.00551))
     # the camera measured nothing: the odometry's own step
     seen.append(None)
-    (x, y), odo = travel.step(img, (1.0, 2.006), north)
-    assert odo and (x, y) == pytest.approx((1.0, 2.005))
+    (x, y), odo = travel.step(img, (1.0, 2.0085), north, 15.0)
+    assert odo and (x, y) == pytest.approx((1.0, 2.00751))
     # the wheels stand still: so does the platform, whatever the camera's noise says
     seen.append(PlaneMotion(0.0003, 0.0001, 0.0, 20, 20))
-    assert travel.step(img, (1.0, 2.006), north) == (pytest.approx((1.0, 2.005)), False)
-    assert (travel.ego_frames, travel.odometry_frames) == (1, 2)
+    assert travel.step(img, (1.0, 2.0085), north, 15.0) == (pytest.approx((1.0, 2.00751)),
+                                                            False)
+    assert not seen
+    assert (travel.ego_frames, travel.odometry_frames) == (2, 5)
     # a contact over an end of the rod: its object reaches past it, the span unbounded
     travel.touch(Contact(i0=0, i1=20, s1_m=-0.12, s2_m=0.01, force_n=2.0, saturated=False,
                          peak_delta_m=0.004), None, 82)
     assert travel.occluder[1] == -math.inf and travel.occluder[2] >= 0.03
+
+
+def test_platform_travel_keeps_the_wheels_when_the_floor_does_not_move():
+    travel = PlatformTravel(CAM, foam())
+    travel.ego.update = lambda image, hidden: PlaneMotion(0.0, 0.0, 0.0, 20, 20)
+    img = np.zeros((CAM.height, CAM.width, 3), np.uint8)
+    travel.step(img, (0.0, 0.0), 0.0)
+    steps = [travel.step(img, (0.001 * k, 0.0), 0.0) for k in range(1, 4)]
+    travel.touch(Contact(i0=10, i1=20, s1_m=-0.02, s2_m=0.01, force_n=0.3,
+                         saturated=False, peak_delta_m=0.001), None, 82)
+    steps += [travel.step(img, (0.001 * k, 0.0), 0.0, 0.3) for k in range(4, 10)]
+    assert travel.verified is False and travel.scale_ratio == 0.0
+    assert "0.00 times the wheels' travel" in travel.scale_note
+    assert all(odo for _, odo in steps) and steps[-1][0] == pytest.approx((0.009, 0.0))

@@ -87,7 +87,11 @@ def test_probe_steps_are_sane():
                                                            run.platform[-1][:2]), rel=1e-3)
     first = next(k for k, st in enumerate(steps) if st.contacts)
     assert all(smp.odometry for smp in s.segmenter.samples[1:first + 1])
-    assert not any(smp.odometry for smp in s.segmenter.samples[first + 1:])
+    # after the touch, the odometry's steps only until the camera has agreed with the
+    # wheels over its first unloaded millimetres
+    after = [smp.odometry for smp in s.segmenter.samples[first + 1:]]
+    trusted = after.index(False)
+    assert s.travel.verified is True and trusted <= 3 and not any(after[trusted:])
     # the stool is pushed at about its friction (7.5 N): no stop condition at the default
     # budget's 2 cm, which the simulator counts from the true touch, before the rod sees it
     assert not any(st.stop in ("capability", "densification") for st in steps)

@@ -126,8 +126,10 @@ def test_probe_folder_through_the_cli(tmp_path, capsys):
             "travel_m", "odometry_travel_m", "events"}
     assert set(doc) == keys
     # the project's floor is textured and the stool leaves it in view: the camera measured
-    # the travel, not the wheels
-    assert doc["odometry_travel_m"] == 0.0 and doc["travel_m"] > 0.01
+    # the travel, not the wheels (but for the first unloaded millimetres, where the
+    # camera was checked against them)
+    assert doc["odometry_travel_m"] <= 0.0035 and doc["travel_m"] > 0.01
+    assert "travel_note" not in doc
     assert doc["dynamic_friction_n"] == pytest.approx(acq.tag.dynamic_friction_n, rel=1e-6)
     assert [e["name"] for e in doc["events"]][:2] == ["contact", "motion"]
     assert (d / "timeline.png").stat().st_size > 1000

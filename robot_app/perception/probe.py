@@ -327,6 +327,8 @@ class Acquired:
     timeline: Timeline
     textureless: bool
     refused: str | None = None       # why the tag is a failure (too little evidence, ...)
+    #: why the camera did not measure the platform's travel, when it was not trusted
+    travel_note: str | None = None
 
 
 @dataclass(frozen=True)
@@ -368,7 +370,7 @@ class ProbeSession:
         self.tracker = FoamTracker(cam, foam)
         self.objects = ObjectMotion(cam, self.scene)
         mask_rays(cam, 0.0)     # now, not at the contact, where the object's mask is made
-        self.travel = PlatformTravel(cam, foam, self.scene)
+        self.travel = PlatformTravel(cam, foam, self.scene, self.params.push_capability_n)
         self.segmenter = TagSegmenter(self.params)
         self.timeline = Timeline()
         self._start: tuple[float, float] | None = None
@@ -416,12 +418,12 @@ class ProbeSession:
                 self._obj_travel += math.hypot(step.motion.dx_m, step.motion.dy_m)
         if main is not None:
             self.travel.touch(main, p, last)
-        xy, from_odometry = self.travel.step(image, odometry_xy, heading_rad)
+        force = sum(c.force_n for c in m.contacts)
+        xy, from_odometry = self.travel.step(image, odometry_xy, heading_rad, force)
         if first:
             self._start = xy
         seg.update(t_s, xy, m.contacts, centres, any(c.saturated for c in m.contacts), prim,
                    step, from_odometry)
-        force = sum(c.force_n for c in m.contacts)
         platform = math.dist(self._start, xy)
         tl.t_s.append(t_s)
         tl.force_n.append(force)
@@ -439,7 +441,7 @@ class ProbeSession:
         return Acquired(seg.tag(), list(seg.events),
                         Timeline(list(tl.t_s), list(tl.force_n), list(tl.delta_m),
                                  list(tl.platform_m), list(tl.object_m)),
-                        seg.textureless, seg.refused)
+                        seg.textureless, seg.refused, self.travel.scale_note)
 
     @property
     def last(self) -> ProbeStep | None:

@@ -516,6 +516,11 @@ class EgoMotion:
         self._exclude: np.ndarray | None = None
         self._masked = self.masks
 
+    def reset(self) -> None:
+        """Forget the features (frames were skipped): the next update starts afresh."""
+        for tr in self._tracks:
+            tr.reset()
+
     def update(self, frame: np.ndarray, exclude: np.ndarray | None = None) -> PlaneMotion | None:
         """The platform's motion since the previous frame (None on the first, or when the
         floor gave too few features); ``exclude`` masks pixels (an object) out."""
