@@ -223,13 +223,7 @@ def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
 
 
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    m = mask.astype(np.int8)
-    if not len(m):
-        return []
-    step = np.empty(len(m) + 1, np.int8)        # m's steps, with zeros either side
-    step[0], step[-1] = m[0], -m[-1]
-    np.subtract(m[1:], m[:-1], out=step[1:-1])
-    edges = np.flatnonzero(step)
+    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
     return [(int(a), int(b) - 1) for a, b in zip(edges[0::2], edges[1::2], strict=True)]
 
 
@@ -250,11 +244,8 @@ def region_force(foam: Foam, s: np.ndarray, delta: np.ndarray, i0: int, i1: int)
         return float(foam.height_m * p[0] * ds)
     lo = ss[0] - 0.5 * (ss[1] - ss[0])
     hi = ss[-1] + 0.5 * (ss[-1] - ss[-2])
-    widths = np.empty(len(ss))
-    widths[1:-1] = 0.5 * (ss[2:] - ss[:-2])
-    widths[0] = 0.5 * (ss[1] - ss[0]) + (ss[0] - lo)
-    widths[-1] = (hi - ss[-1]) + 0.5 * (ss[-1] - ss[-2])
-    return float(foam.height_m * np.dot(p, widths))
+    edges = np.concatenate(([lo], 0.5 * (ss[1:] + ss[:-1]), [hi]))
+    return float(foam.height_m * np.sum(p * np.diff(edges)))
 
 
 def contacts(foam: Foam, s: np.ndarray, delta: np.ndarray, noise_m: float) -> list[Contact]:

@@ -123,22 +123,23 @@ class PlatformTravel:
         # checked against the wheels first, then from the touch on; not if it failed
         run = self.verified is not False and (self._touched or self.verified is None)
         ego = self.ego.update(image, self.hidden) if run else None
-        odo, heading = odometry_xy, heading_rad
-        th = 0.0 if heading is None else heading
+        th = 0.0 if heading_rad is None else heading_rad
         if self._pose is None:
-            self._pose, self._odo = (odo[0], odo[1], th), (odo[0], odo[1], th)
-            return (odo[0], odo[1]), True
+            self._pose = self._odo = (odometry_xy[0], odometry_xy[1], th)
+            return (odometry_xy[0], odometry_xy[1]), True
         x, y, ph = self._pose
         ox, oy, oth = self._odo
-        self._odo = (odo[0], odo[1], th)
-        if math.hypot(odo[0] - ox, odo[1] - oy) <= STANDSTILL_M and abs(th - oth) <= 1e-6:
+        self._odo = (odometry_xy[0], odometry_xy[1], th)
+        dx, dy = odometry_xy[0] - ox, odometry_xy[1] - oy
+        if math.hypot(dx, dy) <= STANDSTILL_M and abs(th - oth) <= 1e-6:
             # the wheels stood still: so did the platform (wheels slip when they turn);
             # the camera would only add its noise
             return (x, y), False
-        if ego is not None and ego.inliers >= self.scene.min_features:
-            self._judge(ego, math.hypot(odo[0] - ox, odo[1] - oy), force_n)
-        if ego is not None and ego.inliers >= self.scene.min_features and self.verified \
-                and self._touched:
+        if ego is not None and ego.inliers < self.scene.min_features:
+            ego = None
+        if ego is not None:
+            self._judge(ego, math.hypot(dx, dy), force_n)
+        if ego is not None and self.verified and self._touched:
             # ego-motion is in the platform's frame of the previous frame
             c, s = math.cos(ph), math.sin(ph)
             x, y = x + c * ego.dx_m - s * ego.dy_m, y + s * ego.dx_m + c * ego.dy_m
@@ -148,8 +149,7 @@ class PlatformTravel:
         else:
             # the odometry's step (in its own frame, which ours shares), turned by how far
             # our heading has come off its own
-            turn = ph - oth if heading is not None else 0.0
-            dx, dy = odo[0] - ox, odo[1] - oy
+            turn = ph - oth if heading_rad is not None else 0.0
             c, s = math.cos(turn), math.sin(turn)
             x, y = x + c * dx - s * dy, y + s * dx + c * dy
             ph += th - oth

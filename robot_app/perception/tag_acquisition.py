@@ -153,7 +153,7 @@ class TagSegmenter:
     def has(self, name: str) -> bool:
         return any(e.name == name for e in self.events)
 
-    def update(self, t_s: float, odometry_xy: tuple[float, float], contacts: list[Contact],
+    def update(self, t_s: float, platform_xy: tuple[float, float], contacts: list[Contact],
                contact_centres: list[float] | None = None, saturated: bool = False,
                primitive: str | None = None, object_step: ObjectStep | None = None,
                from_odometry: bool = True) -> None:
@@ -166,28 +166,28 @@ class TagSegmenter:
         the wheels' odometry (the camera's ego-motion could not measure it)."""
         p = self.params
         if self._last_pose is not None:
-            step = math.dist(self._last_pose, odometry_xy)
+            step = math.dist(self._last_pose, platform_xy)
             dt = t_s - self.samples[-1].t if self.samples else 0.0
             self._speed = step / dt if dt > 0 else 0.0
             self._travel += step
-        self._last_pose = odometry_xy
+        self._last_pose = platform_xy
         force = float(sum(c.force_n for c in contacts))
         main = max(range(len(contacts)), key=lambda i: contacts[i].force_n) if contacts else None
         delta = contacts[main].peak_delta_m if main is not None else 0.0
         centre = (contact_centres[main] if main is not None and contact_centres else None)
         om = object_step.motion if object_step is not None else None
-        self._force_now, self._xy_now = force, odometry_xy
+        self._force_now, self._xy_now = force, platform_xy
         self._dense_now = bool(saturated or (main is not None and contacts[main].saturated))
         self.samples.append(_Sample(t_s, self._travel, force, delta, centre,
                                     object_step.turned_rad if om else None,
                                     (om.dx_m, om.dy_m) if om else None,
-                                    odometry_xy, from_odometry))
+                                    platform_xy, from_odometry))
 
         if self._t_contact is None:
             if force > p.contact_force_n:
                 self._t_contact = t_s
                 self._contact_travel = self._travel
-                self._contact_xy = odometry_xy
+                self._contact_xy = platform_xy
                 self._emit("contact", t_s)
             self._prev_force = force
             return
