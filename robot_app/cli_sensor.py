@@ -203,7 +203,8 @@ def cmd_foam_track(args: argparse.Namespace, cfg) -> int:
         m = tracker.track(frame, detail=True)
         prims = fit_contacts(tracker, m)
         print(json.dumps({"frame": path.name, "contacts": contacts_json(m, prims),
-                          "unseen": [[round(a, 4), round(b, 4)] for a, b in m.unseen]}),
+                          "unseen": [[round(a, 4), round(b, 4)] for a, b in m.unseen],
+                          "hidden": [[round(a, 4), round(b, 4)] for a, b in m.hidden]}),
               flush=True)
         if out is not None:
             write_png(out / f"overlay_{path.stem}.png", overlay(frame, cam, m, prims,

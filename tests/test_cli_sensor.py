@@ -90,6 +90,7 @@ def test_foam_track_prints_one_line_per_frame_and_writes_overlays(rendered, tmp_
     lines = [json.loads(x) for x in out.strip().splitlines()]
     assert [x["frame"] for x in lines] == ["frame_0000.png", "frame_0001.png", "frame_0002.png"]
     assert lines[0]["contacts"] == []
+    assert all(x["unseen"] == [] and isinstance(x["hidden"], list) for x in lines)
     truth = json.loads((rendered / "frame_0002.json").read_text())["contacts"]
     got = lines[2]["contacts"]
     assert len(got) == 2

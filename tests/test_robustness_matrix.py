@@ -1,26 +1,18 @@
 """The robustness matrix (sim/sensor_matrix.py) in the tests: every condition on both
 renderers, the project's and the independent mesh renderer, meets every target on an
-idle frame and on contacts of 1 and 5 N (``bench/robustness.py`` runs 0.5-7 N)."""
+idle frame and on contacts of 1, 5 and 7 N (``bench/robustness.py`` runs 0.5-7 N)."""
 
 import pytest
 
 from sim.sensor_matrix import RMS_TARGET_N, WORST_TARGET, conditions, measure
 
-#: what the sensor does not yet meet, and why (README, "Limits of the sensor"); strict:
-#: the day one meets its targets the test says so
-KNOWN_LIMITS = {
-    ("mesh", "gray foam"): "a gray foam on a carpet of its own gray: its outline is the "
-                           "rounded edge's shading alone, and the snake flips between "
-                           "the two borders of that dark line"}
-CASES = [pytest.param(rd, name, id=f"{rd}: {name}",
-                      marks=[pytest.mark.xfail(reason=KNOWN_LIMITS[rd, name], strict=True)]
-                      if (rd, name) in KNOWN_LIMITS else [])
+CASES = [pytest.param(rd, name, id=f"{rd}: {name}")
          for rd in ("project", "mesh") for name in conditions(rd)]
 
 
 @pytest.mark.parametrize(("renderer", "name"), CASES)
 def test_every_condition_meets_the_targets(renderer, name):
-    row = measure(name, conditions(renderer)[name], renderer, forces=(1.0, 5.0),
+    row = measure(name, conditions(renderer)[name], renderer, forces=(1.0, 5.0, 7.0),
                   idle_frames=1)
     assert not row.error, row.error
     assert row.idle_contacts == 0, "an idle frame read a contact"

@@ -88,6 +88,11 @@ class Camera:
         return uv.reshape(-1, 2)
 
 
+def camera_centre(cam: Camera) -> np.ndarray:
+    """The camera's centre in the foam frame (x, y, z m)."""
+    return -cam.R.T @ cam.P0
+
+
 def _check_facing(cam: Camera, where: str) -> None:
     if not cam.P0 @ cam.normal < 0:
         raise CalibrationError(f"{where}: foam_origin_m / foam_rotation: the foam plane is "

@@ -15,6 +15,7 @@ Foam file keys (TOML, or the same keys in JSON): ``length_m``, ``width_m``,
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 
@@ -170,6 +171,12 @@ class Contact:
     peak_delta_m: float
 
 
+#: the profile's smoothing along the rod: a Gaussian of 1.5 samples, and its noise gain
+_SMOOTH = np.exp(-0.5 * (np.arange(-4, 5) / 1.5) ** 2)
+_SMOOTH /= _SMOOTH.sum()
+_SMOOTH_GAIN = float(np.sqrt(np.sum(_SMOOTH ** 2)))
+
+
 def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
                     max_gap: int = 3, valley: float = 0.1) -> list[tuple[int, int]]:
     """Maximal runs of samples whose deformation is real, not noise.
@@ -189,10 +196,9 @@ def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
     """
     delta = np.asarray(delta, dtype=float)
     n = len(delta)
-    k = np.exp(-0.5 * (np.arange(-4, 5) / 1.5) ** 2)
-    k /= k.sum()
-    smooth = np.convolve(np.pad(delta, 4, mode="edge"), k, mode="valid")
-    noise_s = noise_m * float(np.sqrt(np.sum(k ** 2)))
+    padded = np.concatenate((np.full(4, delta[0]), delta, np.full(4, delta[-1])))
+    smooth = np.convolve(padded, _SMOOTH, mode="valid")
+    noise_s = noise_m * _SMOOTH_GAIN
     runs = []
     low = smooth < noise_s
 
@@ -206,8 +212,8 @@ def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
             i += step
         return i - step * quiet
 
-    for a, b in _runs(~low):
-        if smooth[a:b + 1].mean() > k_core * noise_m / np.sqrt(b - a + 1):
+    for a, b in true_runs(~low):
+        if smooth[a:b + 1].sum() / (b - a + 1) > k_core * noise_m / math.sqrt(b - a + 1):
             a, b = grow(a, -1), grow(b, 1)
             if runs and a <= runs[-1][1] + 1:
                 runs[-1] = (runs[-1][0], max(b, runs[-1][1]))
@@ -218,11 +224,12 @@ def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
         seg = smooth[a:b + 1]
         walls = np.minimum(np.maximum.accumulate(seg), np.maximum.accumulate(seg[::-1])[::-1])
         cut = (seg < valley * walls) & (walls > 10 * noise_m)
-        out += [(a + i, a + j) for i, j in _runs(~cut)]
+        out += [(a + i, a + j) for i, j in true_runs(~cut)]
     return out
 
 
-def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The runs of True in a 1-D ``mask`` as (first, last) index pairs, inclusive."""
     edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
     return [(int(a), int(b) - 1) for a, b in zip(edges[0::2], edges[1::2], strict=True)]
 
@@ -236,8 +243,7 @@ def region_force(foam: Foam, s: np.ndarray, delta: np.ndarray, i0: int, i1: int)
     of adding a positive bias.
     """
     s = np.asarray(s, dtype=float)
-    p = np.polynomial.polynomial.polyval(delta[i0:i1 + 1] / foam.width_m,
-                                         foam.pressure_coeffs_pa)
+    p = _poly(delta[i0:i1 + 1] / foam.width_m, foam.pressure_coeffs_pa)
     ss = s[i0:i1 + 1]
     if len(ss) == 1:
         ds = np.median(np.diff(s)) if len(s) > 1 else 0.0
@@ -245,7 +251,7 @@ def region_force(foam: Foam, s: np.ndarray, delta: np.ndarray, i0: int, i1: int)
     lo = ss[0] - 0.5 * (ss[1] - ss[0])
     hi = ss[-1] + 0.5 * (ss[-1] - ss[-2])
     edges = np.concatenate(([lo], 0.5 * (ss[1:] + ss[:-1]), [hi]))
-    return float(foam.height_m * np.sum(p * np.diff(edges)))
+    return float(foam.height_m * (p * np.diff(edges)).sum())
 
 
 def contacts(foam: Foam, s: np.ndarray, delta: np.ndarray, noise_m: float) -> list[Contact]:
@@ -253,9 +259,34 @@ def contacts(foam: Foam, s: np.ndarray, delta: np.ndarray, noise_m: float) -> li
     out = []
     hi = foam.strain_range[1]
     for i0, i1 in contact_regions(delta, noise_m):
-        seg = delta[i0:i1 + 1]
+        peak = float(delta[i0:i1 + 1].max())
         out.append(Contact(i0=i0, i1=i1, s1_m=float(s[i0]), s2_m=float(s[i1]),
                            force_n=region_force(foam, s, delta, i0, i1),
-                           saturated=bool(np.any(seg / foam.width_m > hi)),
-                           peak_delta_m=float(seg.max())))
+                           saturated=peak / foam.width_m > hi, peak_delta_m=peak))
+    return out
+
+
+def changed_contact(foam: Foam, s: np.ndarray, c: Contact, before: np.ndarray,
+                    after: np.ndarray) -> Contact:
+    """Contact ``c`` of a profile changed from ``before`` to ``after`` (both (K,) m, on
+    the evenly spaced samples ``s``): Eqn. 1 is a sum over the samples' cells, so only
+    the changed samples' terms change (an unchanged one's change is exactly zero)."""
+    was, now = before[c.i0:c.i1 + 1], after[c.i0:c.i1 + 1]
+    scale = 1.0 / foam.width_m
+    dp = float(np.sum(_poly(now * scale, foam.pressure_coeffs_pa)
+                      - _poly(was * scale, foam.pressure_coeffs_pa)))
+    ds = float(s[1] - s[0]) if len(s) > 1 else 0.0
+    peak = float(now.max())
+    return Contact(i0=c.i0, i1=c.i1, s1_m=c.s1_m, s2_m=c.s2_m,
+                   force_n=c.force_n + foam.height_m * ds * dp,
+                   saturated=peak * scale > foam.strain_range[1], peak_delta_m=peak)
+
+
+def _poly(x: np.ndarray, coeffs) -> np.ndarray:
+    """The polynomial with ``coeffs`` (lowest order first) at ``x``, by Horner's rule
+    (as numpy's polyval, without its overhead on short arrays)."""
+    out = np.full_like(x, coeffs[-1])
+    for a in coeffs[-2::-1]:
+        out *= x
+        out += a
     return out

@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 import cv2
 import numpy as np
 
-from robot_app.perception.camera import Camera
+from robot_app.perception.camera import Camera, camera_centre
 
 
 @dataclass(frozen=True)
@@ -448,11 +448,6 @@ ROD_MARGIN_M = 0.004
 #: ... and the patches kept this far (px) inside their borders: the optical flow's half
 #: window
 PATCH_INSET_PX = 7
-
-
-def camera_centre(cam: Camera) -> np.ndarray:
-    """The camera's centre in the foam frame (x, y, z m)."""
-    return -cam.R.T @ cam.P0
 
 
 def hidden_floor(cam: Camera, floor_drop_m: float, front_x_m: float, y1_m: float,

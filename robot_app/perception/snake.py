@@ -21,6 +21,10 @@ the path to the candidate; an object of nearly the foam's colour has weak edges 
 still fills much of a path that runs past the true contour. Edges inside the foam
 (highlights, pores, a shadow's border on a foam with a hue of its own) are taken out
 of G before the scoring.
+Two things the camera shows that are not the foam's outline are read for what they
+are: a rounded top edge darker than both the foam and the floor has two borders, and a
+point flipping to its other one reads idle; an object off the camera's axis hides the
+far flank of its own dent behind its wall, and that flank is taken from the other one.
 Only samples on these lines are read from the frame, never the whole image. The rough
 rod position comes from the camera and foam files alone
 (:mod:`robot_app.perception.camera`, :mod:`robot_app.perception.foam`).
@@ -28,14 +32,15 @@ rod position comes from the camera and foam files alone
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 from scipy.ndimage import median_filter
 
-from robot_app.perception.camera import Camera, check_geometry
-from robot_app.perception.foam import Contact, Foam, contacts
+from robot_app.perception.camera import Camera, camera_centre, check_geometry
+from robot_app.perception.foam import Contact, Foam, changed_contact, contacts, true_runs
 
 #: a sample this many times brighter than the foam's colour on its line, or darker by
 #: the same factor, is a highlight or a pore (when foam follows it)
@@ -59,6 +64,22 @@ CHAIN_CANDIDATES = 12
 PAD_COST = 1e3
 #: spacing (px) of the samples of each search line's foam-plane table
 LINE_TABLE_PX = 1.0
+#: a foam's rounded top edge can show two borders on the idle frame, its flat top's
+#: and its silhouette: an edge this close (m) to the idle one, a distinct one...
+RIM_REACH_M = 0.002
+RIM_MIN_PX = 1.5
+#: ... and as good within this much of the snake's score (a unit: one full edge) is
+#: the idle rod's other border
+RIM_MARGIN = 1.0
+#: a point within this (px) of its other border reads idle, when it is one of at most
+#: ``RIM_RUN`` such points in a row with idle points (|delta| <= 3 noise) either side
+RIM_TOL_PX = 1.0
+RIM_RUN = 4
+#: the fewest points in a row behind an object's wall that are its hidden flank
+HIDDEN_RUN = 2
+#: a contact's top, whose centre its hidden flank is mirrored about: where it is deeper
+#: than this share of its deepest point
+TOP_SHARE = 0.8
 
 
 @dataclass(frozen=True)
@@ -113,6 +134,10 @@ class Measurement:
     contour_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     #: stretches of the rod [s1, s2] (m) the camera does not see: never read as contact
     unseen: list[tuple[float, float]] = field(default_factory=list)
+    #: stretches [s1, s2] (m) of a contact's far flank hidden behind the object's own
+    #: wall (:meth:`FoamTracker._hidden_flanks`): their deformation is taken from the
+    #: contact's other flank, never deeper than the wall's outline
+    hidden: list[tuple[float, float]] = field(default_factory=list)
     #: per contact, its outline at a finer spacing (:meth:`FoamTracker._dense`), when
     #: :meth:`FoamTracker.track` was asked for it
     detail: list[Detail] = field(default_factory=list)
@@ -140,6 +165,11 @@ class FoamTracker:
         self.across = np.stack([-self.out_dir[:, 1], self.out_dir[:, 0]], axis=1)
         self.m_per_px = foam.width_m / self.width_model_px     # along each line, about
         self.inner_model_px = a
+        # the idle outline's bearings from the camera's foot point on the foam plane,
+        # and which way they turn along the rod: what an object's wall can hide
+        self._foot = camera_centre(camera)[:2]
+        idle_out = inner + foam.width_m * normal - self._foot
+        self._sweep = np.sign(np.gradient(np.arctan2(idle_out[:, 1], idle_out[:, 0])))
         self.inner_idle: np.ndarray | None = None
         self.t_idle: np.ndarray | None = None       # idle outer offset along out_dir (px)
         self.t: np.ndarray | None = None
@@ -149,6 +179,8 @@ class FoamTracker:
         self.seen = np.ones(len(self.s), bool)      # points whose search lines are in view
         self.unseen: list[tuple[float, float]] = []
         self.roughness_m = 0.0          # the snake's point-to-point scatter (m), smoothed
+        self.t_other: np.ndarray | None = None  # the idle rod's other border (px), or NaN
+        self.outline_noise_m = self.p.noise_m   # the idle outline's point scatter (m)
         self._offset_cache: dict[tuple, np.ndarray] = {}
 
     # --- sampling -----------------------------------------------------------------
@@ -226,11 +258,14 @@ class FoamTracker:
         self.e_bar = float(np.mean(g))
         self.t_idle = self.width_model_px.copy()
         self.t = self.t_idle.copy()
-        t_out, g, j = self._outer(idle, self.inner_idle)
+        t_out, g, j, cost, tt = self._outer(idle, self.inner_idle)
+        self.t_other = self._other_border(t_out, g, j, cost, tt)
         self.t_idle = t_out
         self.t = t_out.copy()
         self.e_bar = float(np.mean(g[np.arange(len(j)), j]))
         self.roughness_m = _roughness((t_out * self.m_per_px)[self.seen])
+        # the outline's own noise, not a contact's depth (which a frame's scatter holds)
+        self.outline_noise_m = max(self.p.noise_m, ROUGHNESS_TO_NOISE * self.roughness_m)
         # inner and outer points always lie on the same fixed line through the idle inner
         # point: tabulate that line's foam-plane coordinate once (Eqn. 3 per sample)
         # (a pixel apart: the line's foam-plane image is so nearly straight over a pixel
@@ -242,6 +277,110 @@ class FoamTracker:
         self._line_m = np.einsum("kjc,kc->kj", xy, self.normals)   # along the normal (m)
         self.width_idle_m = self._width_m(np.zeros(len(self.s)), self.t_idle)
         self.zero_count = 1
+
+    def _other_border(self, t: np.ndarray, g: np.ndarray, j: np.ndarray, cost: np.ndarray,
+                      tt: np.ndarray) -> np.ndarray:
+        """Per point (K,) the offset (px) of the idle rod's other border, NaN where it
+        has none: the best-scoring other edge (a local maximum of G, not weak) within
+        ``RIM_REACH_M`` of the chosen one and scoring within ``RIM_MARGIN`` of it. A
+        foam whose rounded edge is darker than both its top and the floor (a gray foam
+        on a gray floor) shows the edge of its top and its silhouette about equally;
+        frame noise then picks one or the other at a few points."""
+        rows = np.arange(len(j))
+        peak = np.zeros(g.shape, bool)
+        peak[:, 1:-1] = (g[:, 1:-1] >= g[:, :-2]) & (g[:, 1:-1] > g[:, 2:])
+        gap_px = np.abs(tt[None, :] - t[:, None])
+        ok = (peak & (gap_px >= RIM_MIN_PX)
+              & (gap_px * self.m_per_px[:, None] <= RIM_REACH_M)
+              & (g >= self.p.weak_edge * self.e_bar)
+              & (cost <= cost[rows, j][:, None] + RIM_MARGIN))
+        ok[:, [0, -1]] = False
+        best = np.argmin(np.where(ok, cost, np.inf), axis=1)
+        other = _refine(tt, g, np.clip(best, 1, len(tt) - 2))
+        return np.where(ok.any(axis=1), other, np.nan)
+
+    def _on_other_border(self, t: np.ndarray, delta: np.ndarray, noise_m: float
+                         ) -> np.ndarray:
+        """Points (K,) bool that sit on their idle rod's other border
+        (:meth:`_other_border`) in short runs between idle points: they read the rod's
+        rim, not a contact (a contact moves its neighbours too)."""
+        on = np.abs(t - self.t_other) <= RIM_TOL_PX        # NaN: never
+        out = np.zeros(len(t), bool)
+        if not on.any():
+            return out
+        quiet = np.abs(delta) <= 3.0 * noise_m
+        n = len(t)
+        for a, b in true_runs(on):
+            if b - a + 1 <= RIM_RUN and (a == 0 or quiet[a - 1]) \
+                    and (b == n - 1 or quiet[b + 1]):
+                out[a:b + 1] = True
+        return out
+
+    def _hidden_flanks(self, delta: np.ndarray, cts: list[Contact], noise_m: float
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """Points (K,) of a contact whose outline the object's own wall hides, and the
+        deformation (m) to take there instead. Seen from the camera, the wall standing
+        on the contact's outline hides the foam plane beyond it along each line of
+        sight: walking out from the contact's deepest point, an outline point whose
+        bearing from the camera's foot point has not turned past the bearings already
+        swept by the points before it (by ``2 noise_m``), and which lies farther out and
+        shallower, is behind the wall (a flank steeper than the line of sight, off the
+        camera's axis); ``HIDDEN_RUN`` such points in a row are a hidden flank. The
+        camera sees the wall's outline there, which makes the dent read deeper; the
+        foam's own outline is at most that deep. It is taken as the contact's mirror
+        image about its top's centre (the foam relaxes beside an object alike on either
+        side), where the mirror point is seen."""
+        hidden = np.zeros(len(delta), bool)
+        rel = self._inner_model + (self.foam.width_m - delta)[:, None] * self.normals \
+            - self._foot
+        # the walk reads single points: plain floats are faster
+        x, y = rel[:, 0].tolist(), rel[:, 1].tolist()
+        r = np.hypot(rel[:, 0], rel[:, 1]).tolist()
+        d = delta.tolist()
+        tol = 2.0 * noise_m
+        for c in cts:
+            p = c.i0 + int(np.argmax(delta[c.i0:c.i1 + 1]))
+            for step, end in ((1, c.i1), (-1, c.i0)):
+                if p == end:
+                    continue
+                sweep = float(self._sweep[p + step]) * step
+                if sweep == 0.0:            # looking along the rod there: no side
+                    continue
+                # the wall point that last turned the bearing
+                lx, ly, lr, ld = x[p], y[p], r[p], d[p]
+                run: list[int] = []
+                for k in range(p + step, end + step, step):
+                    # how far (m) the point lies past the line of sight over that wall
+                    # point, to the side the rod turns
+                    past = sweep * (lx * y[k] - ly * x[k]) / max(lr, 1e-9)
+                    behind = past <= tol and r[k] > lr and d[k] < ld
+                    if behind:
+                        run.append(k)
+                    if run and (not behind or k == end):
+                        # a flank hides whole: one point that has not turned is noise
+                        if len(run) >= HIDDEN_RUN:
+                            hidden[run] = True
+                        run = []
+                    if past > tol:
+                        lx, ly, lr, ld = x[k], y[k], r[k], d[k]
+        hidden &= self.seen
+        est = delta.copy()
+        n = len(delta)
+        hid = hidden.tolist()
+        for c in cts:
+            own = [k for k in range(c.i0, c.i1 + 1) if hid[k]]
+            if not own:
+                continue
+            seg = delta[c.i0:c.i1 + 1]
+            top = np.maximum(seg - TOP_SHARE * seg.max(), 0.0)
+            centre = c.i0 + float(np.dot(top, np.arange(len(seg))) / max(top.sum(), 1e-12))
+            for k in own:
+                m = 2.0 * centre - k
+                lo = math.floor(m)
+                if 0 <= lo < n - 1 and not (hid[lo] or hid[lo + 1]):
+                    f = m - lo
+                    est[k] = min(d[k], d[lo] * (1 - f) + d[lo + 1] * f)
+        return hidden, est
 
     def _find_unseen(self) -> None:
         """Mark the points whose search lines (the inner snake's, the outer snake's to
@@ -258,11 +397,15 @@ class FoamTracker:
         inside = [(e[:, 0] >= 0) & (e[:, 0] <= w - 1) & (e[:, 1] >= 0) & (e[:, 1] <= h - 1)
                   for e in ends]
         self.seen = np.logical_and.reduce(inside)
+        self.unseen = self._stretches(~self.seen)
+
+    def _stretches(self, mask: np.ndarray) -> list[tuple[float, float]]:
+        """The runs of ``mask`` (K,) as stretches [s1, s2] of the rod (m), each point
+        standing for half a spacing either side, within the rod's ends."""
         half = 0.5 * (self.s[1] - self.s[0]) if len(self.s) > 1 else 0.0
-        edges = np.flatnonzero(np.diff(np.r_[0, (~self.seen).astype(np.int8), 0]))
-        self.unseen = [(float(max(self.s[a] - half, -self.foam.length_m / 2)),
-                        float(min(self.s[b - 1] + half, self.foam.length_m / 2)))
-                       for a, b in edges.reshape(-1, 2)]
+        end = self.foam.length_m / 2
+        return [(float(max(self.s[a] - half, -end)), float(min(self.s[b] + half, end)))
+                for a, b in true_runs(mask)]
 
     def _ref_len(self) -> int:
         """Samples just outside the inner edge where the foam's colour is read."""
@@ -414,11 +557,11 @@ class FoamTracker:
         return self._along(inner_off + t) - self._along(inner_off)
 
     def _outer(self, frame: np.ndarray, inner: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """The outer snake: per point a 1-D search along d(s) from its inner reference
         point ``inner`` (K, 2) px, the whole snake chosen at once. Returns the offsets t
-        (K,) px from the inner points, the edge strengths G (K, J) and the chosen
-        samples (K,)."""
+        (K,) px from the inner points, the edge strengths G (K, J), the chosen samples
+        (K,), every sample's own score (K, J) and the samples' offsets (J,) px."""
         p = self.p
         t_min = p.min_width_frac * float(self.width_model_px.min())
         t_max = float(self.t_idle.max()) + p.outer_margin_m / self.foam.width_m \
@@ -477,14 +620,16 @@ class FoamTracker:
             idx, jd = idx[ok], jd[ok]
             j[idx] = jd
             t[idx] = _refine(tt, g[idx], jd)
-        return t, g, j
+        return t, g, j, fixed, tt
 
     def _dense(self, frame: np.ndarray, inner: np.ndarray, t: np.ndarray, c: Contact,
-               delta: np.ndarray, contour: np.ndarray) -> Detail:
+               delta: np.ndarray, contour: np.ndarray, hidden: np.ndarray | None = None
+               ) -> Detail:
         """A contact's outline ``DENSE_STEPS`` times as fine as the snake: between each
         two of its points, lines interpolated from theirs, each searched for the edge
         near the neighbours' (a circle's radius from a light touch's few points is
-        mostly their noise; three times the points, a third of its variance)."""
+        mostly their noise; three times the points, a third of its variance). Lines
+        next to a ``hidden`` point (K,) are left out: what they find is a wall."""
         i = np.arange(c.i0, c.i1 + 1)
         if len(i) < 2:                  # one point: nothing between, its own outline
             return Detail(self.s[i], delta[i], contour[i], self.normals[i])
@@ -513,7 +658,8 @@ class FoamTracker:
         width = np.einsum("kc,kc->k", ends[len(a):] - ends[:len(a)], normals)
         delta = lerp(self.width_idle_m) - width
         contour = lerp(self._inner_model) + (self.foam.width_m - delta)[:, None] * normals
-        return Detail(lerp(self.s), delta, contour, normals)
+        keep = slice(None) if hidden is None else ~(hidden[lo] | hidden[lo + 1])
+        return Detail(lerp(self.s)[keep], delta[keep], contour[keep], normals[keep])
 
     def track(self, frame: np.ndarray, detail: bool = False) -> Measurement:
         """Measure one frame (the same size as the idle frame); with ``detail``, each
@@ -526,9 +672,9 @@ class FoamTracker:
         off, _ = self._edge_search(frame, self.inner_idle, -r, r)
         off = _median_smooth(off, 7)
         inner = self.inner_idle + off[:, None] * self.out_dir
-        t, g, j = self._outer(frame, inner)
+        t, g, j, _, _ = self._outer(frame, inner)
         rows = np.arange(len(j))
-        e_bar = float(np.clip(np.mean(g[rows, j]), 0.2 * self.e_bar, 5 * self.e_bar))
+        e_bar = min(max(float(g[rows, j].mean()), 0.2 * self.e_bar), 5 * self.e_bar)
         self.t = t
         self.e_bar = 0.8 * self.e_bar + 0.2 * e_bar
         width = self._width_m(off, t)
@@ -541,7 +687,19 @@ class FoamTracker:
         now = _roughness(seen)
         self.roughness_m = 0.8 * self.roughness_m + 0.2 * now
         noise = max(p.noise_m, ROUGHNESS_TO_NOISE * max(now, self.roughness_m))
+        rim = self._on_other_border(t, delta, noise) & self.seen
+        if rim.any():
+            delta[rim] = 0.0
+            width[rim] = self.width_idle_m[rim]
         cts = contacts(self.foam, self.s, delta, noise)
+        hidden = None
+        if cts:
+            hidden, est = self._hidden_flanks(delta, cts, self.outline_noise_m)
+            if hidden.any():
+                # the same contacts, their hidden flanks at what the camera allows
+                before = delta.copy()
+                delta[hidden] = est[hidden]
+                cts = [changed_contact(self.foam, self.s, c, before, delta) for c in cts]
         # an idle frame, and not a shallow push all along the rod that no region shows
         # (a mean shift far above what noise gives): its width refines the zero
         idle = not cts and (len(seen) == 0 or abs(float(seen.mean()))
@@ -552,11 +710,13 @@ class FoamTracker:
             self.zero_count += 1
             self.width_idle_m += (width - self.width_idle_m) / self.zero_count
         contour = self._inner_model + (self.foam.width_m - delta)[:, None] * self.normals
-        shift = float(np.mean(off[self.seen])) if self.seen.any() else 0.0
-        fine = [self._dense(frame, inner, t, c, delta, contour) for c in cts] if detail else []
+        shift = float(off[self.seen].mean()) if self.seen.any() else 0.0
+        fine = [self._dense(frame, inner, t, c, delta, contour, hidden)
+                for c in cts] if detail else []
         return Measurement(s_m=self.s, delta_m=delta, outer_px=outer, inner_px=inner,
                            contacts=cts, inner_shift_px=shift, edge_strength=e_bar,
-                           contour_m=contour, unseen=list(self.unseen), detail=fine)
+                           contour_m=contour, unseen=list(self.unseen), detail=fine,
+                           hidden=self._stretches(hidden) if hidden is not None else [])
 
 
 def _roughness(x: np.ndarray) -> float:
@@ -589,11 +749,15 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
     # a step's cost with the next point's own cost folded in: (K-1, from, to)
     step = np.minimum(slope * np.abs(x[:-1, :, None] - x[1:, None, :]), cap)
     step += cval[1:, None, :]
-    acc = np.empty((k, m))
-    acc[0] = cval[0]
-    least = np.minimum.reduce
+    acc3 = np.empty((k, m, 1))      # a column per point: added across its next's row
+    acc3[0, :, 0] = cval[0]
+    acc = acc3[:, :, 0]
+    buf = np.empty((m, m))
+    add, least = np.add, np.minimum.reduce
+    steps, rows = list(step), list(acc)         # views made once, not per point
     for i in range(1, k):
-        acc[i] = least(step[i - 1] + acc[i - 1][:, None], 0)
+        add(steps[i - 1], acc3[i - 1], out=buf)
+        least(buf, 0, out=rows[i])
     # each state's best predecessor, for all points at once, then the walk back
     back = (step + acc[:-1, :, None]).argmin(axis=1).tolist()
     state = int(acc[-1].argmin())
