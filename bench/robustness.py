@@ -3,8 +3,11 @@ condition x force RMS, worst error, spurious and missed contacts, contacts on id
 frames (:mod:`sim.sensor_matrix` says what each condition renders and the targets).
 
 Run: python bench/robustness.py [--quick] [--only TEXT] [--renderer project|mesh|both]
-[--png PATH]. Prints figures, never asserts; the PNG (default robustness.png in the
-current directory) shows the matrix green where every target is met.
+[--rig NAME=VALUE ...] [--png PATH]. ``--rig`` changes the mesh renderer's rig (another
+robot: camera height, pitch, resolution, rod width, bevel; the fields of
+``sim.mesh_camera.Rig``). Prints figures, never asserts; the PNG (default
+robustness.png in the current directory) shows the matrix green where every target is
+met.
 """
 
 from __future__ import annotations
@@ -31,6 +34,8 @@ from sim.sensor_matrix import (  # noqa: E402
     conditions,
     figure,
     measure,
+    on_rig,
+    rig_overrides,
 )
 
 
@@ -40,7 +45,13 @@ def main() -> int:
     ap.add_argument("--only", help="conditions whose name contains this")
     ap.add_argument("--renderer", choices=[*RENDERERS, "both"], default="both")
     ap.add_argument("--png", default="robustness.png", help="the matrix as a picture")
+    ap.add_argument("--rig", nargs="+", default=[], metavar="NAME=VALUE",
+                    help="the mesh renderer's rig changed (fields of sim.mesh_camera.Rig)")
     a = ap.parse_args()
+    try:
+        rig = rig_overrides(a.rig)
+    except ValueError as exc:
+        ap.error(str(exc))
     cv2.setNumThreads(1)
     forces = (0.5, 2.0, 7.0) if a.quick else FORCES_N
     rends = RENDERERS if a.renderer == "both" else (a.renderer,)
@@ -49,8 +60,11 @@ def main() -> int:
     rows = []
     t0 = time.perf_counter()
     for rd in rends:
-        conds = {k: v for k, v in conditions(rd).items() if not a.only or a.only in k}
-        print(f"\n  {rd} renderer")
+        conds = conditions(rd)
+        if rd == "mesh" and rig:
+            conds = on_rig(conds, rig)
+        conds = {k: v for k, v in conds.items() if not a.only or a.only in k}
+        print(f"\n  {rd} renderer" + (f", rig {rig}" if rd == "mesh" and rig else ""))
         print(f"  {'condition':32s} {'RMS N':>7s} {'worst':>7s} {'spur.':>5s} "
               f"{'missed':>6s} {'idle':>4s}  verdict")
         passed = 0

@@ -18,7 +18,7 @@ import functools
 import math
 import tempfile
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import cv2
@@ -107,6 +107,33 @@ def conditions(renderer: str) -> dict[str, Condition]:
     if renderer == "mesh":
         return _mesh_conditions()
     raise ValueError(f"renderer {renderer!r}: must be one of {', '.join(RENDERERS)}")
+
+
+def rig_overrides(items: list[str]) -> dict:
+    """``NAME=VALUE`` items as overrides of the mesh renderer's rig (:class:`mc.Rig`),
+    each value parsed as the field's type (a tuple as comma-separated numbers); a
+    ValueError names the item and the rule."""
+    kinds = {f.name: f.type for f in fields(mc.Rig)}
+    out: dict = {}
+    for item in items:
+        name, eq, value = item.partition("=")
+        if not eq or name not in kinds:
+            raise ValueError(f"rig override {item!r}: must be NAME=VALUE with NAME one of "
+                             f"{', '.join(kinds)}")
+        kind = str(kinds[name])
+        try:
+            if kind.startswith("tuple"):
+                out[name] = tuple(float(v) for v in value.split(","))
+            else:
+                out[name] = int(value) if kind == "int" else float(value)
+        except ValueError:
+            raise ValueError(f"rig override {item!r}: {value!r} is not a {kind}") from None
+    return out
+
+
+def on_rig(conds: dict[str, Condition], rig: dict) -> dict[str, Condition]:
+    """The mesh renderer's conditions on a rig changed by ``rig`` (field overrides)."""
+    return {k: replace(c, rig={**c.rig, **rig}) for k, c in conds.items()}
 
 
 def _project_conditions() -> dict[str, Condition]:

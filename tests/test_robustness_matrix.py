@@ -30,3 +30,17 @@ def test_the_matrix_covers_what_a_user_meets():
                      "20 deg", "45 deg", "70 deg", "out of the image", "wider than",
                      "two objects"):
             assert part in names, (rd, part)
+
+
+def test_another_robots_rig_for_the_mesh_renderer():
+    from sim.sensor_matrix import on_rig, rig_overrides
+    rig = rig_overrides(["cam_height_m=0.25", "width=1920", "principal_offset_px=2,-3"])
+    assert rig == {"cam_height_m": 0.25, "width": 1920, "principal_offset_px": (2.0, -3.0)}
+    for bad, rule in (("cam_hight=1", "NAME one of"), ("width=wide", "is not a int"),
+                      ("pitch_deg", "NAME=VALUE")):
+        with pytest.raises(ValueError, match=rule):
+            rig_overrides([bad])
+    cond = on_rig(conditions("mesh"), {"cam_height_m": 0.25, "pitch_deg": 20.0})["baseline"]
+    assert cond.rig["cam_height_m"] == 0.25
+    row = measure("baseline", cond, "mesh", forces=(1.0, 5.0), idle_frames=1)
+    assert row.ok, row
