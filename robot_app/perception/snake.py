@@ -702,6 +702,7 @@ class FoamTracker:
                 cts = [changed_contact(self.foam, self.s, c, before, delta) for c in cts]
         # an idle frame, and not a shallow push all along the rod that no region shows
         # (a mean shift far above what noise gives): its width refines the zero
+        seen = delta[self.seen]             # the rim's other border read idle
         idle = not cts and (len(seen) == 0 or abs(float(seen.mean()))
                             < 3.0 * noise / np.sqrt(len(seen)))
         if idle and self.zero_count < p.zero_frames:
