@@ -38,7 +38,7 @@ def test_the_rim_of_a_gray_foam_has_two_borders_and_an_orange_one_has_one():
         got = float(np.mean(np.isfinite(tr.t_other)))
         assert share[0] <= got <= share[1], (colour, got)
     # the other border is the rim's other side: a distinct edge within 2 mm
-    rig, tr = rig, FoamTracker(cam, foam)
+    tr = FoamTracker(cam, foam)
     tr.initialise(_shot(rig, 1)[0])
     gap_m = np.abs(tr.t_other - tr.t_idle) * tr.m_per_px
     gap_m = gap_m[np.isfinite(gap_m)]
