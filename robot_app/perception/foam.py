@@ -256,14 +256,15 @@ def region_force(foam: Foam, s: np.ndarray, delta: np.ndarray, i0: int, i1: int)
 
 def contacts(foam: Foam, s: np.ndarray, delta: np.ndarray, noise_m: float) -> list[Contact]:
     """All contact regions of a deformation profile with their forces."""
-    out = []
-    hi = foam.strain_range[1]
-    for i0, i1 in contact_regions(delta, noise_m):
-        peak = float(delta[i0:i1 + 1].max())
-        out.append(Contact(i0=i0, i1=i1, s1_m=float(s[i0]), s2_m=float(s[i1]),
-                           force_n=region_force(foam, s, delta, i0, i1),
-                           saturated=peak / foam.width_m > hi, peak_delta_m=peak))
-    return out
+    return [_contact(foam, s, delta, i0, i1, region_force(foam, s, delta, i0, i1))
+            for i0, i1 in contact_regions(delta, noise_m)]
+
+
+def _contact(foam: Foam, s: np.ndarray, delta: np.ndarray, i0: int, i1: int,
+             force_n: float) -> Contact:
+    peak = float(delta[i0:i1 + 1].max())
+    return Contact(i0=i0, i1=i1, s1_m=float(s[i0]), s2_m=float(s[i1]), force_n=force_n,
+                   saturated=peak / foam.width_m > foam.strain_range[1], peak_delta_m=peak)
 
 
 def changed_contact(foam: Foam, s: np.ndarray, c: Contact, before: np.ndarray,
@@ -276,10 +277,7 @@ def changed_contact(foam: Foam, s: np.ndarray, c: Contact, before: np.ndarray,
     dp = float(np.sum(_poly(now * scale, foam.pressure_coeffs_pa)
                       - _poly(was * scale, foam.pressure_coeffs_pa)))
     ds = float(s[1] - s[0]) if len(s) > 1 else 0.0
-    peak = float(now.max())
-    return Contact(i0=c.i0, i1=c.i1, s1_m=c.s1_m, s2_m=c.s2_m,
-                   force_n=c.force_n + foam.height_m * ds * dp,
-                   saturated=peak * scale > foam.strain_range[1], peak_delta_m=peak)
+    return _contact(foam, s, after, c.i0, c.i1, c.force_n + foam.height_m * ds * dp)
 
 
 def _poly(x: np.ndarray, coeffs) -> np.ndarray:

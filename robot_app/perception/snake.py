@@ -287,10 +287,8 @@ class FoamTracker:
         on a gray floor) shows the edge of its top and its silhouette about equally;
         frame noise then picks one or the other at a few points."""
         rows = np.arange(len(j))
-        peak = np.zeros(g.shape, bool)
-        peak[:, 1:-1] = (g[:, 1:-1] >= g[:, :-2]) & (g[:, 1:-1] > g[:, 2:])
         gap_px = np.abs(tt[None, :] - t[:, None])
-        ok = (peak & (gap_px >= RIM_MIN_PX)
+        ok = (_peaks(g) & (gap_px >= RIM_MIN_PX)
               & (gap_px * self.m_per_px[:, None] <= RIM_REACH_M)
               & (g >= self.p.weak_edge * self.e_bar)
               & (cost <= cost[rows, j][:, None] + RIM_MARGIN))
@@ -739,8 +737,7 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
     line's best by more than twice the cap is never chosen."""
     k, n = cost.shape
     m = min(keep, n - 2)
-    peak = np.zeros((k, n), bool)
-    peak[:, 1:-1] = (g[:, 1:-1] >= g[:, :-2]) & (g[:, 1:-1] > g[:, 2:])
+    peak = _peaks(g)
     # pads: dear, and among themselves the first samples first
     masked = np.where(peak, cost, PAD_COST + 1e-9 * np.arange(n)[None, :])
     cand = np.argpartition(masked, m - 1, axis=1)[:, :m]
@@ -767,6 +764,14 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
         state = back[i - 1][state]
         pick[i - 1] = state
     return cand[np.arange(k), pick]
+
+
+def _peaks(g: np.ndarray) -> np.ndarray:
+    """Where each row of ``g`` (K, J) has a local maximum (bool, K, J; a plateau counts
+    at its last sample, the rows' ends never)."""
+    peak = np.zeros(g.shape, bool)
+    peak[:, 1:-1] = (g[:, 1:-1] >= g[:, :-2]) & (g[:, 1:-1] > g[:, 2:])
+    return peak
 
 
 def _last_true(mask: np.ndarray) -> np.ndarray:
