@@ -1,18 +1,26 @@
-"""A foam whose rounded top edge shows two borders: a gray foam on a carpet of its own
-gray, rendered by the independent mesh renderer. The rim is darker than both the foam's
-top and the floor, so the edge of the top and the silhouette score about equally and
-frame noise picks one or the other at a few points: those read idle, never contact."""
+"""A foam whose rounded top edge shows as a line darker than both its top and the floor:
+a gray foam on a carpet of its own gray, rendered by the independent mesh renderer.
+The line's two borders (the top's edge and the silhouette) score about equally, so
+frame noise picks one or the other; the tracker reads the line's centre either way,
+on idle frames (no contact) and beside a contact (no false flank)."""
 
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from robot_app.calibfile import CalibrationError
 from robot_app.perception.snake import RIM_RUN, FoamTracker
 from sim import mesh_camera as mc
 from sim.sensor_matrix import _rig_files, mesh_objects
 
 GRAY = (125, 125, 125)
+#: other robots' rigs: the camera higher and pitched, lower and nearer
+RIGS = {
+    "matrix rig": {},
+    "25 cm up, pitched 20 deg": {"cam_height_m": 0.25, "pitch_deg": 20.0},
+    "14 cm up, 3 cm back": {"cam_height_m": 0.14, "cam_back_m": 0.03},
+}
 
 
 def _shot(rig, seed, colour=GRAY, kind=None, force_n=0.0):
@@ -20,57 +28,77 @@ def _shot(rig, seed, colour=GRAY, kind=None, force_n=0.0):
     return mc.render(rig, things, replace(mc.Look(seed=seed), foam_colour=colour))
 
 
-@pytest.fixture(scope="module")
-def gray():
-    rig = mc.Rig()
+def _tracker(rig, colour=GRAY):
     cam, foam = _rig_files(rig)
     tr = FoamTracker(cam, foam)
-    tr.initialise(_shot(rig, 1)[0])
-    return rig, tr
+    tr.initialise(_shot(rig, 1, colour)[0])
+    return tr
 
 
-def test_the_rim_of_a_gray_foam_has_two_borders_and_an_orange_one_has_one():
+@pytest.fixture(scope="module", params=sorted(RIGS))
+def gray(request):
+    rig = replace(mc.Rig(), **RIGS[request.param])
+    return rig, _tracker(rig)
+
+
+def test_a_gray_foams_rim_is_a_line_and_other_foams_have_none():
     rig = mc.Rig()
-    cam, foam = _rig_files(rig)
-    for colour, share in ((GRAY, (0.8, 1.0)), (mc.Look().foam_colour, (0.0, 0.05))):
-        tr = FoamTracker(cam, foam)
-        tr.initialise(_shot(rig, 1, colour)[0])
-        got = float(np.mean(np.isfinite(tr.t_other)))
-        assert share[0] <= got <= share[1], (colour, got)
-    # the other border is the rim's other side: a distinct edge within 2 mm
-    tr = FoamTracker(cam, foam)
-    tr.initialise(_shot(rig, 1)[0])
-    gap_m = np.abs(tr.t_other - tr.t_idle) * tr.m_per_px
-    gap_m = gap_m[np.isfinite(gap_m)]
+    tr = _tracker(rig)
+    rim = np.isfinite(tr.rim_gap_px)
+    assert rim.mean() >= 0.9
+    gap_m = tr.rim_gap_px[rim] * tr.m_per_px[rim]
     assert np.all((gap_m > 0.0003) & (gap_m <= 0.002))
+    # its outer border steps one way, the inner one the other: a sign per rim point
+    assert np.all(np.abs(tr._rim_sign[rim]) == 1.0)
+    assert np.all(tr._rim_sign[~rim] == 0.0)
+    for colour in (mc.Look().foam_colour, (232, 236, 238), (38, 36, 36)):
+        assert not np.isfinite(_tracker(rig, colour).rim_gap_px).any(), colour
 
 
 def test_a_gray_foam_on_its_own_gray_reads_no_contact_over_many_idle_frames(gray):
     rig, tr = gray
-    found = [tr.track(_shot(rig, 100 + k)[0]).contacts for k in range(10)]
+    found = [tr.track(_shot(rig, 100 + k)[0]).contacts for k in range(8)]
     assert not any(found), found
 
 
+@pytest.mark.parametrize("border", [-0.5, 0.5])
+def test_whichever_border_a_frame_finds_a_rim_point_reads_its_centre(border):
+    rig = mc.Rig()
+    tr = _tracker(rig)
+    rim = np.isfinite(tr.rim_gap_px)
+    # the last frame's snake on one border pulls the chain there
+    tr.t = tr.t_idle + border * np.nan_to_num(tr.rim_gap_px)
+    t = tr._outer(_shot(rig, 7)[0], tr.inner_idle)[0]
+    off = np.abs(t - tr.t_idle)[rim]
+    assert np.mean(off <= 0.6) >= 0.9, np.round(off, 2)
+
+
 @pytest.mark.parametrize("kind", ["cylinder", "plate"])
-@pytest.mark.parametrize("force_n", [0.5, 2.0])
-def test_a_press_on_a_gray_foam_still_reads_its_force(gray, kind, force_n):
-    rig, tr = gray
+@pytest.mark.parametrize("force_n", [0.5, 2.0, 7.0])
+def test_a_press_on_a_gray_foam_reads_its_force_and_its_dent(kind, force_n):
+    rig = mc.Rig()
+    tr = _tracker(rig)
     img, truth = _shot(rig, 300, kind=kind, force_n=force_n)
     m = tr.track(img)
     assert len(m.contacts) == 1
-    assert sum(c.force_n for c in m.contacts) == pytest.approx(truth.force_n, rel=0.12)
+    assert sum(c.force_n for c in m.contacts) == pytest.approx(
+        truth.force_n, rel=0.06, abs=0.04)
+    # beside the object, where the rim is still the foam's: no rim's width as a dent
+    true = np.interp(m.s_m, truth.y_m, truth.delta_m)
+    shallow = (true < 0.0003) & tr.seen
+    assert np.max(np.abs(m.delta_m - true)[shallow]) <= 0.00025
 
 
-def test_only_short_runs_between_idle_points_read_their_other_border_as_idle(gray):
-    _, tr = gray
+def test_only_short_runs_between_idle_points_read_their_other_border_as_idle():
+    tr = _tracker(mc.Rig(), mc.Look().foam_colour)
+    # a second edge 2 px beyond the idle one at every point (not a rim: no sign)
+    tr.t_other = tr.t_idle + 2.0
     t = tr.t_idle.copy()
     delta = np.zeros_like(t)
     noise = 1e-4
-    has = np.flatnonzero(np.isfinite(tr.t_other))
 
     def put(first: int, n: int) -> np.ndarray:
-        idx = has[first:first + n]
-        assert np.all(np.diff(idx) == 1)       # consecutive points with another border
+        idx = np.arange(first, first + n)
         t[idx] = tr.t_other[idx]
         return idx
     short = put(10, RIM_RUN)
@@ -82,3 +110,12 @@ def test_only_short_runs_between_idle_points_read_their_other_border_as_idle(gra
     assert not on[long_].any()
     assert not on[beside].any()
     assert on.sum() == len(short)
+
+
+def test_a_camera_that_does_not_see_the_rod_is_refused():
+    rig = mc.Rig(cam_height_m=0.14, cam_back_m=0.03, pitch_deg=45.0)
+    cam, foam = _rig_files(rig)
+    tr = FoamTracker(cam, foam)
+    with pytest.raises(CalibrationError, match=r"camera\.toml: the rod is not in the "
+                                               r"1280x720 frame: 0 of its \d+ points"):
+        tr.initialise(_shot(rig, 1)[0])

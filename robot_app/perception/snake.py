@@ -39,6 +39,7 @@ import cv2
 import numpy as np
 from scipy.ndimage import median_filter
 
+from robot_app.calibfile import CalibrationError
 from robot_app.perception.camera import Camera, camera_centre, check_geometry
 from robot_app.perception.foam import Contact, Foam, changed_contact, contacts, true_runs
 
@@ -75,6 +76,8 @@ RIM_MARGIN = 1.0
 #: ``RIM_RUN`` such points in a row with idle points (|delta| <= 3 noise) either side
 RIM_TOL_PX = 1.0
 RIM_RUN = 4
+#: the fewest snake points in view that a tracker starts on
+MIN_SEEN = 3
 #: the fewest points in a row behind an object's wall that are its hidden flank
 HIDDEN_RUN = 2
 #: a contact's top, whose centre its hidden flank is mirrored about: where it is deeper
@@ -180,6 +183,8 @@ class FoamTracker:
         self.unseen: list[tuple[float, float]] = []
         self.roughness_m = 0.0          # the snake's point-to-point scatter (m), smoothed
         self.t_other: np.ndarray | None = None  # the idle rod's other border (px), or NaN
+        self.rim_gap_px: np.ndarray | None = None   # the idle rim's width (px), or NaN
+        self._rim_sign = np.zeros(len(self.s))  # its outer border's step (-1, 1), 0: none
         self.outline_noise_m = self.p.noise_m   # the idle outline's point scatter (m)
         self._offset_cache: dict[tuple, np.ndarray] = {}
 
@@ -246,6 +251,12 @@ class FoamTracker:
         Later frames without contact refine that zero (``zero_frames``)."""
         self.frame_size = (idle.shape[1], idle.shape[0])
         self._find_unseen()
+        if self.seen.sum() < MIN_SEEN:
+            raise CalibrationError(
+                f"{self.cam.source}: the rod is not in the {idle.shape[1]}x{idle.shape[0]} "
+                f"frame: {int(self.seen.sum())} of its {len(self.s)} points are in view, at "
+                f"least {MIN_SEEN} must be (check foam_origin_m and foam_rotation, or the "
+                f"camera's mounting)")
         off = self._snap_inner(idle)
         self.inner_idle = self.inner_model_px + off[:, None] * self.out_dir
         # outer: pushed outwards from just beyond the inner edge to the stable outer edge
@@ -258,8 +269,22 @@ class FoamTracker:
         self.e_bar = float(np.mean(g))
         self.t_idle = self.width_model_px.copy()
         self.t = self.t_idle.copy()
-        t_out, g, j, cost, tt = self._outer(idle, self.inner_idle)
-        self.t_other = self._other_border(t_out, g, j, cost, tt)
+        t_out, g, j, cost, tt, bright = self._outer(idle, self.inner_idle)
+        other, j_other = self._other_border(t_out, g, j, cost, tt)
+        # a dark (or light) line between the foam's top and the floor, its two borders
+        # stepping opposite ways, is the rod's rim: its outer border is the foam's
+        # silhouette, its inner one an edge inside the foam, and an object pressing in
+        # merges the two steps into one between them. Its centre line is the outline
+        # that stays the same whichever border a frame finds.
+        has = np.isfinite(other)
+        sign_other = _polarity(bright, j_other)
+        rim = has & (sign_other == -_polarity(bright, j)) & (sign_other != 0.0)
+        outer_j = np.where(other > t_out, j_other, j)
+        self.rim_gap_px = np.where(rim, np.abs(other - t_out), np.nan)
+        # which way the brightness steps, outwards, at the rim's outer border
+        self._rim_sign = np.where(rim, _polarity(bright, outer_j), 0.0)
+        self.t_other = np.where(rim, np.nan, other)
+        t_out = np.where(rim, 0.5 * (t_out + np.where(rim, other, t_out)), t_out)
         self.t_idle = t_out
         self.t = t_out.copy()
         self.e_bar = float(np.mean(g[np.arange(len(j)), j]))
@@ -279,9 +304,9 @@ class FoamTracker:
         self.zero_count = 1
 
     def _other_border(self, t: np.ndarray, g: np.ndarray, j: np.ndarray, cost: np.ndarray,
-                      tt: np.ndarray) -> np.ndarray:
+                      tt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per point (K,) the offset (px) of the idle rod's other border, NaN where it
-        has none: the best-scoring other edge (a local maximum of G, not weak) within
+        has none, and its sample: the best-scoring other edge (a local maximum of G, not weak) within
         ``RIM_REACH_M`` of the chosen one and scoring within ``RIM_MARGIN`` of it. A
         foam whose rounded edge is darker than both its top and the floor (a gray foam
         on a gray floor) shows the edge of its top and its silhouette about equally;
@@ -293,9 +318,44 @@ class FoamTracker:
               & (g >= self.p.weak_edge * self.e_bar)
               & (cost <= cost[rows, j][:, None] + RIM_MARGIN))
         ok[:, [0, -1]] = False
-        best = np.argmin(np.where(ok, cost, np.inf), axis=1)
-        other = _refine(tt, g, np.clip(best, 1, len(tt) - 2))
-        return np.where(ok.any(axis=1), other, np.nan)
+        best = np.clip(np.argmin(np.where(ok, cost, np.inf), axis=1), 1, len(tt) - 2)
+        return np.where(ok.any(axis=1), _refine(tt, g, best), np.nan), best
+
+    def _rim_centre(self, t: np.ndarray, j: np.ndarray, g: np.ndarray,
+                    bright: np.ndarray, tt: np.ndarray) -> None:
+        """Move, in place, points (``t`` px) that sit on either border of their rim
+        (:meth:`_other_border`) to its centre line, as on the idle rod: where the other
+        border, stepping the other way, lies the idle rim's width along the line (within
+        ``RIM_TOL_PX``). Measured from one border, the rim's width would read as a dent
+        (or as a bulge) wherever frame noise picked the other one. Where an object
+        presses, the rim's steps merge into one edge with no such partner: it stays."""
+        idx = np.flatnonzero((self._rim_sign != 0.0) & self.seen)
+        if len(idx) == 0:
+            return
+        pol = _polarity(bright[idx], j[idx])
+        keep = pol != 0.0
+        idx, pol = idx[keep], pol[keep]
+        step = self.p.step_px
+        # the outer border's partner lies inwards, the inner one's outwards
+        want = t[idx] - pol * self._rim_sign[idx] * self.rim_gap_px[idx]
+        gap = self.rim_gap_px[idx]
+        reach = np.maximum(RIM_TOL_PX, 0.5 * gap)
+        # the strongest edge near there that steps the other way (not the flank of
+        # the point's own edge, which may be stronger)
+        r = max(1, int(round(float(reach.max()) / step)))
+        jc = np.round((want - tt[0]) / step).astype(int)
+        cand = np.clip(jc[:, None] + np.arange(-r, r + 1)[None, :], 1, len(tt) - 2)
+        gi = g[idx]
+        rows = np.arange(len(idx))[:, None]
+        valid = _peaks(gi)[rows, cand] & (_polarity(bright[idx], cand) == -pol[:, None])
+        score = np.where(valid, gi[rows, cand], -1.0)
+        jn = cand[rows[:, 0], np.argmax(score, axis=1)]
+        tp = _refine(tt, gi, jn)
+        ok = (valid.any(axis=1) & (gi[rows[:, 0], jn] >= self.p.weak_edge * self.e_bar)
+              & (np.abs(tp - want) <= reach))
+        # from the outer border, the silhouette, sharper than the rounding's shading
+        outer = np.where(pol == self._rim_sign[idx], t[idx], tp)
+        t[idx[ok]] = (outer - 0.5 * gap)[ok]
 
     def _on_other_border(self, t: np.ndarray, delta: np.ndarray, noise_m: float
                          ) -> np.ndarray:
@@ -555,11 +615,13 @@ class FoamTracker:
         return self._along(inner_off + t) - self._along(inner_off)
 
     def _outer(self, frame: np.ndarray, inner: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                          np.ndarray]:
         """The outer snake: per point a 1-D search along d(s) from its inner reference
         point ``inner`` (K, 2) px, the whole snake chosen at once. Returns the offsets t
         (K,) px from the inner points, the edge strengths G (K, J), the chosen samples
-        (K,), every sample's own score (K, J) and the samples' offsets (J,) px."""
+        (K,), every sample's own score (K, J), the samples' offsets (J,) px and the
+        lines' brightness (K, J)."""
         p = self.p
         t_min = p.min_width_frac * float(self.width_model_px.min())
         t_max = float(self.t_idle.max()) + p.outer_margin_m / self.foam.width_m \
@@ -618,7 +680,9 @@ class FoamTracker:
             idx, jd = idx[ok], jd[ok]
             j[idx] = jd
             t[idx] = _refine(tt, g[idx], jd)
-        return t, g, j, fixed, tt
+        if self.rim_gap_px is not None:
+            self._rim_centre(t, j, g, bright, tt)
+        return t, g, j, fixed, tt, bright
 
     def _dense(self, frame: np.ndarray, inner: np.ndarray, t: np.ndarray, c: Contact,
                delta: np.ndarray, contour: np.ndarray, hidden: np.ndarray | None = None
@@ -670,7 +734,7 @@ class FoamTracker:
         off, _ = self._edge_search(frame, self.inner_idle, -r, r)
         off = _median_smooth(off, 7)
         inner = self.inner_idle + off[:, None] * self.out_dir
-        t, g, j, _, _ = self._outer(frame, inner)
+        t, g, j, _, _, _ = self._outer(frame, inner)
         rows = np.arange(len(j))
         e_bar = min(max(float(g[rows, j].mean()), 0.2 * self.e_bar), 5 * self.e_bar)
         self.t = t
@@ -764,6 +828,20 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
         state = back[i - 1][state]
         pick[i - 1] = state
     return cand[np.arange(k), pick]
+
+
+#: the derivative of the binomial smoothing [1 4 6 4 1] by a central difference, as
+#: :meth:`FoamTracker._profiles` takes it, over offsets -3..3
+_SMOOTH_DIFF = np.array([-1.0, -4.0, -5.0, 0.0, 5.0, 4.0, 1.0])
+
+
+def _polarity(bright: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """Per row of ``bright`` (K, J), the sign (-1, 0, 1) of its derivative at samples
+    ``j`` (K,) or (K, M), smoothed as the edge strength G is: which way an edge steps."""
+    n = bright.shape[1]
+    cols = np.clip(j[..., None] + np.arange(-3, 4), 0, n - 1)
+    rows = np.arange(len(j)).reshape((-1,) + (1,) * (cols.ndim - 1))
+    return np.sign(bright[rows, cols] @ _SMOOTH_DIFF)
 
 
 def _peaks(g: np.ndarray) -> np.ndarray:
