@@ -306,11 +306,11 @@ class FoamTracker:
     def _other_border(self, t: np.ndarray, g: np.ndarray, j: np.ndarray, cost: np.ndarray,
                       tt: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Per point (K,) the offset (px) of the idle rod's other border, NaN where it
-        has none, and its sample: the best-scoring other edge (a local maximum of G, not weak) within
-        ``RIM_REACH_M`` of the chosen one and scoring within ``RIM_MARGIN`` of it. A
-        foam whose rounded edge is darker than both its top and the floor (a gray foam
-        on a gray floor) shows the edge of its top and its silhouette about equally;
-        frame noise then picks one or the other at a few points."""
+        has none, and its sample: the best-scoring other edge (a local maximum of G,
+        not weak) within ``RIM_REACH_M`` of the chosen one and scoring within
+        ``RIM_MARGIN`` of it. A foam whose rounded edge is darker than both its top and
+        the floor (a gray foam on a gray floor) shows the edge of its top and its
+        silhouette about equally; frame noise then picks one or the other."""
         rows = np.arange(len(j))
         gap_px = np.abs(tt[None, :] - t[:, None])
         ok = (_peaks(g) & (gap_px >= RIM_MIN_PX)
