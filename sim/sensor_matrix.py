@@ -225,8 +225,9 @@ class Row:
                 and self.rms_n <= RMS_TARGET_N and self.worst <= WORST_TARGET)
 
 
-# a contact shot: the frame and the true regions as (y1, y2, force N)
-Shot = tuple[np.ndarray, list[tuple[float, float, float]]]
+# a contact shot: the frame and the true regions as (y1, y2, force N, force N in view),
+# the last given a rod's stretches out of view [(s1, s2), ...] (m)
+Shot = tuple[np.ndarray, list[tuple[float, float, float, Callable[[list], float]]]]
 
 
 class _Project:
@@ -241,7 +242,9 @@ class _Project:
         objs = _project_objects(self.foam, kind, force_n, self.cond.y_m) if kind else ()
         img, truth = render(self.cam, self.foam, Scene(objects=objs, seed=seed,
                                                        **{**NOISE, **self.cond.scene}))
-        return img, [(r["s1_m"], r["s2_m"], r["force_n"]) for r in truth.regions]
+        # its conditions keep every contact in view
+        return img, [(r["s1_m"], r["s2_m"], r["force_n"], lambda _u, f=r["force_n"]: f)
+                     for r in truth.regions]
 
 
 def _project_objects(f: Foam, kind: str, force_n: float, y_m: float
@@ -275,7 +278,21 @@ class _Mesh:
         things = mesh_objects(self.rig, kind, force_n, self.cond.y_m) if kind else ()
         img, truth = mc.render(self.rig, things, replace(mc.Look(seed=seed),
                                                          **self.cond.look))
-        return img, [(r["y1_m"], r["y2_m"], r["force_n"]) for r in truth.regions]
+        return img, [(r["y1_m"], r["y2_m"], r["force_n"],
+                      functools.partial(_force_in_view, self.rig, truth, r))
+                     for r in truth.regions]
+
+
+def _force_in_view(rig: mc.Rig, truth: mc.Truth, region: dict,
+                   unseen: list[tuple[float, float]]) -> float:
+    """A region's true force (N) on the stretches of the rod the camera sees: a flat
+    face wider than a wide lens's view presses parts the tracker marks unseen."""
+    y = truth.y_m
+    keep = (y >= region["y1_m"]) & (y <= region["y2_m"])
+    for a, b in unseen:
+        keep &= (y < a) | (y > b)
+    p = np.where(keep, rig.pressure(truth.delta_m / rig.rod_width_m), 0.0)
+    return rig.rod_height_m * float(np.trapezoid(p, y))
 
 
 @functools.lru_cache(maxsize=32)
@@ -341,7 +358,8 @@ def measure(name: str, cond: Condition, renderer: str = "project",
                 img, regions = shot(seed, kind, force)
                 m = tr.track(img)
                 row.frames += 1
-                true_n = sum(r[2] for r in regions)
+                # what the camera sees of it: the tracker marks the rest unseen
+                true_n = sum(r[3](m.unseen) for r in regions)
                 got_n = sum(c.force_n for c in m.contacts)
                 errs.append(got_n - true_n)
                 if true_n >= 1.0:
@@ -349,7 +367,7 @@ def measure(name: str, cond: Condition, renderer: str = "project",
                 row.spurious += sum(not any(_overlaps(c, r) for r in regions)
                                     for c in m.contacts)
                 row.missed += sum(not any(_overlaps(c, r) for c in m.contacts)
-                                  for r in regions)
+                                  for r in regions if r[3](m.unseen) > 0.0)
         row.rms_n = float(np.sqrt(np.mean(np.square(errs))))
         row.worst = float(max(rel)) if rel else math.nan
     except Exception as exc:            # a condition the tracker refuses is a finding too

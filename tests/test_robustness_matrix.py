@@ -44,3 +44,19 @@ def test_another_robots_rig_for_the_mesh_renderer():
     assert cond.rig["cam_height_m"] == 0.25
     row = measure("baseline", cond, "mesh", forces=(1.0, 5.0), idle_frames=1)
     assert row.ok, row
+
+
+def test_a_contact_is_scored_on_what_the_camera_sees_of_it():
+    from sim.sensor_matrix import _Mesh, on_rig
+    cond = conditions("mesh")["flat face wider than the rod"]
+    _, regions = _Mesh(cond).shot(5, "wide plate", 3.0)
+    (y1, y2, force, in_view), = regions
+    assert in_view([]) == pytest.approx(force, rel=1e-3)
+    # the face presses evenly: a quarter of the rod out of view takes a quarter away
+    quarter = (y1, y1 + 0.25 * (y2 - y1))
+    assert in_view([quarter]) == pytest.approx(0.75 * force, rel=0.03)
+    assert in_view([(y1 - 1.0, y2 + 1.0)]) == 0.0
+    # a wide lens that does not see the rod's ends: the face reads its force in view
+    wide = on_rig({"f": cond}, {"width": 1920, "height": 1080, "hfov_deg": 60.0})["f"]
+    row = measure("flat face, wide lens", wide, "mesh", forces=(2.0, 5.0), idle_frames=1)
+    assert row.ok, row
