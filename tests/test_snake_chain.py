@@ -55,3 +55,23 @@ def test_unseen_points_follow_their_neighbours():
     g[:6, 69:72] = [0.2, 0.3, 0.2]
     j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5)
     assert np.all(j[:6] == 70)
+
+
+def test_a_seen_point_is_not_pulled_by_an_unseen_neighbour():
+    at = np.full(K, 70)
+    g, cost = _edges(at)
+    # the first seen point (6) has a weak edge where it is, and a slightly better
+    # one where the unseen points' only edges lie (their lines leave the image)
+    cost[6, 70] = -0.2
+    g[6, 30:33] = [0.4, 0.5, 0.4]
+    cost[6, 31] = -0.3
+    cost[:6] = 0.0
+    g[:6] = 0.05
+    g[:6, 29:34] = [0.2, 0.4, 0.5, 0.4, 0.2]
+    linked = np.ones(K - 1, bool)
+    linked[:6] = False
+    # with the unseen points linked, the cheap steps to them drag point 6 away from
+    # its neighbours 7, 8, ...; unlinked, it keeps to them
+    assert _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5)[6] != 70
+    j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5, linked=linked)
+    assert j[6] == 70

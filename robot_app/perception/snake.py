@@ -660,10 +660,17 @@ class FoamTracker:
         fixed[~self.seen] = 0.0
         # the foam's face is continuous along the rod: the whole snake at once, each step
         # between neighbours costing in proportion to its length up to a cap
-        j = _chain_min(fixed, g, tt, self.m_per_px, p.w_step, p.step_cap)
+        # ... and they neither pull nor hold a seen neighbour (the image's border)
+        j = _chain_min(fixed, g, tt, self.m_per_px, p.w_step, p.step_cap,
+                       linked=self.seen[:-1] & self.seen[1:])
         rows = np.arange(len(j))
         j = _local_peak(g, j, 2)
         t = _refine(tt, g, j)              # the same sub-pixel estimator as at start-up
+        if not self.seen.all() and self.seen.any():
+            # an unseen point stands where its nearest seen one does (for the weak
+            # edges' neighbours below, the last frame's prior and the overlay)
+            k = np.arange(len(t))
+            t[~self.seen] = np.interp(k[~self.seen], k[self.seen], t[self.seen])
         # weak edges are dragged by their neighbours: a point on a weak edge far off the
         # line through its neighbours goes to the edge near that line, if there is one
         # at least half as strong
@@ -792,13 +799,15 @@ def _roughness(x: np.ndarray) -> float:
 
 
 def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.ndarray,
-               slope: float, cap: float, keep: int = CHAIN_CANDIDATES) -> np.ndarray:
+               slope: float, cap: float, keep: int = CHAIN_CANDIDATES,
+               linked: np.ndarray | None = None) -> np.ndarray:
     """The sample j_i per point (K,) minimising ``sum_i cost[i, j_i]`` plus, between
     neighbours, ``min(slope * |x_i - x_{i-1}|, cap)`` where x = ``t_px[j] * m_per_px``
     (m; ``slope`` per m), by dynamic programming along the chain. A point sits on an
     edge, so its states are the ``keep`` local maxima of its edge strength ``g`` (K, J)
     of least cost (a line with fewer pads with costly ones): a state dearer than its
-    line's best by more than twice the cap is never chosen."""
+    line's best by more than twice the cap is never chosen. Neighbours i, i+1 where
+    ``linked[i]`` (K-1,) is False step for free."""
     k, n = cost.shape
     m = min(keep, n - 2)
     peak = _peaks(g)
@@ -810,6 +819,8 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
     x = t_px[cand] * m_per_px[:, None]
     # a step's cost with the next point's own cost folded in: (K-1, from, to)
     step = np.minimum(slope * np.abs(x[:-1, :, None] - x[1:, None, :]), cap)
+    if linked is not None:
+        step *= linked[:, None, None]
     step += cval[1:, None, :]
     acc3 = np.empty((k, m, 1))      # a column per point: added across its next's row
     acc3[0, :, 0] = cval[0]
