@@ -647,8 +647,16 @@ class FoamTracker:
         # one or two edges among some 200 samples, so its mean is about its floor)
         floor = g.mean(axis=1, keepdims=True)
         csum = np.cumsum(np.maximum(g - 2.0 * floor, 0.0), axis=1) * p.step_px
-        jumped = np.zeros_like(g)
-        jumped[:, start + guard:] = csum[:, start:-guard] - csum[:, start:start + 1]
+        # ... and never the candidate's own edge: a blurred edge (a compressed stream,
+        # a fine sensor) is wider than the guard, so its flank ends at the valley
+        # before its peak
+        k = np.arange(g.shape[1])
+        valley = np.zeros(g.shape, np.int64)
+        valley[:, 1:-1] = np.where((g[:, 1:-1] <= g[:, :-2]) & (g[:, 1:-1] < g[:, 2:]),
+                                   k[1:-1], 0)
+        upto = np.maximum(np.minimum(k - guard, np.maximum.accumulate(valley, axis=1)),
+                          start)
+        jumped = np.take_along_axis(csum, upto, axis=1) - csum[:, start:start + 1]
         width_scale = 3.0 * p.blur_px            # one edge's integral ~ e_bar * this
         e_jump = np.minimum(jumped / (e_bar * width_scale), 1.0)
         e_foam = self._foam_term(dist, dist_floor, start + guard, island)
