@@ -7,9 +7,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from robot_app.perception.snake import FoamTracker
 from sim import mesh_camera as mc
 from sim.sensor_matrix import _rig_files, jpeg, mesh_objects
-from robot_app.perception.snake import FoamTracker
 
 RIG = replace(mc.Rig(), width=1920, height=1080, hfov_deg=60.0)
 
