@@ -75,3 +75,21 @@ def test_a_seen_point_is_not_pulled_by_an_unseen_neighbour():
     assert _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5)[6] != 70
     j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5, linked=linked)
     assert j[6] == 70
+
+
+def test_a_dear_edge_is_still_a_state_when_ripples_are_cheaper():
+    at = np.full(K, 80)
+    g, cost = _edges(at)
+    # point 20's edge is faint and dear (beside a contact, on a foam of the floor's
+    # gray); its long line has more noise ripples than the chain keeps states, all
+    # cheaper than that edge
+    g[20, 78:83] = 0.2 * np.array([0.3, 0.7, 1.0, 0.7, 0.3])
+    cost[20, 80] = 0.4
+    for r in range(5, 65, 4):
+        g[20, r] = 0.08
+        cost[20, r] = 0.18
+    edge = g >= 0.15
+    j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5)
+    assert j[20] != 80                  # the edge was not among the states
+    j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5, edge=edge)
+    assert np.all(j == 80)

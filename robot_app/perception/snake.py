@@ -63,6 +63,8 @@ DENSE_STEPS = 3
 CHAIN_CANDIDATES = 12
 #: the cost of a pad state in the chain (a line with fewer edges than states)
 PAD_COST = 1e3
+#: added to a ripple's cost when states are chosen: after every edge, before any pad
+NOISE_RANK = 1e2
 #: spacing (px) of the samples of each search line's foam-plane table
 LINE_TABLE_PX = 1.0
 #: a foam's rounded top edge can show two borders on the idle frame, its flat top's
@@ -670,7 +672,7 @@ class FoamTracker:
         # between neighbours costing in proportion to its length up to a cap
         # ... and they neither pull nor hold a seen neighbour (the image's border)
         j = _chain_min(fixed, g, tt, self.m_per_px, p.w_step, p.step_cap,
-                       linked=self.seen[:-1] & self.seen[1:])
+                       linked=self.seen[:-1] & self.seen[1:], edge=g >= 2.0 * floor)
         rows = np.arange(len(j))
         j = _local_peak(g, j, 2)
         t = _refine(tt, g, j)              # the same sub-pixel estimator as at start-up
@@ -808,22 +810,28 @@ def _roughness(x: np.ndarray) -> float:
 
 def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.ndarray,
                slope: float, cap: float, keep: int = CHAIN_CANDIDATES,
-               linked: np.ndarray | None = None) -> np.ndarray:
+               linked: np.ndarray | None = None, edge: np.ndarray | None = None
+               ) -> np.ndarray:
     """The sample j_i per point (K,) minimising ``sum_i cost[i, j_i]`` plus, between
     neighbours, ``min(slope * |x_i - x_{i-1}|, cap)`` where x = ``t_px[j] * m_per_px``
     (m; ``slope`` per m), by dynamic programming along the chain. A point sits on an
     edge, so its states are the ``keep`` local maxima of its edge strength ``g`` (K, J)
     of least cost (a line with fewer pads with costly ones): a state dearer than its
-    line's best by more than twice the cap is never chosen. Neighbours i, i+1 where
-    ``linked[i]`` (K-1,) is False step for free."""
+    line's best by more than twice the cap is never chosen. Where ``edge`` (K, J) says
+    which samples are edges at all, the maxima that are not (the noise floor's ripples,
+    many on a long line) only fill the states the edges leave: a dear edge beside a
+    contact is still a state. Neighbours i, i+1 where ``linked[i]`` (K-1,) is False
+    step for free."""
     k, n = cost.shape
     m = min(keep, n - 2)
     peak = _peaks(g)
     # pads: dear, and among themselves the first samples first
-    masked = np.where(peak, cost, PAD_COST + 1e-9 * np.arange(n)[None, :])
-    cand = np.argpartition(masked, m - 1, axis=1)[:, :m]
-    cval = np.take_along_axis(masked, cand, axis=1)
-    cval = np.where(cval >= PAD_COST, PAD_COST, cval)
+    key = np.where(peak, cost, PAD_COST + 1e-9 * np.arange(n)[None, :])
+    if edge is not None:
+        key = np.where(peak & ~edge, cost + NOISE_RANK, key)
+    cand = np.argpartition(key, m - 1, axis=1)[:, :m]
+    pad = np.take_along_axis(key, cand, axis=1) >= PAD_COST
+    cval = np.where(pad, PAD_COST, np.take_along_axis(cost, cand, axis=1))
     x = t_px[cand] * m_per_px[:, None]
     # a step's cost with the next point's own cost folded in: (K-1, from, to)
     step = np.minimum(slope * np.abs(x[:-1, :, None] - x[1:, None, :]), cap)
