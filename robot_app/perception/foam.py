@@ -201,12 +201,14 @@ def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
     noise_s = noise_m * _SMOOTH_GAIN
     runs = []
     low = smooth < noise_s
+    # the walks read single samples: plain floats are faster
+    sm, lo = smooth.tolist(), low.tolist()
 
     def grow(i: int, step: int) -> int:
         # outwards while about above zero, across dips shorter than max_gap samples
         quiet = 0
-        while 0 <= i + step < n and smooth[i + step] > -0.5 * noise_s:
-            quiet = quiet + 1 if low[i + step] else 0
+        while 0 <= i + step < n and sm[i + step] > -0.5 * noise_s:
+            quiet = quiet + 1 if lo[i + step] else 0
             if quiet >= max_gap:
                 return i - step * (quiet - 1)
             i += step
@@ -230,8 +232,10 @@ def contact_regions(delta: np.ndarray, noise_m: float, k_core: float = 6.0,
 
 def true_runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """The runs of True in a 1-D ``mask`` as (first, last) index pairs, inclusive."""
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
-    return [(int(a), int(b) - 1) for a, b in zip(edges[0::2], edges[1::2], strict=True)]
+    m = np.zeros(len(mask) + 2, bool)
+    m[1:-1] = mask
+    edges = np.flatnonzero(m[1:] != m[:-1]).tolist()
+    return [(a, b - 1) for a, b in zip(edges[0::2], edges[1::2], strict=True)]
 
 
 def region_force(foam: Foam, s: np.ndarray, delta: np.ndarray, i0: int, i1: int) -> float:

@@ -187,8 +187,10 @@ class FoamTracker:
         self.t_other: np.ndarray | None = None  # the idle rod's other border (px), or NaN
         self.rim_gap_px: np.ndarray | None = None   # the idle rim's width (px), or NaN
         self._rim_sign = np.zeros(len(self.s))  # its outer border's step (-1, 1), 0: none
+        self._rim_idx = np.zeros(0, np.int64)   # the points in view with a rim
         self.outline_noise_m = self.p.noise_m   # the idle outline's point scatter (m)
         self._offset_cache: dict[tuple, np.ndarray] = {}
+        self._mean_weights: dict[int, np.ndarray] = {}
 
     # --- sampling -----------------------------------------------------------------
 
@@ -285,6 +287,7 @@ class FoamTracker:
         self.rim_gap_px = np.where(rim, np.abs(other - t_out), np.nan)
         # which way the brightness steps, outwards, at the rim's outer border
         self._rim_sign = np.where(rim, _polarity(bright, outer_j), 0.0)
+        self._rim_idx = np.flatnonzero((self._rim_sign != 0.0) & self.seen)
         self.t_other = np.where(rim, np.nan, other)
         t_out = np.where(rim, 0.5 * (t_out + np.where(rim, other, t_out)), t_out)
         self.t_idle = t_out
@@ -331,7 +334,7 @@ class FoamTracker:
         ``RIM_TOL_PX``). Measured from one border, the rim's width would read as a dent
         (or as a bulge) wherever frame noise picked the other one. Where an object
         presses, the rim's steps merge into one edge with no such partner: it stays."""
-        idx = np.flatnonzero((self._rim_sign != 0.0) & self.seen)
+        idx = self._rim_idx
         if len(idx) == 0:
             return
         pol = _polarity(bright[idx], j[idx])
@@ -481,8 +484,11 @@ class FoamTracker:
         change brightness, not hue."""
         chroma = col * (255.0 / np.maximum(bright, 30.0))
         window = chroma[:, :, first:first + self._ref_len()]
-        spread = np.sqrt(window.var(axis=2).sum(axis=0))
         ref = window.mean(axis=2)
+        # the variance from the mean square (np.var's overhead is most of its time on
+        # windows this short)
+        spread = np.sqrt(np.maximum((window * window).mean(axis=2) - ref * ref, 0.0)
+                         .sum(axis=0))
         diff = chroma - ref[:, :, None]
         np.square(diff, out=diff)
         return (np.sqrt(diff.sum(axis=0)), np.maximum(2.0 * spread, 2.0)[:, None], ref.T)
@@ -524,7 +530,8 @@ class FoamTracker:
         :meth:`_colour_distance` read) tells shading from an edge this way (its hue does
         not change in a shadow); for a gray one, none."""
         out = np.zeros(dist.shape, bool)
-        saturated = np.linalg.norm(ref - 85.0, axis=1) > SHADING_MIN_CHROMA
+        grey = ref - 85.0
+        saturated = np.einsum("kc,kc->k", grey, grey) > SHADING_MIN_CHROMA ** 2
         if not saturated.any():
             return out
         # the foam's hue beyond doubt: half of E_f's unit of "unlike" (an object of a
@@ -548,13 +555,20 @@ class FoamTracker:
         """E_f (K, J) in [0, 1]: how unlike foam the samples between the inner edge and
         each candidate are, from :meth:`_colour_distance`'s ``dist`` and ``floor``; a
         highlight on the foam (``island``) counts as foam."""
-        unlike = np.clip((dist[:, first:] - floor) * (1.0 / self.p.foam_colour_scale),
-                         0.0, 2.0)
+        unlike = (dist[:, first:] - floor) * np.float32(1.0 / self.p.foam_colour_scale)
+        np.maximum(unlike, 0.0, out=unlike)
+        np.minimum(unlike, 2.0, out=unlike)
         if island is not None:
             unlike[island[:, first:]] = 0.0
         out = np.zeros(dist.shape, np.float32)
-        out[:, first:] = np.cumsum(unlike, axis=1) / np.arange(1, unlike.shape[1] + 1)
-        return np.minimum(out, 1.0)
+        # the running mean along each line (the reciprocal counts made once per length)
+        n = unlike.shape[1]
+        rec = self._mean_weights.get(n)
+        if rec is None:
+            rec = self._mean_weights[n] = 1.0 / np.arange(1, n + 1, dtype=np.float32)
+        np.cumsum(unlike, axis=1, out=out[:, first:])
+        out[:, first:] *= rec
+        return np.minimum(out, 1.0, out=out)
 
     @property
     def outer_idle_px(self) -> np.ndarray:
@@ -652,13 +666,16 @@ class FoamTracker:
         # ... and never the candidate's own edge: a blurred edge (a compressed stream,
         # a fine sensor) is wider than the guard, so its flank ends at the valley
         # before its peak
-        k = np.arange(g.shape[1])
-        valley = np.zeros(g.shape, np.int64)
-        valley[:, 1:-1] = np.where((g[:, 1:-1] <= g[:, :-2]) & (g[:, 1:-1] < g[:, 2:]),
-                                   k[1:-1], 0)
-        upto = np.maximum(np.minimum(k - guard, np.maximum.accumulate(valley, axis=1)),
-                          start)
-        jumped = np.take_along_axis(csum, upto, axis=1) - csum[:, start:start + 1]
+        # (csum never falls along a line: its value at the last valley is the largest
+        # at any valley so far)
+        at_valley = np.zeros_like(csum)
+        at_valley[:, 1:-1] = np.where((g[:, 1:-1] <= g[:, :-2]) & (g[:, 1:-1] < g[:, 2:]),
+                                      csum[:, 1:-1], 0.0)
+        np.maximum.accumulate(at_valley, axis=1, out=at_valley)
+        base = csum[:, start:start + 1]
+        jumped = np.zeros_like(g)
+        jumped[:, start + guard:] = np.maximum(
+            np.minimum(csum[:, start:-guard], at_valley[:, start + guard:]), base) - base
         width_scale = 3.0 * p.blur_px            # one edge's integral ~ e_bar * this
         e_jump = np.minimum(jumped / (e_bar * width_scale), 1.0)
         e_foam = self._foam_term(dist, dist_floor, start + guard, island)
@@ -672,7 +689,8 @@ class FoamTracker:
         # between neighbours costing in proportion to its length up to a cap
         # ... and they neither pull nor hold a seen neighbour (the image's border)
         j = _chain_min(fixed, g, tt, self.m_per_px, p.w_step, p.step_cap,
-                       linked=self.seen[:-1] & self.seen[1:], edge=g >= 2.0 * floor)
+                       linked=None if self.seen.all() else self.seen[:-1] & self.seen[1:],
+                       edge=g >= 2.0 * floor)
         rows = np.arange(len(j))
         j = _local_peak(g, j, 2)
         t = _refine(tt, g, j)              # the same sub-pixel estimator as at start-up
@@ -826,12 +844,13 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
     m = min(keep, n - 2)
     peak = _peaks(g)
     # pads: dear, and among themselves the first samples first
-    key = np.where(peak, cost, PAD_COST + 1e-9 * np.arange(n)[None, :])
-    if edge is not None:
-        key = np.where(peak & ~edge, cost + NOISE_RANK, key)
+    # (a state's cost is far below NOISE_RANK: the key tells a ripple, and its cost)
+    key = np.where(peak, cost if edge is None else cost + NOISE_RANK * ~edge,
+                   PAD_COST + 1e-9 * np.arange(n)[None, :])
     cand = np.argpartition(key, m - 1, axis=1)[:, :m]
-    pad = np.take_along_axis(key, cand, axis=1) >= PAD_COST
-    cval = np.where(pad, PAD_COST, np.take_along_axis(cost, cand, axis=1))
+    kval = np.take_along_axis(key, cand, axis=1)
+    cval = np.where(kval >= PAD_COST, PAD_COST,
+                    np.where(kval >= 0.5 * NOISE_RANK, kval - NOISE_RANK, kval))
     x = t_px[cand] * m_per_px[:, None]
     # a step's cost with the next point's own cost folded in: (K-1, from, to)
     step = np.minimum(slope * np.abs(x[:-1, :, None] - x[1:, None, :]), cap)
