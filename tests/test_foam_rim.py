@@ -55,6 +55,19 @@ def test_a_gray_foams_rim_is_a_line_and_other_foams_have_none():
         assert not np.isfinite(_tracker(rig, colour).rim_gap_px).any(), colour
 
 
+def test_a_floor_pattern_beside_the_rod_is_no_rim():
+    # a checker floor seen from 25 cm up: near every point a square's edge within 2 mm
+    # of the foam's, stepping one way or the other as the squares alternate
+    rig = replace(mc.Rig(), cam_height_m=0.25, pitch_deg=20.0)
+    cam, foam = _rig_files(rig)
+    tr = FoamTracker(cam, foam)
+    img = mc.render(rig, (), replace(mc.Look(seed=1), floor="checker", floor_scale_m=0.01))[0]
+    tr.initialise(img)
+    assert not np.isfinite(tr.rim_gap_px).any()
+    # two-border points are there all the same: they keep the short-run rule
+    assert np.isfinite(tr.t_other).mean() > 0.5
+
+
 def test_a_gray_foam_on_its_own_gray_reads_no_contact_over_many_idle_frames(gray):
     rig, tr = gray
     found = [tr.track(_shot(rig, 100 + k)[0]).contacts for k in range(8)]

@@ -78,6 +78,9 @@ RIM_MARGIN = 1.0
 #: ``RIM_RUN`` such points in a row with idle points (|delta| <= 3 noise) either side
 RIM_TOL_PX = 1.0
 RIM_RUN = 4
+#: the least share of a rod's two-border points whose line is dark (or light) alike
+#: that makes it the rod's rim
+RIM_AGREE = 0.8
 #: the fewest snake points in view that a tracker starts on
 MIN_SEEN = 3
 #: the fewest points in a row behind an object's wall that are its hidden flank
@@ -284,9 +287,16 @@ class FoamTracker:
         sign_other = _polarity(bright, j_other)
         rim = has & (sign_other == -_polarity(bright, j)) & (sign_other != 0.0)
         outer_j = np.where(other > t_out, j_other, j)
+        # which way the brightness steps, outwards, at the rim's outer border: the rod's
+        # rim is one line, darker (or lighter) than both sides all along; pairs of
+        # edges that step either way are the floor's pattern beside the rod
+        sign = np.where(rim, _polarity(bright, outer_j), 0.0)
+        major = 1.0 if (sign > 0).sum() >= (sign < 0).sum() else -1.0
+        if (sign == major).sum() < RIM_AGREE * rim.sum():
+            major = 0.0
+        rim &= sign == major
         self.rim_gap_px = np.where(rim, np.abs(other - t_out), np.nan)
-        # which way the brightness steps, outwards, at the rim's outer border
-        self._rim_sign = np.where(rim, _polarity(bright, outer_j), 0.0)
+        self._rim_sign = np.where(rim, sign, 0.0)
         self._rim_idx = np.flatnonzero((self._rim_sign != 0.0) & self.seen)
         self.t_other = np.where(rim, np.nan, other)
         t_out = np.where(rim, 0.5 * (t_out + np.where(rim, other, t_out)), t_out)
