@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
-from scipy.ndimage import median_filter
 
 from robot_app.calibfile import CalibrationError
 from robot_app.perception.camera import Camera, camera_centre, check_geometry
@@ -673,19 +672,24 @@ class FoamTracker:
         # one or two edges among some 200 samples, so its mean is about its floor)
         floor = g.mean(axis=1, keepdims=True)
         csum = np.cumsum(np.maximum(g - 2.0 * floor, 0.0), axis=1) * p.step_px
-        # ... and never the candidate's own edge: a blurred edge (a compressed stream,
-        # a fine sensor) is wider than the guard, so its flank ends at the valley
-        # before its peak
-        # (csum never falls along a line: its value at the last valley is the largest
-        # at any valley so far)
-        at_valley = np.zeros_like(csum)
-        at_valley[:, 1:-1] = np.where((g[:, 1:-1] <= g[:, :-2]) & (g[:, 1:-1] < g[:, 2:]),
-                                      csum[:, 1:-1], 0.0)
-        np.maximum.accumulate(at_valley, axis=1, out=at_valley)
         base = csum[:, start:start + 1]
         jumped = np.zeros_like(g)
-        jumped[:, start + guard:] = np.maximum(
-            np.minimum(csum[:, start:-guard], at_valley[:, start + guard:]), base) - base
+        jumped[:, start + guard:] = csum[:, start:-guard] - base
+        # ... and never a candidate's own edge: a blurred edge (a compressed stream, a
+        # fine sensor) is wider than the guard, so at each local maximum (the chain's
+        # states) the sum stops at the valley before it too (csum never falls)
+        peak, valley = _extrema(g)
+        pk = np.flatnonzero(peak)
+        vl = np.flatnonzero(valley)
+        n = g.shape[1]
+        before = np.searchsorted(vl, pk) - 1
+        own = np.where(before >= 0, vl[np.maximum(before, 0)], 0)
+        own = np.maximum(own, pk - pk % n)          # a valley on the same line, or its start
+        deep = pk % n >= start + guard
+        pk, own = pk[deep], own[deep]
+        flat, cflat = jumped.ravel(), csum.ravel()
+        b = base.ravel()[pk // n]
+        flat[pk] = np.maximum(np.minimum(cflat[pk - guard], cflat[own]), b) - b
         width_scale = 3.0 * p.blur_px            # one edge's integral ~ e_bar * this
         e_jump = np.minimum(jumped / (e_bar * width_scale), 1.0)
         e_foam = self._foam_term(dist, dist_floor, start + guard, island)
@@ -700,7 +704,7 @@ class FoamTracker:
         # ... and they neither pull nor hold a seen neighbour (the image's border)
         j = _chain_min(fixed, g, tt, self.m_per_px, p.w_step, p.step_cap,
                        linked=None if self.seen.all() else self.seen[:-1] & self.seen[1:],
-                       edge=g >= 2.0 * floor)
+                       edge=g >= 2.0 * floor, peak=peak)
         rows = np.arange(len(j))
         j = _local_peak(g, j, 2)
         t = _refine(tt, g, j)              # the same sub-pixel estimator as at start-up
@@ -838,8 +842,8 @@ def _roughness(x: np.ndarray) -> float:
 
 def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.ndarray,
                slope: float, cap: float, keep: int = CHAIN_CANDIDATES,
-               linked: np.ndarray | None = None, edge: np.ndarray | None = None
-               ) -> np.ndarray:
+               linked: np.ndarray | None = None, edge: np.ndarray | None = None,
+               peak: np.ndarray | None = None) -> np.ndarray:
     """The sample j_i per point (K,) minimising ``sum_i cost[i, j_i]`` plus, between
     neighbours, ``min(slope * |x_i - x_{i-1}|, cap)`` where x = ``t_px[j] * m_per_px``
     (m; ``slope`` per m), by dynamic programming along the chain. A point sits on an
@@ -849,10 +853,11 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
     which samples are edges at all, the maxima that are not (the noise floor's ripples,
     many on a long line) only fill the states the edges leave: a dear edge beside a
     contact is still a state. Neighbours i, i+1 where ``linked[i]`` (K-1,) is False
-    step for free."""
+    step for free. ``peak`` is :func:`_peaks` of ``g``, when known."""
     k, n = cost.shape
     m = min(keep, n - 2)
-    peak = _peaks(g)
+    if peak is None:
+        peak = _peaks(g)
     # pads: dear, and among themselves the first samples first
     # (a state's cost is far below NOISE_RANK: the key tells a ripple, and its cost)
     key = np.where(peak, cost if edge is None else cost + NOISE_RANK * ~edge,
@@ -900,6 +905,17 @@ def _polarity(bright: np.ndarray, j: np.ndarray) -> np.ndarray:
     return np.sign(bright[rows, cols] @ _SMOOTH_DIFF)
 
 
+def _extrema(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_peaks` of ``g`` (K, J) and its valleys (a plateau at its last sample, the
+    rows' ends never), both from one difference along the rows."""
+    d = g[:, 1:] - g[:, :-1]
+    peak = np.zeros(g.shape, bool)
+    valley = np.zeros(g.shape, bool)
+    peak[:, 1:-1] = (d[:, :-1] >= 0) & (d[:, 1:] < 0)
+    valley[:, 1:-1] = (d[:, :-1] <= 0) & (d[:, 1:] > 0)
+    return peak, valley
+
+
 def _peaks(g: np.ndarray) -> np.ndarray:
     """Where each row of ``g`` (K, J) has a local maximum (bool, K, J; a plateau counts
     at its last sample, the rows' ends never)."""
@@ -928,20 +944,25 @@ def _all_within(mask: np.ndarray, r: int) -> np.ndarray:
 def _local_peak(g: np.ndarray, j: np.ndarray, r: int) -> np.ndarray:
     """The index of the largest ``g`` within ``r`` samples of ``j``, kept off the ends."""
     n = g.shape[1]
-    offs = np.arange(-r, r + 1)
-    cand = np.clip(j[:, None] + offs[None, :], 1, n - 2)
-    best = np.argmax(np.take_along_axis(g, cand, axis=1), axis=1)
-    return cand[np.arange(len(j)), best]
+    cand = np.clip(j[:, None] + np.arange(-r, r + 1), 1, n - 2)
+    # flat indices: one gather instead of take_along_axis's
+    row = np.arange(len(j)) * n
+    cand += row[:, None]
+    best = np.argmax(g.ravel()[cand], axis=1)
+    return cand[np.arange(len(j)), best] - row
 
 
 def _refine(t: np.ndarray, score: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Sub-sample peak position of ``score`` around index ``j`` (parabola)."""
-    idx = np.arange(len(j))
-    a, b, c = score[idx, j - 1], score[idx, j], score[idx, j + 1]
+    flat = score.ravel()
+    at = np.arange(len(j)) * score.shape[1] + j
+    a, b, c = flat[at - 1], flat[at], flat[at + 1]
     den = a - 2 * b + c
     ok = np.abs(den) > 1e-12
-    frac = np.where(ok, 0.5 * (a - c) / np.where(ok, den, 1.0), 0.0)
-    return t[j] + np.clip(frac, -0.5, 0.5) * (t[1] - t[0])
+    frac = 0.5 * (a - c) / np.where(ok, den, 1.0)
+    frac[~ok] = 0.0
+    np.clip(frac, -0.5, 0.5, out=frac)
+    return t[j] + frac * (t[1] - t[0])
 
 
 def _parabola(a: float, b: float, c: float) -> float:
@@ -951,8 +972,17 @@ def _parabola(a: float, b: float, c: float) -> float:
 
 
 def _median_smooth(x: np.ndarray, k: int) -> np.ndarray:
-    """Running median of odd width k (ends use what is there)."""
-    return median_filter(x, size=k, mode="nearest")
+    """Running median of odd width k (the ends repeat the end values, as
+    ``scipy.ndimage.median_filter``'s "nearest"; a partition of the windows is faster
+    on rows this short)."""
+    h = k // 2
+    p = np.empty(len(x) + 2 * h)
+    p[:h], p[h:len(x) + h], p[len(x) + h:] = x[0], x, x[-1]
+    # the windows as a read-only view of p (sliding_window_view's checks cost more
+    # than the median on rows this short)
+    win = np.lib.stride_tricks.as_strided(p, (len(x), k), (p.strides[0], p.strides[0]),
+                                          writeable=False)
+    return np.partition(win, h, axis=1)[:, h]
 
 
 def _row_median(x: np.ndarray) -> np.ndarray | float:
