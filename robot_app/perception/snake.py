@@ -340,9 +340,10 @@ class FoamTracker:
         """Move, in place, points (``t`` px) that sit on either border of their rim
         (:meth:`_other_border`) to its centre line, as on the idle rod: where the other
         border, stepping the other way, lies the idle rim's width along the line (within
-        ``RIM_TOL_PX``). Measured from one border, the rim's width would read as a dent
-        (or as a bulge) wherever frame noise picked the other one. Where an object
-        presses, the rim's steps merge into one edge with no such partner: it stays."""
+        half that width, or ``RIM_TOL_PX``). Measured from one border, the rim's width
+        would read as a dent (or as a bulge) wherever frame noise picked the other one.
+        Where an object presses, the rim's steps merge into one edge with no such
+        partner: it stays."""
         idx = self._rim_idx
         if len(idx) == 0:
             return
@@ -697,11 +698,11 @@ class FoamTracker:
         # consecutive frames: contact grows and shrinks, it does not flicker
         moved_m = np.abs(tt[None, :] - self.t[:, None]) * self.m_per_px[:, None]
         fixed += p.w_time * np.minimum(moved_m / p.time_scale_m, 1.0)
-        # what the camera does not see has no say: those points follow their neighbours
+        # what the camera does not see has no say: no cost of its own, and no step to or
+        # from it (it neither pulls nor holds a seen neighbour at the image's border)
         fixed[~self.seen] = 0.0
         # the foam's face is continuous along the rod: the whole snake at once, each step
         # between neighbours costing in proportion to its length up to a cap
-        # ... and they neither pull nor hold a seen neighbour (the image's border)
         j = _chain_min(fixed, g, tt, self.m_per_px, p.w_step, p.step_cap,
                        linked=None if self.seen.all() else self.seen[:-1] & self.seen[1:],
                        edge=g >= 2.0 * floor, peak=peak)
@@ -906,8 +907,9 @@ def _polarity(bright: np.ndarray, j: np.ndarray) -> np.ndarray:
 
 
 def _extrema(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`_peaks` of ``g`` (K, J) and its valleys (a plateau at its last sample, the
-    rows' ends never), both from one difference along the rows."""
+    """Where each row of ``g`` (K, J) has a local maximum, and a local minimum (bool,
+    K, J; a plateau counts at its last sample, the rows' ends never), both from one
+    difference along the rows."""
     d = g[:, 1:] - g[:, :-1]
     peak = np.zeros(g.shape, bool)
     valley = np.zeros(g.shape, bool)
@@ -917,11 +919,8 @@ def _extrema(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _peaks(g: np.ndarray) -> np.ndarray:
-    """Where each row of ``g`` (K, J) has a local maximum (bool, K, J; a plateau counts
-    at its last sample, the rows' ends never)."""
-    peak = np.zeros(g.shape, bool)
-    peak[:, 1:-1] = (g[:, 1:-1] >= g[:, :-2]) & (g[:, 1:-1] > g[:, 2:])
-    return peak
+    """The local maxima of :func:`_extrema`."""
+    return _extrema(g)[0]
 
 
 def _last_true(mask: np.ndarray) -> np.ndarray:
