@@ -231,11 +231,12 @@ class FoamTracker:
         planes = vals[None] if vals.ndim == 2 else np.moveaxis(vals, 2, 0)
         v = planes.astype(np.float32, order="C").reshape(-1, k, 3, j)
         line = v[:, :, 0] + 2.0 * v[:, :, 1] + v[:, :, 2]
-        # binomial smoothing [1 4 6 4 1] along the line, then a central difference
-        sm = line[..., 2:-2] * 6.0 + (line[..., 1:-3] + line[..., 3:-1]) * 4.0 \
-            + line[..., :-4] + line[..., 4:]
-        d = np.zeros_like(line)
-        d[..., 3:-3] = sm[..., 2:] - sm[..., :-2]
+        # binomial smoothing [1 4 6 4 1] along the line, then a central difference: one
+        # 7-tap filter, none at the lines' three end samples
+        d = cv2.filter2D(line.reshape(-1, j), -1, _SMOOTH_DIFF_ROW, anchor=(3, 0),
+                         borderType=cv2.BORDER_CONSTANT).reshape(line.shape)
+        d[..., :3] = 0.0
+        d[..., -3:] = 0.0
         # kernel gain: 4 (across) * 16 (smoothing) * 2 samples (difference)
         np.square(d, out=d)
         g = np.sqrt(d.sum(axis=0)) * (1.0 / (128.0 * self.p.step_px))
@@ -895,6 +896,7 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
 #: the derivative of the binomial smoothing [1 4 6 4 1] by a central difference, as
 #: :meth:`FoamTracker._profiles` takes it, over offsets -3..3
 _SMOOTH_DIFF = np.array([-1.0, -4.0, -5.0, 0.0, 5.0, 4.0, 1.0])
+_SMOOTH_DIFF_ROW = _SMOOTH_DIFF.astype(np.float32)[None, :]
 
 
 def _polarity(bright: np.ndarray, j: np.ndarray) -> np.ndarray:
