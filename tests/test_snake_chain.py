@@ -88,8 +88,8 @@ def test_a_dear_edge_is_still_a_state_when_ripples_are_cheaper():
     for r in range(5, 65, 4):
         g[20, r] = 0.08
         cost[20, r] = 0.18
-    edge = g >= 0.15
+    ripple = g < 0.15
     j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5)
     assert j[20] != 80                  # the edge was not among the states
-    j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5, edge=edge)
+    j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5, ripple=ripple)
     assert np.all(j == 80)

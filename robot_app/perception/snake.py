@@ -680,8 +680,11 @@ class FoamTracker:
         # ... and never a candidate's own edge: a blurred edge (a compressed stream, a
         # fine sensor) is wider than the guard, so at each local maximum (the chain's
         # states) the sum stops at the valley before it too (csum never falls)
+        # (a ripple below the floor adds nothing to csum along its own flank: only the
+        # edges' maxima need it)
+        ripple = g < 2.0 * floor
         peak, valley = _extrema(g)
-        pk = np.flatnonzero(peak)
+        pk = np.flatnonzero(peak & ~ripple)
         vl = np.flatnonzero(valley)
         n = g.shape[1]
         before = np.searchsorted(vl, pk) - 1
@@ -706,7 +709,7 @@ class FoamTracker:
         # between neighbours costing in proportion to its length up to a cap
         j = _chain_min(fixed, g, tt, self.m_per_px, p.w_step, p.step_cap,
                        linked=None if self.seen.all() else self.seen[:-1] & self.seen[1:],
-                       edge=g >= 2.0 * floor, peak=peak)
+                       ripple=ripple, peak=peak)
         rows = np.arange(len(j))
         j = _local_peak(g, j, 2)
         t = _refine(tt, g, j)              # the same sub-pixel estimator as at start-up
@@ -844,26 +847,28 @@ def _roughness(x: np.ndarray) -> float:
 
 def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.ndarray,
                slope: float, cap: float, keep: int = CHAIN_CANDIDATES,
-               linked: np.ndarray | None = None, edge: np.ndarray | None = None,
+               linked: np.ndarray | None = None, ripple: np.ndarray | None = None,
                peak: np.ndarray | None = None) -> np.ndarray:
     """The sample j_i per point (K,) minimising ``sum_i cost[i, j_i]`` plus, between
     neighbours, ``min(slope * |x_i - x_{i-1}|, cap)`` where x = ``t_px[j] * m_per_px``
     (m; ``slope`` per m), by dynamic programming along the chain. A point sits on an
     edge, so its states are the ``keep`` local maxima of its edge strength ``g`` (K, J)
     of least cost (a line with fewer pads with costly ones): a state dearer than its
-    line's best by more than twice the cap is never chosen. Where ``edge`` (K, J) says
-    which samples are edges at all, the maxima that are not (the noise floor's ripples,
-    many on a long line) only fill the states the edges leave: a dear edge beside a
-    contact is still a state. Neighbours i, i+1 where ``linked[i]`` (K-1,) is False
+    line's best by more than twice the cap is never chosen. Where ``ripple`` (K, J)
+    says which samples are no edges at all (the noise floor's, many on a long line),
+    those maxima only fill the states the edges leave: a dear edge beside a contact is
+    still a state. Neighbours i, i+1 where ``linked[i]`` (K-1,) is False
     step for free. ``peak`` is :func:`_peaks` of ``g``, when known."""
     k, n = cost.shape
     m = min(keep, n - 2)
     if peak is None:
         peak = _peaks(g)
     # pads: dear, and among themselves the first samples first
-    # (a state's cost is far below NOISE_RANK: the key tells a ripple, and its cost)
-    key = np.where(peak, cost if edge is None else cost + NOISE_RANK * ~edge,
-                   PAD_COST + 1e-9 * np.arange(n)[None, :])
+    key = np.where(peak, cost, PAD_COST + 1e-9 * np.arange(n)[None, :])
+    if ripple is not None:
+        # (a state's cost is far below NOISE_RANK: the key tells a ripple, and its cost;
+        # a pad stays a pad)
+        np.add(key, NOISE_RANK, out=key, where=ripple)
     cand = np.argpartition(key, m - 1, axis=1)[:, :m]
     kval = np.take_along_axis(key, cand, axis=1)
     cval = np.where(kval >= PAD_COST, PAD_COST,
