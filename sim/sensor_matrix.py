@@ -358,8 +358,9 @@ def measure(name: str, cond: Condition, renderer: str = "project",
                 img, regions = shot(seed, kind, force)
                 m = tr.track(img)
                 row.frames += 1
-                # what the camera sees of it: the tracker marks the rest unseen
-                true_n = sum(r[3](m.unseen) for r in regions)
+                # what the camera sees of each: the tracker marks the rest unseen
+                in_view = [r[3](m.unseen) for r in regions]
+                true_n = sum(in_view)
                 got_n = sum(c.force_n for c in m.contacts)
                 errs.append(got_n - true_n)
                 if true_n >= 1.0:
@@ -367,7 +368,7 @@ def measure(name: str, cond: Condition, renderer: str = "project",
                 row.spurious += sum(not any(_overlaps(c, r) for r in regions)
                                     for c in m.contacts)
                 row.missed += sum(not any(_overlaps(c, r) for c in m.contacts)
-                                  for r in regions if r[3](m.unseen) > 0.0)
+                                  for r, f in zip(regions, in_view, strict=True) if f > 0.0)
         row.rms_n = float(np.sqrt(np.mean(np.square(errs))))
         row.worst = float(max(rel)) if rel else math.nan
     except Exception as exc:            # a condition the tracker refuses is a finding too

@@ -184,6 +184,7 @@ class FoamTracker:
         self.e_bar = 1.0
         self.frame_size: tuple[int, int] | None = None
         self.seen = np.ones(len(self.s), bool)      # points whose search lines are in view
+        self._linked: np.ndarray | None = None
         self.unseen: list[tuple[float, float]] = []
         self.roughness_m = 0.0          # the snake's point-to-point scatter (m), smoothed
         self.t_other: np.ndarray | None = None  # the idle rod's other border (px), or NaN
@@ -283,14 +284,13 @@ class FoamTracker:
         # silhouette, its inner one an edge inside the foam, and an object pressing in
         # merges the two steps into one between them. Its centre line is the outline
         # that stays the same whichever border a frame finds.
-        has = np.isfinite(other)
         sign_other = _polarity(bright, j_other)
-        rim = has & (sign_other == -_polarity(bright, j)) & (sign_other != 0.0)
-        outer_j = np.where(other > t_out, j_other, j)
+        sign_idle = _polarity(bright, j)
+        rim = np.isfinite(other) & (sign_other == -sign_idle) & (sign_other != 0.0)
         # which way the brightness steps, outwards, at the rim's outer border: the rod's
         # rim is one line, darker (or lighter) than both sides all along; pairs of
         # edges that step either way are the floor's pattern beside the rod
-        sign = np.where(rim, _polarity(bright, outer_j), 0.0)
+        sign = np.where(rim, np.where(other > t_out, sign_other, sign_idle), 0.0)
         major = 1.0 if (sign > 0).sum() >= (sign < 0).sum() else -1.0
         if (sign == major).sum() < RIM_AGREE * rim.sum():
             major = 0.0
@@ -299,7 +299,7 @@ class FoamTracker:
         self._rim_sign = np.where(rim, sign, 0.0)
         self._rim_idx = np.flatnonzero((self._rim_sign != 0.0) & self.seen)
         self.t_other = np.where(rim, np.nan, other)
-        t_out = np.where(rim, 0.5 * (t_out + np.where(rim, other, t_out)), t_out)
+        t_out = np.where(rim, 0.5 * (t_out + np.nan_to_num(other)), t_out)
         self.t_idle = t_out
         self.t = t_out.copy()
         self.e_bar = float(np.mean(g[np.arange(len(j)), j]))
@@ -336,7 +336,7 @@ class FoamTracker:
         best = np.clip(np.argmin(np.where(ok, cost, np.inf), axis=1), 1, len(tt) - 2)
         return np.where(ok.any(axis=1), _refine(tt, g, best), np.nan), best
 
-    def _rim_centre(self, t: np.ndarray, j: np.ndarray, g: np.ndarray,
+    def _rim_centre(self, t: np.ndarray, j: np.ndarray, g: np.ndarray, peak: np.ndarray,
                     bright: np.ndarray, tt: np.ndarray) -> None:
         """Move, in place, points (``t`` px) that sit on either border of their rim
         (:meth:`_other_border`) to its centre line, as on the idle rod: where the other
@@ -344,7 +344,7 @@ class FoamTracker:
         half that width, or ``RIM_TOL_PX``). Measured from one border, the rim's width
         would read as a dent (or as a bulge) wherever frame noise picked the other one.
         Where an object presses, the rim's steps merge into one edge with no such
-        partner: it stays."""
+        partner: it stays. ``peak`` marks the local maxima of ``g``."""
         idx = self._rim_idx
         if len(idx) == 0:
             return
@@ -363,7 +363,7 @@ class FoamTracker:
         cand = np.clip(jc[:, None] + np.arange(-r, r + 1)[None, :], 1, len(tt) - 2)
         gi = g[idx]
         rows = np.arange(len(idx))[:, None]
-        valid = _peaks(gi)[rows, cand] & (_polarity(bright[idx], cand) == -pol[:, None])
+        valid = peak[idx][rows, cand] & (_polarity(bright[idx], cand) == -pol[:, None])
         score = np.where(valid, gi[rows, cand], -1.0)
         jn = cand[rows[:, 0], np.argmax(score, axis=1)]
         tp = _refine(tt, gi, jn)
@@ -471,6 +471,8 @@ class FoamTracker:
         inside = [(e[:, 0] >= 0) & (e[:, 0] <= w - 1) & (e[:, 1] >= 0) & (e[:, 1] <= h - 1)
                   for e in ends]
         self.seen = np.logical_and.reduce(inside)
+        # the chain's links: none to or between unseen points (None: every one)
+        self._linked = None if self.seen.all() else self.seen[:-1] & self.seen[1:]
         self.unseen = self._stretches(~self.seen)
 
     def _stretches(self, mask: np.ndarray) -> list[tuple[float, float]]:
@@ -708,7 +710,7 @@ class FoamTracker:
         # the foam's face is continuous along the rod: the whole snake at once, each step
         # between neighbours costing in proportion to its length up to a cap
         j = _chain_min(fixed, g, tt, self.m_per_px, p.w_step, p.step_cap,
-                       linked=None if self.seen.all() else self.seen[:-1] & self.seen[1:],
+                       linked=self._linked,
                        ripple=ripple, peak=peak)
         rows = np.arange(len(j))
         j = _local_peak(g, j, 2)
@@ -735,7 +737,7 @@ class FoamTracker:
             j[idx] = jd
             t[idx] = _refine(tt, g[idx], jd)
         if self.rim_gap_px is not None:
-            self._rim_centre(t, j, g, bright, tt)
+            self._rim_centre(t, j, g, peak, bright, tt)
         return t, g, j, fixed, tt, bright
 
     def _dense(self, frame: np.ndarray, inner: np.ndarray, t: np.ndarray, c: Contact,
