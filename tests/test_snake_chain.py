@@ -3,8 +3,9 @@ does not pay, a contact's flank does, and the last frame's snake holds a point b
 two equal edges."""
 
 import numpy as np
+import pytest
 
-from robot_app.perception.snake import _chain_min
+from robot_app.perception.snake import _chain_min, _chain_walk
 
 K, J = 40, 120
 T_PX = np.arange(J, dtype=float)
@@ -93,3 +94,45 @@ def test_a_dear_edge_is_still_a_state_when_ripples_are_cheaper():
     assert j[20] != 80                  # the edge was not among the states
     j = _chain_min(cost, g, T_PX, M_PER_PX, 250.0, 1.5, ripple=ripple)
     assert np.all(j == 80)
+
+
+def _least_path(first: np.ndarray, step: np.ndarray) -> tuple[float, list[int]]:
+    """The textbook chain: a forward pass point by point, then the walk back."""
+    acc, back = [first], []
+    for s in step:
+        tot = acc[-1][:, None] + s
+        back.append(tot.argmin(axis=0))
+        acc.append(tot.min(axis=0))
+    path = [int(acc[-1].argmin())]
+    for b in reversed(back):
+        path.append(int(b[path[-1]]))
+    return float(acc[-1].min()), path[::-1]
+
+
+def _path_cost(first: np.ndarray, step: np.ndarray, path: list[int]) -> float:
+    return float(first[path[0]] + sum(step[i, path[i], path[i + 1]]
+                                       for i in range(len(step))))
+
+
+@pytest.mark.parametrize("k", [1, 2, 3, 4, 7, 40, 83])
+def test_the_chain_solved_from_both_ends_is_the_least_one(k):
+    rng = np.random.default_rng(k)
+    for m in (1, 3, 12):
+        for trial in range(20):
+            first = rng.normal(size=m)
+            step = rng.uniform(0.0, 2.0, size=(k - 1, m, m))
+            capped = trial % 2 == 1
+            if capped:                  # as the snake's steps are: many equal entries
+                step = np.minimum(step, rng.uniform(0.5, 2.0))
+            best, ref = _least_path(first, step)
+            got = _chain_walk(first, step)
+            assert len(got) == k
+            assert _path_cost(first, step, got) == pytest.approx(best, abs=1e-12)
+            if not capped:              # no two paths cost the same: the same path
+                assert got == ref
+
+
+def test_a_chain_of_ties_takes_the_first_state():
+    # unseen points: no cost and free steps, every state alike
+    first, step = np.zeros(5), np.zeros((9, 5, 5))
+    assert _chain_walk(first, step) == [0] * 10

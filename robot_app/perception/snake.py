@@ -228,20 +228,21 @@ class FoamTracker:
         mx = (offs[0] + o[:, 0, None, None]).reshape(k * 3, j)
         my = (offs[1] + o[:, 1, None, None]).reshape(k * 3, j)
         vals = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        # a plane per channel: every step below runs along contiguous lines
-        planes = vals[None] if vals.ndim == 2 else np.moveaxis(vals, 2, 0)
-        v = planes.astype(np.float32, order="C").reshape(-1, k, 3, j)
-        line = v[:, :, 0] + 2.0 * v[:, :, 1] + v[:, :, 2]
+        # the three lines weighted 1-2-1, exact in 16 bits, then a plane per channel:
+        # every step below runs along contiguous lines
+        v = vals.reshape((k, 3) + vals.shape[1:]).astype(np.int16)
+        line = v[:, 0] + 2 * v[:, 1] + v[:, 2]
+        line = line[None] if line.ndim == 2 else np.ascontiguousarray(np.moveaxis(line, 2, 0))
         # binomial smoothing [1 4 6 4 1] along the line, then a central difference: one
         # 7-tap filter, none at the lines' three end samples
-        d = cv2.filter2D(line.reshape(-1, j), -1, _SMOOTH_DIFF_ROW, anchor=(3, 0),
+        d = cv2.filter2D(line.reshape(-1, j), cv2.CV_32F, _SMOOTH_DIFF_ROW, anchor=(3, 0),
                          borderType=cv2.BORDER_CONSTANT).reshape(line.shape)
         d[..., :3] = 0.0
         d[..., -3:] = 0.0
         # kernel gain: 4 (across) * 16 (smoothing) * 2 samples (difference)
         np.square(d, out=d)
         g = np.sqrt(d.sum(axis=0)) * (1.0 / (128.0 * self.p.step_px))
-        return (g, line * 0.25) if colours else g
+        return (g, np.multiply(line, 0.25, dtype=np.float32)) if colours else g
 
     def _edge_search(self, img: np.ndarray, origins: np.ndarray, lo: float, hi: float
                      ) -> tuple[np.ndarray, np.ndarray]:
@@ -881,23 +882,53 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
     if linked is not None:
         step *= linked[:, None, None]
     step += cval[1:, None, :]
-    acc3 = np.empty((k, m, 1))      # a column per point: added across its next's row
-    acc3[0, :, 0] = cval[0]
-    acc = acc3[:, :, 0]
-    buf = np.empty((m, m))
-    add, least = np.add, np.minimum.reduce
-    steps, rows = list(step), list(acc)         # views made once, not per point
-    for i in range(1, k):
-        add(steps[i - 1], acc3[i - 1], out=buf)
-        least(buf, 0, out=rows[i])
-    # each state's best predecessor, for all points at once, then the walk back
-    back = (step + acc[:-1, :, None]).argmin(axis=1).tolist()
-    state = int(acc[-1].argmin())
-    pick = [state] * k
-    for i in range(k - 1, 0, -1):
-        state = back[i - 1][state]
-        pick[i - 1] = state
+    pick = _chain_walk(cval[0], step)
     return cand[np.arange(k), pick]
+
+
+def _chain_walk(first: np.ndarray, step: np.ndarray) -> list[int]:
+    """The states (K,) of least total cost along a chain: ``first`` (M,) the first
+    point's costs, ``step`` (K-1, M, M) from each state of point i to each of point
+    i+1, the latter's own cost included. The chain is solved from both ends at once,
+    one batched step per two points (the loop's cost is numpy's per call, not the
+    arithmetic), and the halves are joined where they meet."""
+    k, m = len(step) + 1, len(first)
+    nb = (k - 1) // 2                   # steps from the end; from the start, the rest
+    nf = k - 1 - nb
+    # forward: fwd[i] is the least cost of reaching each state of point i (its own
+    # cost included); backward: bwd[i] of going on from it to the end (its own not)
+    pair = np.empty((nb, 2, m, m))
+    pair[:, 0] = step[:nb]
+    pair[:, 1] = step[::-1][:nb].transpose(0, 2, 1)   # from point i+1 back to i
+    hist = np.empty((nb + 1, 2, m, 1))   # a column per state: added across the rows
+    hist[0, 0, :, 0] = first
+    hist[0, 1] = 0.0
+    buf = np.empty((2, m, m))
+    add, least = np.add, np.minimum.reduce
+    pairs, cols, rows = list(pair), list(hist), list(hist[:, :, :, 0])
+    for i in range(nb):
+        add(pairs[i], cols[i], out=buf)
+        least(buf, 1, out=rows[i + 1])
+    fwd = np.empty((nf + 1, m))
+    fwd[:nb + 1] = hist[:, 0, :, 0]
+    if nf > nb:                         # an odd number of steps: one more forward
+        fwd[nf] = (step[nb] + fwd[nb][:, None]).min(axis=0)
+    bwd = hist[::-1, 1, :, 0]           # points nf .. k-1
+    # where the halves meet (point nf), the best state; then each half's best moves
+    # from it, all points at once, and the walks out to both ends
+    state = int((fwd[nf] + bwd[0]).argmin())
+    back = (step[:nf] + fwd[:nf, :, None]).argmin(axis=1).tolist()
+    ahead = (step[nf:] + bwd[1:, None, :]).argmin(axis=2).tolist()
+    pick = [state] * k
+    s = state
+    for i in range(nf - 1, -1, -1):
+        s = back[i][s]
+        pick[i] = s
+    s = state
+    for i in range(nf, k - 1):
+        s = ahead[i - nf][s]
+        pick[i + 1] = s
+    return pick
 
 
 #: the derivative of the binomial smoothing [1 4 6 4 1] by a central difference, as
