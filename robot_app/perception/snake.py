@@ -64,6 +64,8 @@ CHAIN_CANDIDATES = 12
 PAD_COST = 1e3
 #: added to a ripple's cost when states are chosen: after every edge, before any pad
 NOISE_RANK = 1e2
+#: the chain's candidates: equal costs ranked by their sample, this much per sample
+TIE_STEP = 1e-11
 #: spacing (px) of the samples of each search line's foam-plane table
 LINE_TABLE_PX = 1.0
 #: a foam's rounded top edge can show two borders on the idle frame, its flat top's
@@ -171,6 +173,8 @@ class FoamTracker:
         self.out_dir = (b - a) / self.width_model_px[:, None]       # inner -> outer, px
         self.across = np.stack([-self.out_dir[:, 1], self.out_dir[:, 0]], axis=1)
         self.m_per_px = foam.width_m / self.width_model_px     # along each line, about
+        # the time prior's scale per line: a pixel's move in units of time_scale_m
+        self._time_gain = (self.m_per_px / self.p.time_scale_m).astype(np.float32)[:, None]
         self.inner_model_px = a
         # the idle outline's bearings from the camera's foot point on the foam plane,
         # and which way they turn along the rod: what an object's wall can hide
@@ -580,7 +584,7 @@ class FoamTracker:
         rec = self._mean_weights.get(n)
         if rec is None:
             rec = self._mean_weights[n] = 1.0 / np.arange(1, n + 1, dtype=np.float32)
-        np.cumsum(unlike, axis=1, out=out[:, first:])
+        _row_cumsum(unlike, out=out[:, first:])
         out[:, first:] *= rec
         return np.minimum(out, 1.0, out=out)
 
@@ -672,11 +676,11 @@ class FoamTracker:
         if island is not None:
             near |= ~_all_within(~island, reach)
         if near.any():
-            g = np.where(near, np.minimum(g, _row_median(g)[:, None]), g)
+            np.minimum(g, _row_median(g)[:, None], out=g, where=near)
         # only edges count as jumped, not the noise floor every line has (a line holds
         # one or two edges among some 200 samples, so its mean is about its floor)
         floor = g.mean(axis=1, keepdims=True)
-        csum = np.cumsum(np.maximum(g - 2.0 * floor, 0.0), axis=1) * p.step_px
+        csum = _row_cumsum(np.maximum(g - 2.0 * floor, 0.0)) * p.step_px
         base = csum[:, start:start + 1]
         jumped = np.zeros_like(g)
         jumped[:, start + guard:] = csum[:, start:-guard] - base
@@ -703,8 +707,11 @@ class FoamTracker:
         e_foam = self._foam_term(dist, dist_floor, start + guard, island)
         fixed = -np.minimum(g, e_bar) / e_bar + p.w_jump * e_jump + p.w_foam * e_foam
         # consecutive frames: contact grows and shrinks, it does not flicker
-        moved_m = np.abs(tt[None, :] - self.t[:, None]) * self.m_per_px[:, None]
-        fixed += p.w_time * np.minimum(moved_m / p.time_scale_m, 1.0)
+        moved = np.abs(tt.astype(np.float32)[None, :] - self.t.astype(np.float32)[:, None])
+        moved *= self._time_gain
+        np.minimum(moved, 1.0, out=moved)
+        moved *= np.float32(p.w_time)
+        fixed += moved
         # what the camera does not see has no say: no cost of its own, and no step to or
         # from it (it neither pulls nor holds a seen neighbour at the image's border)
         fixed[~self.seen] = 0.0
@@ -872,8 +879,7 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
         # (a state's cost is far below NOISE_RANK: the key tells a ripple, and its cost;
         # a pad stays a pad)
         np.add(key, NOISE_RANK, out=key, where=ripple)
-    cand = np.argpartition(key, m - 1, axis=1)[:, :m]
-    kval = np.take_along_axis(key, cand, axis=1)
+    cand, kval = _least_per_row(key, m)
     cval = np.where(kval >= PAD_COST, PAD_COST,
                     np.where(kval >= 0.5 * NOISE_RANK, kval - NOISE_RANK, kval))
     x = t_px[cand] * m_per_px[:, None]
@@ -884,6 +890,20 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
     step += cval[1:, None, :]
     pick = _chain_walk(cval[0], step)
     return cand[np.arange(k), pick]
+
+
+def _least_per_row(key: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """The indices (K, m) of the ``m`` least values of each row of ``key`` (K, J), in
+    the row's order, and those values. A partition finds each row's m-th least value
+    (numpy's argpartition costs three times as much) and a comparison the rest; equal
+    values are told apart by their index, far below any cost's resolution."""
+    k, n = key.shape
+    sel = key + TIE_STEP * np.arange(n)
+    mask = sel <= np.partition(sel, m - 1, axis=1)[:, m - 1:m]
+    if np.count_nonzero(mask) != k * m:         # a NaN: never found by the comparison
+        cand = np.argpartition(sel, m - 1, axis=1)[:, :m]
+        return cand, np.take_along_axis(key, cand, axis=1)
+    return np.flatnonzero(mask).reshape(k, m) % n, key[mask].reshape(k, m)
 
 
 def _chain_walk(first: np.ndarray, step: np.ndarray) -> list[int]:
@@ -1031,3 +1051,13 @@ def _row_median(x: np.ndarray) -> np.ndarray | float:
     h = n // 2
     srt = np.sort(x, axis=-1)       # on short rows faster than a partition
     return srt[..., h] if n % 2 else 0.5 * (srt[..., h - 1] + srt[..., h])
+
+
+def _row_cumsum(x: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+    """The running sum along each row of ``x`` (K, J) float32, as float32 (into ``out``
+    when given): the difference of consecutive rows of OpenCV's integral image, in
+    double (numpy's cumsum along rows this short costs twice as much, and rounds more)."""
+    whole = cv2.integral(x, sdepth=cv2.CV_64F)
+    if out is None:
+        out = np.empty(x.shape, np.float32)
+    return np.subtract(whole[1:, 1:], whole[:-1, 1:], out=out, casting="same_kind")
