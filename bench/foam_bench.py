@@ -82,7 +82,9 @@ def main(argv: list[str] | None = None) -> int:
                 times.append(t2 - t1)
                 track_only.append(t1 - t0)
         runs.append((times, track_only))
-    times, track_only = min(runs, key=lambda r: np.median(r[0]))
+    # each figure from its own least-disturbed group
+    times = min((r[0] for r in runs), key=np.median)
+    track_only = min((r[1] for r in runs), key=np.median)
     ms = np.array(times) * 1000
     med, p95 = float(np.median(ms)), float(np.percentile(ms, 95))
     alone = float(np.median(track_only) * 1000)
