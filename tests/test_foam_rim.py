@@ -132,3 +132,20 @@ def test_a_camera_that_does_not_see_the_rod_is_refused():
     with pytest.raises(CalibrationError, match=r"camera\.toml: the rod is not in the "
                                                r"1280x720 frame: 0 of its \d+ points"):
         tr.initialise(_shot(rig, 1)[0])
+
+
+@pytest.mark.parametrize("kind", ["cylinder", "plate"])
+def test_an_object_darker_than_the_rim_is_read_from_the_rims_centre(kind):
+    # 1920x1080: the rim is some 4 px wide, and an object pressing in is darker than
+    # it, so the rim's outer border steps the way its inner one does; the object's edge
+    # is the rim's outer border, and the dent is read from the rim's centre as at idle
+    rig = replace(mc.Rig(), width=1920, height=1080, hfov_deg=60.0)
+    tr = _tracker(rig)
+    assert np.isfinite(tr.rim_gap_px).mean() >= 0.9
+    img, truth = _shot(rig, 300, kind=kind, force_n=3.0)
+    m = tr.track(img)
+    true = np.interp(m.s_m, truth.y_m, truth.delta_m)
+    core = true > 0.6 * true.max()
+    # (read from the rim's inner border, the core is a rim's half-width, ~0.2 mm, deep)
+    assert abs(float(np.mean((m.delta_m - true)[core]))) <= 0.00008
+    assert sum(c.force_n for c in m.contacts) == pytest.approx(truth.force_n, rel=0.08)

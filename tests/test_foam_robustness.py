@@ -118,3 +118,31 @@ def test_a_white_object_is_not_taken_for_a_highlight():
     m = tr.track(img)
     assert len(m.contacts) == 1
     assert force_of(m) == pytest.approx(truth_force(truth), abs=0.15)
+
+
+def _edge_highlight(img, s_m, r_px=8):
+    """A lamp's reflection right past the inner edge, where each line reads the foam's
+    colour: at rod positions ``s_m``."""
+    import cv2
+    f = foam()
+    inner, nrm = f.inner_curve(np.asarray(s_m))
+    out = img.copy()
+    for u, v in camera().plane_to_pixel(inner + 0.1 * f.width_m * nrm):
+        cv2.circle(out, (int(u), int(v)), r_px, (255, 255, 255), -1, cv2.LINE_AA)
+    return cv2.GaussianBlur(out, (0, 0), 0.8)
+
+
+@pytest.mark.parametrize("seed, offsets_m", [(14, (-0.003, 0.004)),
+                                              (16, (-0.006, 0.0, 0.006))])
+def test_a_highlight_where_the_foams_colour_is_read_does_not_spoil_a_contact(seed,
+                                                                              offsets_m):
+    # each line reads the foam's colour just past the inner edge; a reflection there
+    # spoils a few lines' reading, not their neighbours', whose median is kept (read
+    # line by line, the reflection is taken for the foam's colour: 11 mm deep, 5.4 N)
+    tr = tracker()
+    img, truth = frame("cylinder_4cm", 3.0, seed)
+    s0 = float(np.mean([(r["s1_m"] + r["s2_m"]) / 2 for r in truth.regions]))
+    m = tr.track(_edge_highlight(img, [s0 + o for o in offsets_m]))
+    assert len(m.contacts) == 1
+    assert force_of(m) == pytest.approx(truth_force(truth), rel=0.05)
+    assert np.max(m.delta_m - truth.delta_at(m.s_m)) <= 0.001

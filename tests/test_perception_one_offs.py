@@ -13,7 +13,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robot_app.perception import scene_tracking
-from robot_app.perception.snake import FoamTracker, SnakeParams, _median_smooth
+from robot_app.perception.snake import (
+    FoamTracker,
+    SnakeParams,
+    _least_per_row,
+    _median_smooth,
+    _row_cumsum,
+)
 from sim.foam_camera import Scene, render
 from tests.sensor_helpers import NOISE, camera, foam
 
@@ -149,3 +155,48 @@ def test_the_process_makes_the_probes_sensor_work_ahead_while_idle(tmp_path):
         assert got is not None and got[0] is cam and 0.0 in got[3]
     finally:
         proc.close()
+
+
+_rows = st.integers(1, 6).flatmap(lambda n: st.integers(1, 40).flatmap(
+    lambda k: st.lists(st.lists(st.floats(-1e3, 1e3), min_size=k, max_size=k),
+                       min_size=n, max_size=n)))
+
+
+@settings(max_examples=60, deadline=None)
+@given(_rows, st.sampled_from([1, 3, 5, 7]))
+def test_the_running_median_is_scipys(rows, width):
+    from scipy.ndimage import median_filter
+    x = np.array(rows)
+    want = np.stack([median_filter(r, width, mode="nearest") for r in x])
+    assert np.array_equal(_median_smooth(x, width), want)
+    assert np.array_equal(_median_smooth(x[0], width), want[0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(_rows)
+def test_the_row_sums_are_a_cumulative_sum(rows):
+    x = np.array(rows, np.float32)
+    got = _row_cumsum(x)
+    assert got.dtype == np.float32
+    np.testing.assert_allclose(got, np.cumsum(x.astype(float), axis=1), rtol=1e-6,
+                               atol=1e-3)
+
+
+@settings(max_examples=60, deadline=None)
+@given(_rows, st.integers(1, 12))
+def test_the_chains_candidates_are_each_rows_least(rows, m):
+    # costs on a grid far coarser than the tie-break's step (many equal ones)
+    key = np.round(np.array(rows) / 50.0) * 1e-3
+    m = min(m, key.shape[1])
+    cand, val = _least_per_row(key, m)
+    assert cand.shape == val.shape == (len(key), m)
+    for r in range(len(key)):
+        assert len(set(cand[r])) == m and np.all(np.diff(cand[r]) > 0)
+        assert np.array_equal(val[r], key[r, cand[r]])
+        # the m least (equal ones by their index)
+        order = np.lexsort((np.arange(key.shape[1]), key[r]))[:m]
+        assert set(cand[r]) == set(order)
+    nan = key.copy()
+    nan[0, 0] = np.nan
+    cand, val = _least_per_row(nan, m)
+    assert cand.shape == (len(key), m)

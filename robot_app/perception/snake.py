@@ -45,6 +45,8 @@ from robot_app.perception.foam import Contact, Foam, changed_contact, contacts, 
 #: a sample this many times brighter than the foam's colour on its line, or darker by
 #: the same factor, is a highlight or a pore (when foam follows it)
 HIGHLIGHT_GAIN = 1.3
+#: the foam's colour per point: the running median of this many points' readings
+REF_POINTS = 7
 #: a sample within this share of the foam's brightness (and of its colour) is foam
 FOAM_LEVEL_TOL = 0.15
 #: a foam whose colour is this far (gray levels of chromaticity) from a gray has a hue
@@ -82,6 +84,10 @@ RIM_RUN = 4
 #: the least share of a rod's two-border points whose line is dark (or light) alike
 #: that makes it the rod's rim
 RIM_AGREE = 0.8
+#: on every frame the rim's brightness against the top's is its idle one, within this
+#: share of its idle depth (1 less that ratio): a darker line beside a pressed object
+#: is its shadow or its own edge, not the rim
+RIM_CONTRAST_TOL = 0.5
 #: the fewest snake points in view that a tracker starts on
 MIN_SEEN = 3
 #: the fewest points in a row behind an object's wall that are its hidden flank
@@ -195,6 +201,7 @@ class FoamTracker:
         self.rim_gap_px: np.ndarray | None = None   # the idle rim's width (px), or NaN
         self._rim_sign = np.zeros(len(self.s))  # its outer border's step (-1, 1), 0: none
         self._rim_idx = np.zeros(0, np.int64)   # the points in view with a rim
+        self._rim_contrast = np.zeros(0)        # per such point: rim / top brightness
         self.outline_noise_m = self.p.noise_m   # the idle outline's point scatter (m)
         self._offset_cache: dict[tuple, np.ndarray] = {}
         self._mean_weights: dict[int, np.ndarray] = {}
@@ -305,6 +312,11 @@ class FoamTracker:
         self._rim_idx = np.flatnonzero((self._rim_sign != 0.0) & self.seen)
         self.t_other = np.where(rim, np.nan, other)
         t_out = np.where(rim, 0.5 * (t_out + np.nan_to_num(other)), t_out)
+        ii = self._rim_idx
+        # the rim's brightness against the top's just inside it
+        self._rim_contrast = (self._at(bright[ii], tt, t_out[ii])
+                              / self._at(bright[ii], tt, t_out[ii] - 0.5
+                                         * self.rim_gap_px[ii] - 3.0 * self.p.step_px))
         self.t_idle = t_out
         self.t = t_out.copy()
         self.e_bar = float(np.mean(g[np.arange(len(j)), j]))
@@ -349,7 +361,10 @@ class FoamTracker:
         half that width, or ``RIM_TOL_PX``). Measured from one border, the rim's width
         would read as a dent (or as a bulge) wherever frame noise picked the other one.
         Where an object presses, the rim's steps merge into one edge with no such
-        partner: it stays. ``peak`` marks the local maxima of ``g``."""
+        partner: it stays; where an object darker (lighter) than the rim stands beyond
+        it, the outer border steps as the inner one does, and a point on the inner one
+        is known by that step the rim's width outwards, none as far inwards, and the
+        idle rim's contrast between. ``peak`` marks the local maxima of ``g``."""
         idx = self._rim_idx
         if len(idx) == 0:
             return
@@ -363,20 +378,53 @@ class FoamTracker:
         reach = np.maximum(RIM_TOL_PX, 0.5 * gap)
         # the strongest edge near there that steps the other way (not the flank of
         # the point's own edge, which may be stronger)
-        r = max(1, int(round(float(reach.max()) / step)))
-        jc = np.round((want - tt[0]) / step).astype(int)
-        cand = np.clip(jc[:, None] + np.arange(-r, r + 1)[None, :], 1, len(tt) - 2)
         gi = g[idx]
-        rows = np.arange(len(idx))[:, None]
-        valid = peak[idx][rows, cand] & (_polarity(bright[idx], cand) == -pol[:, None])
-        score = np.where(valid, gi[rows, cand], -1.0)
-        jn = cand[rows[:, 0], np.argmax(score, axis=1)]
-        tp = _refine(tt, gi, jn)
-        ok = (valid.any(axis=1) & (gi[rows[:, 0], jn] >= self.p.weak_edge * self.e_bar)
-              & (np.abs(tp - want) <= reach))
+        ok, tp = self._step_near(want, bright[idx], gi, peak[idx], tt, reach, -pol)
+        # beyond the rim an object darker (lighter) than it: the outer border steps as the
+        # inner one does. A point on the inner border has that step the rim's width
+        # outwards, and none inwards (one on the outer border has the inner one there)
+        inner = ~ok & (pol == -self._rim_sign[idx])
+        if inner.any():
+            k = np.flatnonzero(inner)
+            args = (bright[idx[k]], gi[k], peak[idx[k]], tt, reach[k], pol[k])
+            beyond, t_beyond = self._step_near(t[idx[k]] + gap[k], *args)
+            before, _ = self._step_near(t[idx[k]] - gap[k], *args)
+            good = beyond & ~before
+            tp[k[good]] = t_beyond[good]
+            ok[k[good]] = True
+        # and between the two borders the rim's own contrast to the top: a darker line
+        # beside a pressed object is its shadow, or its own edge, not the rim
+        lo = np.minimum(t[idx], tp)
+        rim = self._at(bright[idx], tt, 0.5 * (t[idx] + tp)) / np.maximum(
+            self._at(bright[idx], tt, lo - 3.0 * step), 1e-6)
+        want_c = self._rim_contrast[np.searchsorted(self._rim_idx, idx)]
+        ok &= np.abs(rim - want_c) <= RIM_CONTRAST_TOL * np.abs(1.0 - want_c)
         # from the outer border, the silhouette, sharper than the rounding's shading
         outer = np.where(pol == self._rim_sign[idx], t[idx], tp)
         t[idx[ok]] = (outer - 0.5 * gap)[ok]
+
+    def _at(self, bright: np.ndarray, tt: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Each row of ``bright`` (N, J) at offset ``t`` (N,) px, the nearest sample."""
+        j = np.clip(np.round((t - tt[0]) / self.p.step_px).astype(int), 0, len(tt) - 1)
+        return bright[np.arange(len(j)), j]
+
+    def _step_near(self, at: np.ndarray, bright: np.ndarray, g: np.ndarray,
+                   peak: np.ndarray, tt: np.ndarray, reach: np.ndarray, pol: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+        """Per row (N,) of ``g`` (N, J), whether an edge (a local maximum, ``peak``, not
+        weak) stepping the way ``pol`` (N,) says lies within ``reach`` (N,) px of
+        offset ``at`` (N,) px, and the strongest one's offset (px)."""
+        step = self.p.step_px
+        r = max(1, int(round(float(reach.max()) / step)))
+        jc = np.round((at - tt[0]) / step).astype(int)
+        cand = np.clip(jc[:, None] + np.arange(-r, r + 1)[None, :], 1, len(tt) - 2)
+        rows = np.arange(len(at))[:, None]
+        valid = peak[rows, cand] & (_polarity(bright, cand) == pol[:, None])
+        jn = cand[rows[:, 0], np.argmax(np.where(valid, g[rows, cand], -1.0), axis=1)]
+        tn = _refine(tt, g, jn)
+        found = (valid.any(axis=1) & (g[rows[:, 0], jn] >= self.p.weak_edge * self.e_bar)
+                 & (np.abs(tn - at) <= reach))
+        return found, tn
 
     def _on_other_border(self, t: np.ndarray, delta: np.ndarray, noise_m: float
                          ) -> np.ndarray:
@@ -493,13 +541,14 @@ class FoamTracker:
         return max(3, int(round(self.p.foam_ref_px / self.p.step_px)))
 
     def _colour_distance(self, col: np.ndarray, bright: np.ndarray, first: int
-                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Each sample's chromaticity distance (K, J) from the foam's colour, read in this
         frame just outside the inner edge (from sample ``first``), where the foam always
-        is; the foam's own scatter there (K, 1) (texture, noise), which is not "unlike";
-        and that colour (K, C). ``col`` (C, K, J) and its brightness ``bright`` (K, J)
-        are the lines' (:meth:`_profiles`). Chromaticity, because shading and lighting
-        change brightness, not hue."""
+        is (the median of neighbouring points' readings, :meth:`_along_rod`); the foam's
+        own scatter there (K, 1) (texture, noise), which is not "unlike"; that colour
+        (K, C); and the foam's brightness there (K, 1). ``col`` (C, K, J) and its
+        brightness ``bright`` (K, J) are the lines' (:meth:`_profiles`). Chromaticity,
+        because shading and lighting change brightness, not hue."""
         chroma = col * (255.0 / np.maximum(bright, 30.0))
         window = chroma[:, :, first:first + self._ref_len()]
         ref = window.mean(axis=2)
@@ -507,19 +556,36 @@ class FoamTracker:
         # windows this short)
         spread = np.sqrt(np.maximum((window * window).mean(axis=2) - ref * ref, 0.0)
                          .sum(axis=0))
+        level = bright[:, first:first + self._ref_len()].mean(axis=1)
+        # (one running median for all five readings)
+        read = self._along_rod(np.vstack([ref, spread, level]))
+        ref, spread, level = read[:-2], read[-2], read[-1]
         diff = chroma - ref[:, :, None]
         np.square(diff, out=diff)
-        return (np.sqrt(diff.sum(axis=0)), np.maximum(2.0 * spread, 2.0)[:, None], ref.T)
+        return (np.sqrt(diff.sum(axis=0)), np.maximum(2.0 * spread, 2.0)[:, None], ref.T,
+                level[:, None])
+
+    def _along_rod(self, x: np.ndarray) -> np.ndarray:
+        """A reading of the foam past the inner edge, per point (..., K), as the running
+        median of ``REF_POINTS`` neighbours' along the rod (over the points in view): a
+        highlight or a pore right at the inner edge spoils a few points' reading, while
+        the light and the shadows across the rod change over more."""
+        if self.seen.all():
+            return _median_smooth(x, REF_POINTS).astype(x.dtype, copy=False)
+        x = np.array(x)
+        if self.seen.sum() >= REF_POINTS:
+            x[..., self.seen] = _median_smooth(x[..., self.seen], REF_POINTS)
+        return x
 
     def _islands(self, bright: np.ndarray, dist: np.ndarray, floor: np.ndarray,
-                 first: int, tt: np.ndarray) -> np.ndarray | None:
+                 ref_b: np.ndarray, first: int, tt: np.ndarray) -> np.ndarray | None:
         """Samples (K, J) of highlights and pores on the foam: much brighter or darker
         than the foam's colour read past the inner edge, with samples of the foam's
         colour and brightness again beyond them on the line, short of the idle outer
         edge (an object, however bright, has no foam beyond it; nor has the floor past
         the idle rod). None if there are none. ``bright`` is the lines' brightness (K,
-        J); ``dist`` and ``floor`` are :meth:`_colour_distance`'s."""
-        ref_b = bright[:, first:first + self._ref_len()].mean(axis=1, keepdims=True)
+        J); ``dist``, ``floor`` and the foam's brightness ``ref_b`` (K, 1) are
+        :meth:`_colour_distance`'s."""
         hot = (bright > HIGHLIGHT_GAIN * ref_b) | (bright * HIGHLIGHT_GAIN < ref_b)
         hot[:, :first] = False
         # beyond the idle outer edge nothing is foam again: no island starts there
@@ -669,8 +735,8 @@ class FoamTracker:
         # no edges inside the foam: a highlight on its top (a lamp's reflection, brighter
         # than the foam and with foam again beyond it) has edges that are not the rod's
         bright = col.sum(axis=0)
-        dist, dist_floor, ref = self._colour_distance(col, bright, start + guard)
-        island = self._islands(bright, dist, dist_floor, start + guard, tt)
+        dist, dist_floor, ref, ref_b = self._colour_distance(col, bright, start + guard)
+        island = self._islands(bright, dist, dist_floor, ref_b, start + guard, tt)
         reach = int(np.ceil((3.0 * p.blur_px + 2.0 * p.step_px) / p.step_px))
         near = self._shading(dist, dist_floor, ref, start + guard, tt)
         if island is not None:
@@ -1031,17 +1097,19 @@ def _parabola(a: float, b: float, c: float) -> float:
 
 
 def _median_smooth(x: np.ndarray, k: int) -> np.ndarray:
-    """Running median of odd width k (the ends repeat the end values, as
-    ``scipy.ndimage.median_filter``'s "nearest"; a partition of the windows is faster
-    on rows this short)."""
-    h = k // 2
-    p = np.empty(len(x) + 2 * h)
-    p[:h], p[h:len(x) + h], p[len(x) + h:] = x[0], x, x[-1]
-    # the windows as a read-only view of p (sliding_window_view's checks cost more
-    # than the median on rows this short)
-    win = np.lib.stride_tricks.as_strided(p, (len(x), k), (p.strides[0], p.strides[0]),
-                                          writeable=False)
-    return np.partition(win, h, axis=1)[:, h]
+    """Running median of odd width k along the last axis of ``x`` (K,) or (N, K) (the
+    ends repeat the end values, as ``scipy.ndimage.median_filter``'s "nearest"; a
+    partition of the windows, gathered by index, is faster on rows this short)."""
+    n, h = x.shape[-1], k // 2
+    win = _WINDOWS.get((n, k))
+    if win is None:
+        win = _WINDOWS[(n, k)] = np.clip(np.arange(n)[:, None] + np.arange(-h, h + 1),
+                                         0, n - 1)
+    return np.partition(x[..., win], h, axis=-1)[..., h]
+
+
+#: the running median's windows, per row length and width: indices (K, k)
+_WINDOWS: dict[tuple[int, int], np.ndarray] = {}
 
 
 def _row_median(x: np.ndarray) -> np.ndarray | float:
