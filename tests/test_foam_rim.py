@@ -149,3 +149,17 @@ def test_an_object_darker_than_the_rim_is_read_from_the_rims_centre(kind):
     # (read from the rim's inner border, the core is a rim's half-width, ~0.2 mm, deep)
     assert abs(float(np.mean((m.delta_m - true)[core]))) <= 0.00008
     assert sum(c.force_n for c in m.contacts) == pytest.approx(truth.force_n, rel=0.08)
+
+
+def test_a_dark_line_beside_a_pressed_object_is_not_the_rim():
+    # 25 cm up, a plate pressed 7 mm in: beside its face a line much darker than the
+    # rim (its shadow) steps back up the rim's width away; taken for the rim, the
+    # contact's core read its half-width, 1 mm, shallow
+    rig = replace(mc.Rig(), cam_height_m=0.25, pitch_deg=20.0)
+    tr = _tracker(rig)
+    img, truth = _shot(rig, 300, kind="plate", force_n=5.0)
+    m = tr.track(img)
+    true = np.interp(m.s_m, truth.y_m, truth.delta_m)
+    core = true > 0.6 * true.max()
+    assert abs(float(np.mean((m.delta_m - true)[core]))) <= 0.00015
+    assert sum(c.force_n for c in m.contacts) == pytest.approx(truth.force_n, rel=0.05)
