@@ -235,9 +235,8 @@ class FoamTracker:
         offs = self._offsets(t) if dirs is None else self._line_offsets(
             t, dirs, np.stack([-dirs[:, 1], dirs[:, 0]], axis=1))
         _, k, _, j = offs.shape
-        o = origins.astype(np.float32)
-        mx = (offs[0] + o[:, 0, None, None]).reshape(k * 3, j)
-        my = (offs[1] + o[:, 1, None, None]).reshape(k * 3, j)
+        maps = offs + origins.T.astype(np.float32)[:, :, None, None]
+        mx, my = maps[0].reshape(k * 3, j), maps[1].reshape(k * 3, j)
         vals = cv2.remap(img, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         # the three lines weighted 1-2-1, exact in 16 bits, then a plane per channel:
         # every step below runs along contiguous lines
@@ -660,13 +659,14 @@ class FoamTracker:
         return self.inner_idle + self.t_idle[:, None] * self.out_dir
 
     def _along(self, a: np.ndarray) -> np.ndarray:
-        """Foam-plane position (m) along each line's normal at offsets ``a`` (px) from
-        the idle inner point, by linear interpolation in the line's table."""
+        """Foam-plane position (m) along each line's normal at offsets ``a`` (K,) or
+        (N, K) px from the idle inner point, by linear interpolation in the line's
+        table."""
         step = self._line_a[1] - self._line_a[0]
         x = np.clip((a - self._line_a[0]) / step, 0, len(self._line_a) - 1.001)
         i = x.astype(int)
         f = x - i
-        rows = np.arange(len(a))
+        rows = np.arange(a.shape[-1])
         return self._line_m[rows, i] * (1 - f) + self._line_m[rows, i + 1] * f
 
     def _snap_inner(self, idle: np.ndarray) -> np.ndarray:
@@ -712,7 +712,8 @@ class FoamTracker:
     def _width_m(self, inner_off: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Foam width (m) between the inner point (offset ``inner_off`` px from idle along
         the line) and the outer point ``t`` px beyond it."""
-        return self._along(inner_off + t) - self._along(inner_off)
+        out, inn = self._along(np.stack([inner_off + t, inner_off]))
+        return out - inn
 
     def _outer(self, frame: np.ndarray, inner: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
@@ -966,10 +967,11 @@ def _least_per_row(key: np.ndarray, m: int) -> tuple[np.ndarray, np.ndarray]:
     k, n = key.shape
     sel = key + TIE_STEP * np.arange(n)
     mask = sel <= np.partition(sel, m - 1, axis=1)[:, m - 1:m]
-    if np.count_nonzero(mask) != k * m:         # a NaN: never found by the comparison
+    rows, cols = np.nonzero(mask)
+    if len(cols) != k * m:          # a NaN: never found by the comparison
         cand = np.argpartition(sel, m - 1, axis=1)[:, :m]
         return cand, np.take_along_axis(key, cand, axis=1)
-    return np.flatnonzero(mask).reshape(k, m) % n, key[mask].reshape(k, m)
+    return cols.reshape(k, m), key[rows, cols].reshape(k, m)
 
 
 def _chain_walk(first: np.ndarray, step: np.ndarray) -> list[int]:
