@@ -312,10 +312,8 @@ class FoamTracker:
         self.t_other = np.where(rim, np.nan, other)
         t_out = np.where(rim, 0.5 * (t_out + np.nan_to_num(other)), t_out)
         ii = self._rim_idx
-        # the rim's brightness against the top's just inside it
-        self._rim_contrast = (self._at(bright[ii], tt, t_out[ii])
-                              / self._at(bright[ii], tt, t_out[ii] - 0.5
-                                         * self.rim_gap_px[ii] - 3.0 * self.p.step_px))
+        self._rim_contrast = self._contrast(bright[ii], tt, t_out[ii] - 0.5
+                                            * self.rim_gap_px[ii], t_out[ii])
         self.t_idle = t_out
         self.t = t_out.copy()
         self.e_bar = float(np.mean(g[np.arange(len(j)), j]))
@@ -369,8 +367,7 @@ class FoamTracker:
             return
         pol = _polarity(bright[idx], j[idx])
         keep = pol != 0.0
-        idx, pol = idx[keep], pol[keep]
-        step = self.p.step_px
+        idx, pol, want_c = idx[keep], pol[keep], self._rim_contrast[keep]
         # the outer border's partner lies inwards, the inner one's outwards
         want = t[idx] - pol * self._rim_sign[idx] * self.rim_gap_px[idx]
         gap = self.rim_gap_px[idx]
@@ -393,14 +390,18 @@ class FoamTracker:
             ok[k[good]] = True
         # and between the two borders the rim's own contrast to the top: a darker line
         # beside a pressed object is its shadow, or its own edge, not the rim
-        lo = np.minimum(t[idx], tp)
-        rim = self._at(bright[idx], tt, 0.5 * (t[idx] + tp)) / np.maximum(
-            self._at(bright[idx], tt, lo - 3.0 * step), 1e-6)
-        want_c = self._rim_contrast[np.searchsorted(self._rim_idx, idx)]
+        rim = self._contrast(bright[idx], tt, np.minimum(t[idx], tp), 0.5 * (t[idx] + tp))
         ok &= np.abs(rim - want_c) <= RIM_CONTRAST_TOL * np.abs(1.0 - want_c)
         # from the outer border, the silhouette, sharper than the rounding's shading
         outer = np.where(pol == self._rim_sign[idx], t[idx], tp)
         t[idx[ok]] = (outer - 0.5 * gap)[ok]
+
+    def _contrast(self, bright: np.ndarray, tt: np.ndarray, inner: np.ndarray,
+                  centre: np.ndarray) -> np.ndarray:
+        """A rim's brightness at ``centre`` (N,) px against the top's just inside its inner
+        border at ``inner`` (N,) px (past the smoothing's reach), on rows of ``bright``."""
+        top = self._at(bright, tt, inner - 3.0 * self.p.step_px)
+        return self._at(bright, tt, centre) / np.maximum(top, 1e-6)
 
     def _at(self, bright: np.ndarray, tt: np.ndarray, t: np.ndarray) -> np.ndarray:
         """Each row of ``bright`` (N, J) at offset ``t`` (N,) px, the nearest sample."""
@@ -940,8 +941,8 @@ def _chain_min(cost: np.ndarray, g: np.ndarray, t_px: np.ndarray, m_per_px: np.n
     m = min(keep, n - 2)
     if peak is None:
         peak = _peaks(g)
-    # pads: dear, and among themselves the first samples first
-    key = np.where(peak, cost, PAD_COST + 1e-9 * np.arange(n)[None, :])
+    # pads: dear (among themselves the first samples first, as every tie)
+    key = np.where(peak, cost, PAD_COST)
     if ripple is not None:
         # (a state's cost is far below NOISE_RANK: the key tells a ripple, and its cost;
         # a pad stays a pad)
